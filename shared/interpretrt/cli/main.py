@@ -1,0 +1,42 @@
+"""Entry point of the `interpret` command.
+
+Each topic module (``simulation``, ``structure``, ``training``, ``system``) owns its commands and
+adds them with ``register(app, bench)``; ``bench`` is the ``interpret bench ...`` group. Topic
+modules import heavy libraries (torch, gymnasium) inside their commands so that ``--help`` is fast.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import typer
+
+TOPIC_MODULES = ("simulation", "structure", "training", "system")
+
+app = typer.Typer(
+    name="interpret",
+    help="InterPReT: teach a driving agent from instructions and demonstrations.",
+    no_args_is_help=True,
+    add_completion=False,
+)
+bench = typer.Typer(help="Benchmarks: each prints its figures against a baseline from the same run.",
+                    no_args_is_help=True)
+app.add_typer(bench, name="bench")
+
+
+def _register_topics() -> None:
+    for name in TOPIC_MODULES:
+        try:
+            module = importlib.import_module(f"interpretrt.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"interpretrt.cli.{name}":
+                continue  # topic not built yet in this checkout
+            raise
+        module.register(app, bench)
+
+
+_register_topics()
+
+
+def main() -> None:
+    app()
