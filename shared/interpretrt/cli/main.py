@@ -1,6 +1,6 @@
 """Entry point of the `interpret` command.
 
-Each topic module (``simulation``, ``restructure``, ``policy``, ``system``, ``gateway``) owns its commands and
+Each topic module (``simulation``, ``restructure``, ``policy``, ``system``, ``gateway``, ``learning``) owns its commands and
 adds them with ``register(app, bench)``; ``bench`` is the ``interpret bench ...`` group. Topic
 modules import heavy libraries (torch, gymnasium) inside their commands so that ``--help`` is fast.
 """
@@ -11,7 +11,7 @@ import importlib
 
 import typer
 
-TOPIC_MODULES = ("simulation", "restructure", "policy", "system", "gateway")
+TOPIC_MODULES = ("simulation", "restructure", "policy", "system", "gateway", "learning")
 
 app = typer.Typer(
     name="interpret",
