@@ -1,0 +1,41 @@
+"""`create_app()`: the store's FastAPI application, with its database, token guard and errors.
+
+The app never creates tables: the schema belongs to the Alembic migrations, which
+`python -m interpretrt.store` runs before it serves.
+"""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import Depends, FastAPI
+
+from interpretrt.store.database import make_engine, make_sessionmaker
+from interpretrt.store.deps import Database, require_token
+from interpretrt.store.error_handlers import install_error_handlers
+from interpretrt.store.routes import jobs, participants, results, service, teaching
+from interpretrt.store.settings import StoreSettings
+
+
+def create_app(settings: StoreSettings | None = None) -> FastAPI:
+    settings = settings or StoreSettings()
+    engine = make_engine(settings.database_url)
+
+    @asynccontextmanager
+    async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        yield
+        engine.dispose()
+
+    app = FastAPI(title="InterPReT session store", version="1", lifespan=lifespan,
+                  description="Internal API: the gateway and the workers call it with the "
+                              "shared token header.")
+    app.state.settings = settings
+    app.state.db = Database(engine=engine, sessions=make_sessionmaker(engine))
+    install_error_handlers(app)
+    guarded = [Depends(require_token)]
+    app.include_router(service.health_router)
+    app.include_router(service.router)
+    for module in (participants, teaching, results, jobs):
+        app.include_router(module.router, dependencies=guarded)
+    return app

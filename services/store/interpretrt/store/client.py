@@ -1,0 +1,432 @@
+"""The Python clients of the store's API: `StoreClient` (sync) and `AsyncStoreClient`.
+
+One method per endpoint; each returns the pydantic model of `schemas` (or raw bytes for npz,
+safetensors and PNG payloads) and raises the `errors` hierarchy with the server's message:
+
+    client = StoreClient("http://127.0.0.1:8001", token="dev-store-token")
+    job = client.create_job("train", participant_id=7, payload={"policy_kind": "mlp"})
+    job = client.claim_job(job.id, worker="trainer-1")   # Conflict if someone else holds it
+
+Both clients share the endpoint methods (`_Endpoints`); only `_call` differs, so every method of
+`AsyncStoreClient` is the same call returning an awaitable. This module imports httpx and pydantic
+only, never the server (SQLAlchemy, FastAPI).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import httpx
+from pydantic import BaseModel, TypeAdapter, ValidationError
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from interpretrt.store import schemas as s
+from interpretrt.store.errors import InvalidInput, StoreError, Unavailable, error_for_status
+
+#: The header that carries the shared internal token.
+TOKEN_HEADER = "X-Interpret-Store-Token"
+
+T = TypeVar("T")
+Parse = Callable[[httpx.Response], Any]
+
+
+class StoreClientSettings(BaseSettings):
+    """Where a worker or the gateway finds the store (`INTERPRET_STORE_URL`, `..._TOKEN`)."""
+
+    model_config = SettingsConfigDict(env_prefix="INTERPRET_STORE_", env_file=".env",
+                                      extra="ignore")
+
+    url: str = "http://127.0.0.1:8001"
+    token: str = "dev-store-token"
+    timeout_s: float = 30.0
+
+
+def _model(model: type[T]) -> Parse:
+    return lambda response: model.model_validate(response.json())  # type: ignore[attr-defined]
+
+
+def _models(model: type[T]) -> Parse:
+    adapter = TypeAdapter(list[model])  # type: ignore[valid-type]
+    return lambda response: adapter.validate_python(response.json())
+
+
+def _bytes(response: httpx.Response) -> bytes:
+    return response.content
+
+
+def _raise_for_error(response: httpx.Response) -> None:
+    if response.status_code < 400:
+        return
+    try:
+        error = response.json()["error"]
+        code, message, details = str(error["code"]), str(error["message"]), error.get("details")
+    except (ValueError, KeyError, TypeError):
+        code, message, details = "http_error", response.text[:500] or response.reason_phrase, None
+    raise error_for_status(response.status_code, code, message, details)
+
+
+M = TypeVar("M", bound=BaseModel)
+
+
+def _validated(model: type[M], data: Any) -> M:
+    """`data` as `model`, checked before sending; a mistake raises `InvalidInput` like the
+    server would, so callers handle one exception hierarchy."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(part) for part in first["loc"]) or model.__name__
+        details = [{"loc": [str(p) for p in e["loc"]], "msg": e["msg"], "type": e["type"]}
+                   for e in exc.errors()]
+        raise InvalidInput(f"{where}: {first['msg']}", code="invalid_input",
+                           details=details, status=422) from exc
+
+
+def _dump(body: BaseModel | dict[str, Any] | None) -> Any:
+    if isinstance(body, BaseModel):
+        return body.model_dump(mode="json", exclude_unset=True)
+    return body
+
+
+def _clean(params: dict[str, Any]) -> dict[str, Any]:
+    return {key: value for key, value in params.items() if value is not None}
+
+
+class _Endpoints:
+    """The endpoint methods; `_call(method, path, parse, **request_kwargs)` does the I/O."""
+
+    def _call(self, method: str, path: str, parse: Parse, **kwargs: Any) -> Any:
+        raise NotImplementedError  # each client class provides its own transport
+
+    # --- health -------------------------------------------------------------------------------
+
+    def health(self) -> s.Health:
+        return self._call("GET", "/health", _model(s.Health))
+
+    # --- studies and participants -------------------------------------------------------------
+
+    def create_study(self, name: str, **fields: Any) -> s.Study:
+        body = _validated(s.StudyCreate, {"name": name, **fields})
+        return self._call("POST", "/studies", _model(s.Study), json=_dump(body))
+
+    def list_studies(self) -> list[s.Study]:
+        return self._call("GET", "/studies", _models(s.Study))
+
+    def get_study(self, study_id: int) -> s.Study:
+        return self._call("GET", f"/studies/{study_id}", _model(s.Study))
+
+    def create_participant(self, study_id: int, label: str | None = None,
+                           condition: s.Condition | None = None) -> s.Participant:
+        body = _clean({"label": label, "condition": condition})
+        return self._call("POST", f"/studies/{study_id}/participants", _model(s.Participant),
+                          json=body)
+
+    def list_participants(self, study_id: int) -> list[s.Participant]:
+        return self._call("GET", f"/studies/{study_id}/participants", _models(s.Participant))
+
+    def get_participant(self, participant_id: int) -> s.Participant:
+        return self._call("GET", f"/participants/{participant_id}", _model(s.Participant))
+
+    def join(self, join_code: str) -> s.ParticipantCredentials:
+        """Redeem a join code: a fresh participant token (any earlier token stops working)."""
+        return self._call("POST", "/participants/join", _model(s.ParticipantCredentials),
+                          json={"join_code": join_code})
+
+    def authenticate(self, token: str) -> s.Participant:
+        """The participant a token belongs to; `Unauthorized` if none."""
+        return self._call("POST", "/participants/authenticate", _model(s.Participant),
+                          json={"token": token})
+
+    def get_agent(self, participant_id: int) -> s.Agent:
+        return self._call("GET", f"/participants/{participant_id}/agent", _model(s.Agent))
+
+    def set_structure(self, participant_id: int, structure: s.StructureRecord | dict[str, Any],
+                      job_id: str | None = None) -> s.Agent:
+        """Make `structure` the agent's current structure (the restructurer's output)."""
+        record = _validated(s.StructureRecord, structure)
+        body = {"structure": record.model_dump(mode="json"), "job_id": job_id}
+        return self._call("PUT", f"/participants/{participant_id}/agent/structure",
+                          _model(s.Agent), json=body)
+
+    # --- instructions -------------------------------------------------------------------------
+
+    def add_instruction(self, participant_id: int, text: str, used: bool = True) -> s.Instruction:
+        return self._call("POST", f"/participants/{participant_id}/instructions",
+                          _model(s.Instruction), json={"text": text, "used": used})
+
+    def list_instructions(self, participant_id: int,
+                          used: bool | None = None) -> list[s.Instruction]:
+        return self._call("GET", f"/participants/{participant_id}/instructions",
+                          _models(s.Instruction), params=_clean({"used": used}))
+
+    def set_instruction_used(self, instruction_id: int, used: bool) -> s.Instruction:
+        return self._call("PATCH", f"/instructions/{instruction_id}", _model(s.Instruction),
+                          json={"used": used})
+
+    def reorder_instructions(self, participant_id: int, ids: list[int]) -> list[s.Instruction]:
+        return self._call("PUT", f"/participants/{participant_id}/instructions/order",
+                          _models(s.Instruction), json={"ids": ids})
+
+    def delete_instruction(self, instruction_id: int, actor: str,
+                           reason: str = "") -> s.AuditEntry:
+        """An experimenter's deletion; it is recorded in the audit log."""
+        return self._call("DELETE", f"/instructions/{instruction_id}", _model(s.AuditEntry),
+                          json={"actor": actor, "reason": reason})
+
+    # --- demonstrations -----------------------------------------------------------------------
+
+    def add_demonstration(self, participant_id: int, npz: bytes, used: bool = True,
+                          thumbnail: bytes | None = None) -> s.Demonstration:
+        """Upload `Demonstration.to_npz()` bytes (and an optional PNG thumbnail)."""
+        files: dict[str, Any] = {"demonstration": ("demonstration.npz", npz,
+                                                   "application/octet-stream")}
+        if thumbnail is not None:
+            files["thumbnail"] = ("thumbnail.png", thumbnail, "image/png")
+        return self._call("POST", f"/participants/{participant_id}/demonstrations",
+                          _model(s.Demonstration), files=files,
+                          data={"used": "true" if used else "false"})
+
+    def list_demonstrations(self, participant_id: int,
+                            used: bool | None = None) -> list[s.Demonstration]:
+        return self._call("GET", f"/participants/{participant_id}/demonstrations",
+                          _models(s.Demonstration), params=_clean({"used": used}))
+
+    def get_demonstration(self, demonstration_id: int) -> s.Demonstration:
+        return self._call("GET", f"/demonstrations/{demonstration_id}", _model(s.Demonstration))
+
+    def demonstration_npz(self, demonstration_id: int) -> bytes:
+        """The npz bytes; read them with `Demonstration.from_npz`."""
+        return self._call("GET", f"/demonstrations/{demonstration_id}/npz", _bytes)
+
+    def demonstration_thumbnail(self, demonstration_id: int) -> bytes:
+        return self._call("GET", f"/demonstrations/{demonstration_id}/thumbnail", _bytes)
+
+    def set_demonstration_thumbnail(self, demonstration_id: int, png: bytes) -> s.Demonstration:
+        return self._call("PUT", f"/demonstrations/{demonstration_id}/thumbnail",
+                          _model(s.Demonstration), content=png,
+                          headers={"Content-Type": "image/png"})
+
+    def set_demonstration_used(self, demonstration_id: int, used: bool) -> s.Demonstration:
+        return self._call("PATCH", f"/demonstrations/{demonstration_id}",
+                          _model(s.Demonstration), json={"used": used})
+
+    def delete_demonstration(self, demonstration_id: int, actor: str,
+                             reason: str = "") -> s.AuditEntry:
+        """An experimenter's deletion; it is recorded in the audit log."""
+        return self._call("DELETE", f"/demonstrations/{demonstration_id}", _model(s.AuditEntry),
+                          json={"actor": actor, "reason": reason})
+
+    # --- policies -----------------------------------------------------------------------------
+
+    def create_policy(self, participant_id: int, meta: s.PolicyCreate | dict[str, Any],
+                      weights: bytes) -> s.Policy:
+        """Store a trained policy: its metadata and its safetensors artefact."""
+        body = _validated(s.PolicyCreate, meta).model_dump(mode="json")
+        files = {"weights": ("policy.safetensors", weights, "application/octet-stream")}
+        return self._call("POST", f"/participants/{participant_id}/policies", _model(s.Policy),
+                          files=files, data={"meta": json.dumps(body)})
+
+    def list_policies(self, participant_id: int) -> list[s.Policy]:
+        return self._call("GET", f"/participants/{participant_id}/policies", _models(s.Policy))
+
+    def get_policy(self, policy_id: int) -> s.Policy:
+        return self._call("GET", f"/policies/{policy_id}", _model(s.Policy))
+
+    def policy_weights(self, policy_id: int) -> bytes:
+        """The safetensors artefact (`interpretrt.policy.artifact`)."""
+        return self._call("GET", f"/policies/{policy_id}/weights", _bytes)
+
+    def update_policy(self, policy_id: int, nominal_eas: float | None = None,
+                      summary: str | None = None) -> s.Policy:
+        body = _clean({"nominal_eas": nominal_eas, "summary": summary})
+        return self._call("PATCH", f"/policies/{policy_id}", _model(s.Policy), json=body)
+
+    # --- rollouts, evaluations, history, submission -------------------------------------------
+
+    def create_rollout(self, policy_id: int, meta: s.RolloutCreate | dict[str, Any],
+                       trajectory: bytes | None = None,
+                       thumbnail: bytes | None = None) -> s.Rollout:
+        """Record a rollout; `trajectory` is an npz of its per-step arrays (for replays)."""
+        body = _validated(s.RolloutCreate, meta).model_dump(mode="json")
+        files: dict[str, Any] = {}
+        if trajectory is not None:
+            files["trajectory"] = ("trajectory.npz", trajectory, "application/octet-stream")
+        if thumbnail is not None:
+            files["thumbnail"] = ("thumbnail.png", thumbnail, "image/png")
+        return self._call("POST", f"/policies/{policy_id}/rollouts", _model(s.Rollout),
+                          data={"meta": json.dumps(body)}, files=files or None)
+
+    def list_rollouts(self, policy_id: int) -> list[s.Rollout]:
+        return self._call("GET", f"/policies/{policy_id}/rollouts", _models(s.Rollout))
+
+    def get_rollout(self, rollout_id: int) -> s.Rollout:
+        return self._call("GET", f"/rollouts/{rollout_id}", _model(s.Rollout))
+
+    def rollout_trajectory(self, rollout_id: int) -> bytes:
+        return self._call("GET", f"/rollouts/{rollout_id}/trajectory", _bytes)
+
+    def rollout_thumbnail(self, rollout_id: int) -> bytes:
+        return self._call("GET", f"/rollouts/{rollout_id}/thumbnail", _bytes)
+
+    def create_evaluation(self, policy_id: int,
+                          meta: s.EvaluationCreate | dict[str, Any]) -> s.Evaluation:
+        body = _validated(s.EvaluationCreate, meta).model_dump(mode="json")
+        return self._call("POST", f"/policies/{policy_id}/evaluations", _model(s.Evaluation),
+                          json=body)
+
+    def list_evaluations(self, policy_id: int) -> list[s.Evaluation]:
+        return self._call("GET", f"/policies/{policy_id}/evaluations", _models(s.Evaluation))
+
+    def get_evaluation(self, evaluation_id: int) -> s.Evaluation:
+        return self._call("GET", f"/evaluations/{evaluation_id}", _model(s.Evaluation))
+
+    def add_history(self, participant_id: int, policy_id: int, nominal_eas: float | None = None,
+                    rollout_id: int | None = None) -> s.HistoryEntry:
+        """One performance-history entry per train-and-test."""
+        body = {"policy_id": policy_id, "nominal_eas": nominal_eas, "rollout_id": rollout_id}
+        return self._call("POST", f"/participants/{participant_id}/history",
+                          _model(s.HistoryEntry), json=body)
+
+    def history(self, participant_id: int) -> list[s.HistoryEntry]:
+        return self._call("GET", f"/participants/{participant_id}/history",
+                          _models(s.HistoryEntry))
+
+    def submit(self, participant_id: int, policy_id: int) -> s.Participant:
+        """Submit the final policy; `Conflict` until the participant has tested enough."""
+        return self._call("POST", f"/participants/{participant_id}/submission",
+                          _model(s.Participant), json={"policy_id": policy_id})
+
+    # --- jobs ---------------------------------------------------------------------------------
+
+    def create_job(self, kind: s.JobKind, *, id: str | None = None,
+                   participant_id: int | None = None, parent_id: str | None = None,
+                   payload: dict[str, Any] | None = None, lease_seconds: float | None = None,
+                   max_attempts: int | None = None) -> s.Job:
+        """Create a `queued` job; with an existing `id` this returns that job (idempotent)."""
+        body = _clean({"kind": kind, "id": id, "participant_id": participant_id,
+                       "parent_id": parent_id, "payload": payload,
+                       "lease_seconds": lease_seconds, "max_attempts": max_attempts})
+        return self._call("POST", "/jobs", _model(s.Job), json=body)
+
+    def get_job(self, job_id: str) -> s.Job:
+        return self._call("GET", f"/jobs/{job_id}", _model(s.Job))
+
+    def list_jobs(self, *, state: s.JobState | None = None, kind: s.JobKind | None = None,
+                  participant_id: int | None = None, parent_id: str | None = None,
+                  limit: int = 100) -> list[s.Job]:
+        params = _clean({"state": state, "kind": kind, "participant_id": participant_id,
+                         "parent_id": parent_id, "limit": limit})
+        return self._call("GET", "/jobs", _models(s.Job), params=params)
+
+    def claim_job(self, job_id: str, worker: str) -> s.Job:
+        """`queued` (or `running` past its lease) -> `running`; `Conflict` if someone holds it."""
+        return self._call("POST", f"/jobs/{job_id}/claim", _model(s.Job),
+                          json={"worker": worker})
+
+    def report_progress(self, job_id: str, fraction: float, stage: str | None = None,
+                        message: str | None = None, attempt: int | None = None) -> s.Job:
+        """Progress in [0, 1]; also renews the lease. A stage change closes the previous stage's
+        timing. `attempt` (from the claim) makes a report from a superseded attempt a `Conflict`."""
+        body = _clean({"fraction": fraction, "stage": stage, "message": message,
+                       "attempt": attempt})
+        return self._call("POST", f"/jobs/{job_id}/progress", _model(s.Job), json=body)
+
+    def complete_job(self, job_id: str, result: dict[str, Any] | None = None,
+                     timings: dict[str, float] | None = None) -> s.Job:
+        """`running` -> `succeeded`; completing a succeeded job again is a no-op."""
+        body = {"result": result or {}, "timings": timings or {}}
+        return self._call("POST", f"/jobs/{job_id}/complete", _model(s.Job), json=body)
+
+    def fail_job(self, job_id: str, error: str, retryable: bool = False,
+                 attempt: int | None = None) -> s.Job:
+        """Record a failure: back to `queued` if retryable and attempts remain, else `failed`."""
+        body = _clean({"error": error, "retryable": retryable, "attempt": attempt})
+        return self._call("POST", f"/jobs/{job_id}/fail", _model(s.Job), json=body)
+
+    def requeue_job(self, job_id: str) -> s.Job:
+        """The reconciler's mark that it sent the job again (resets the queued clock)."""
+        return self._call("POST", f"/jobs/{job_id}/requeue", _model(s.Job))
+
+    def reconcile_listing(self, queued_older_than_s: float = 60.0) -> s.ReconcileListing:
+        """Jobs `running` past their deadline and jobs `queued` longer than the given seconds."""
+        return self._call("GET", "/jobs/reconcile", _model(s.ReconcileListing),
+                          params={"queued_older_than_s": queued_older_than_s})
+
+    # --- audit --------------------------------------------------------------------------------
+
+    def audit_log(self, limit: int = 100) -> list[s.AuditEntry]:
+        return self._call("GET", "/audit", _models(s.AuditEntry), params={"limit": limit})
+
+
+class StoreClient(_Endpoints):
+    """Synchronous client of the store's API (thread-safe: httpx.Client is)."""
+
+    def __init__(self, base_url: str, token: str, *, timeout_s: float = 30.0,
+                 transport: httpx.BaseTransport | None = None) -> None:
+        self._http = httpx.Client(
+            base_url=base_url.rstrip("/"), headers={TOKEN_HEADER: token}, timeout=timeout_s,
+            # Retries cover refused connections only (a store restarting), never a sent request.
+            transport=transport or httpx.HTTPTransport(retries=2),
+        )
+
+    @classmethod
+    def from_settings(cls, settings: StoreClientSettings | None = None) -> StoreClient:
+        settings = settings or StoreClientSettings()
+        return cls(settings.url, settings.token, timeout_s=settings.timeout_s)
+
+    def _call(self, method: str, path: str, parse: Parse, **kwargs: Any) -> Any:
+        try:
+            response = self._http.request(method, path, **kwargs)
+        except httpx.TransportError as exc:
+            raise Unavailable(f"cannot reach the store at {self._http.base_url}: {exc}") from exc
+        _raise_for_error(response)
+        return parse(response)
+
+    def close(self) -> None:
+        self._http.close()
+
+    def __enter__(self) -> StoreClient:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+
+class AsyncStoreClient(_Endpoints):
+    """Asynchronous client: the same methods as `StoreClient`, each returning an awaitable."""
+
+    def __init__(self, base_url: str, token: str, *, timeout_s: float = 30.0,
+                 transport: httpx.AsyncBaseTransport | None = None) -> None:
+        self._http = httpx.AsyncClient(
+            base_url=base_url.rstrip("/"), headers={TOKEN_HEADER: token}, timeout=timeout_s,
+            transport=transport or httpx.AsyncHTTPTransport(retries=2),
+        )
+
+    @classmethod
+    def from_settings(cls, settings: StoreClientSettings | None = None) -> AsyncStoreClient:
+        settings = settings or StoreClientSettings()
+        return cls(settings.url, settings.token, timeout_s=settings.timeout_s)
+
+    async def _call(self, method: str, path: str, parse: Parse,  # type: ignore[override]
+                    **kwargs: Any) -> Any:
+        try:
+            response = await self._http.request(method, path, **kwargs)
+        except httpx.TransportError as exc:
+            raise Unavailable(f"cannot reach the store at {self._http.base_url}: {exc}") from exc
+        _raise_for_error(response)
+        return parse(response)
+
+    async def aclose(self) -> None:
+        await self._http.aclose()
+
+    async def __aenter__(self) -> AsyncStoreClient:
+        return self
+
+    async def __aexit__(self, *_: object) -> None:
+        await self.aclose()
+
+
+__all__ = ["AsyncStoreClient", "StoreClient", "StoreClientSettings", "StoreError",
+           "TOKEN_HEADER"]

@@ -1,0 +1,1 @@
+"""The store's API routes, one module per group of records."""

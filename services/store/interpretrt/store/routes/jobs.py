@@ -1,0 +1,89 @@
+"""The job routes the workers, the reconciler and the gateway call (see `job_states`)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query, Response, status
+from sqlalchemy import select
+
+from interpretrt.store import job_states
+from interpretrt.store import schemas as s
+from interpretrt.store.deps import DbDep
+from interpretrt.store.models import JobRow, utcnow
+from interpretrt.store.views import job_view
+
+router = APIRouter(prefix="/jobs")
+
+
+@router.post("", status_code=status.HTTP_201_CREATED)
+def create_job(body: s.JobCreate, db: DbDep, response: Response) -> s.Job:
+    with db.transaction() as session:
+        row, created = job_states.create(session, body, utcnow())
+        if not created:
+            response.status_code = status.HTTP_200_OK
+        session.flush()
+        return job_view(row)
+
+
+@router.get("")
+def list_jobs(db: DbDep, state: s.JobState | None = None, kind: s.JobKind | None = None,
+              participant_id: int | None = None, parent_id: str | None = None,
+              limit: Annotated[int, Query(ge=1, le=1000)] = 100) -> list[s.Job]:
+    query = select(JobRow)
+    if state is not None:
+        query = query.where(JobRow.state == state)
+    if kind is not None:
+        query = query.where(JobRow.kind == kind)
+    if participant_id is not None:
+        query = query.where(JobRow.participant_id == participant_id)
+    if parent_id is not None:
+        query = query.where(JobRow.parent_id == parent_id)
+    with db.transaction() as session:
+        rows = session.scalars(query.order_by(JobRow.created_at.desc()).limit(limit))
+        return [job_view(row) for row in rows]
+
+
+@router.get("/reconcile")
+def reconcile_listing(db: DbDep, queued_older_than_s: Annotated[float, Query(ge=0)] = 60.0
+                      ) -> s.ReconcileListing:
+    with db.transaction() as session:
+        running, queued = job_states.reconcile(session, queued_older_than_s, utcnow())
+        return s.ReconcileListing(running_past_deadline=[job_view(r) for r in running],
+                                  queued_too_long=[job_view(r) for r in queued])
+
+
+@router.get("/{job_id}")
+def get_job(job_id: str, db: DbDep) -> s.Job:
+    with db.transaction() as session:
+        return job_view(job_states.load(session, job_id))
+
+
+@router.post("/{job_id}/claim")
+def claim_job(job_id: str, body: s.JobClaim, db: DbDep) -> s.Job:
+    with db.transaction() as session:
+        return job_view(job_states.claim(session, job_id, body.worker, utcnow()))
+
+
+@router.post("/{job_id}/progress")
+def report_progress(job_id: str, body: s.JobProgress, db: DbDep) -> s.Job:
+    with db.transaction() as session:
+        return job_view(job_states.progress(session, job_id, body, utcnow()))
+
+
+@router.post("/{job_id}/complete")
+def complete_job(job_id: str, body: s.JobComplete, db: DbDep) -> s.Job:
+    with db.transaction() as session:
+        return job_view(job_states.complete(session, job_id, body, utcnow()))
+
+
+@router.post("/{job_id}/fail")
+def fail_job(job_id: str, body: s.JobFail, db: DbDep) -> s.Job:
+    with db.transaction() as session:
+        return job_view(job_states.fail(session, job_id, body, utcnow()))
+
+
+@router.post("/{job_id}/requeue")
+def requeue_job(job_id: str, db: DbDep) -> s.Job:
+    with db.transaction() as session:
+        return job_view(job_states.requeue(session, job_id, utcnow()))

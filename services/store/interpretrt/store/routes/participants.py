@@ -1,0 +1,258 @@
+"""Studies, participants and their agents: creation with balanced assignment, join codes and
+tokens, the agent's current structure, the performance history and the final submission."""
+
+from __future__ import annotations
+
+import secrets
+
+from fastapi import APIRouter, status
+from sqlalchemy import select, update
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from interpretrt.store import schemas as s
+from interpretrt.store.assignment import condition_for
+from interpretrt.store.deps import DbDep, get_or_404
+from interpretrt.store.errors import Conflict, InvalidInput, NotFound, Unauthorized
+from interpretrt.store.join_codes import hash_token, new_join_code, new_token, normalise_join_code
+from interpretrt.store.models import (
+    AgentRow,
+    HistoryRow,
+    ParticipantRow,
+    PolicyRow,
+    RolloutRow,
+    StudyRow,
+    SubmissionRow,
+    utcnow,
+)
+from interpretrt.store.views import (
+    agent_view,
+    history_view,
+    participant_view,
+    study_view,
+    tested_count,
+)
+
+router = APIRouter()
+
+
+# --- studies --------------------------------------------------------------------------------
+
+
+@router.post("/studies", status_code=status.HTTP_201_CREATED)
+def create_study(body: s.StudyCreate, db: DbDep) -> s.Study:
+    seed = body.seed if body.seed is not None else secrets.randbelow(2**31)
+    try:
+        with db.transaction() as session:
+            if session.scalar(select(StudyRow.id).where(StudyRow.name == body.name)):
+                raise Conflict(f"a study named {body.name!r} exists; choose another name",
+                               code="study_exists")
+            row = StudyRow(name=body.name, description=body.description,
+                           assignment=body.assignment, block_size=body.block_size,
+                           min_tests=body.min_tests, seed=seed, enrolled=0)
+            session.add(row)
+            session.flush()
+            return study_view(session, row)
+    except IntegrityError as exc:  # a concurrent create with the same name won the race
+        raise Conflict(f"a study named {body.name!r} exists; choose another name",
+                       code="study_exists") from exc
+
+
+@router.get("/studies")
+def list_studies(db: DbDep) -> list[s.Study]:
+    with db.transaction() as session:
+        rows = session.scalars(select(StudyRow).order_by(StudyRow.id)).all()
+        return [study_view(session, row) for row in rows]
+
+
+@router.get("/studies/{study_id}")
+def get_study(study_id: int, db: DbDep) -> s.Study:
+    with db.transaction() as session:
+        return study_view(session, get_or_404(session, StudyRow, study_id, "study"))
+
+
+# --- participants ---------------------------------------------------------------------------
+
+
+def _next_condition(session: Session, study: StudyRow) -> tuple[s.Condition, int]:
+    # One atomic increment hands out the slot: concurrent joins never share an index.
+    enrolled = session.execute(
+        update(StudyRow).where(StudyRow.id == study.id)
+        .values(enrolled=StudyRow.enrolled + 1).returning(StudyRow.enrolled)
+    ).scalar_one()
+    index = int(enrolled) - 1
+    return condition_for(index, study.assignment, study.block_size, study.seed), index
+
+
+def _unused_join_code(session: Session) -> str:
+    for _ in range(20):
+        code = new_join_code()
+        taken = session.scalar(select(ParticipantRow.id).where(ParticipantRow.join_code == code))
+        if taken is None:
+            return code
+    raise Conflict("could not draw an unused join code; try again", code="join_code_exhausted")
+
+
+@router.post("/studies/{study_id}/participants", status_code=status.HTTP_201_CREATED)
+def create_participant(study_id: int, body: s.ParticipantCreate, db: DbDep) -> s.Participant:
+    with db.transaction() as session:
+        study = get_or_404(session, StudyRow, study_id, "study")
+        index: int | None = None
+        condition = body.condition
+        if condition is None:
+            condition, index = _next_condition(session, study)
+        row = ParticipantRow(study_id=study.id, label=body.label,
+                             join_code=_unused_join_code(session), condition=condition,
+                             enrolment_index=index)
+        session.add(row)
+        session.flush()
+        kind = "structured" if condition == "interpret" else "mlp"
+        session.add(AgentRow(participant_id=row.id, kind=kind, structure_version=0))
+        session.flush()
+        return participant_view(session, row)
+
+
+@router.get("/studies/{study_id}/participants")
+def list_participants(study_id: int, db: DbDep) -> list[s.Participant]:
+    with db.transaction() as session:
+        get_or_404(session, StudyRow, study_id, "study")
+        rows = session.scalars(select(ParticipantRow).where(ParticipantRow.study_id == study_id)
+                               .order_by(ParticipantRow.id)).all()
+        return [participant_view(session, row) for row in rows]
+
+
+@router.get("/participants/{participant_id}")
+def get_participant(participant_id: int, db: DbDep) -> s.Participant:
+    with db.transaction() as session:
+        row = get_or_404(session, ParticipantRow, participant_id, "participant")
+        return participant_view(session, row)
+
+
+@router.post("/participants/join")
+def join(body: s.JoinRequest, db: DbDep) -> s.ParticipantCredentials:
+    code = normalise_join_code(body.join_code)
+    if code is None:
+        raise InvalidInput("a join code is 8 letters and digits such as ABCD-EFGH; check what "
+                           "you typed", code="invalid_join_code")
+    with db.transaction() as session:
+        row = session.scalar(select(ParticipantRow).where(ParticipantRow.join_code == code))
+        if row is None:
+            raise NotFound(f"no participant has the join code {code}", code="unknown_join_code")
+        token = new_token()
+        # A fresh token replaces the previous one, whose hash no longer matches anything.
+        row.token_hash = hash_token(token)
+        row.joined_at = row.joined_at or utcnow()
+        session.flush()
+        return s.ParticipantCredentials(participant=participant_view(session, row), token=token)
+
+
+@router.post("/participants/authenticate")
+def authenticate(body: s.TokenCheck, db: DbDep) -> s.Participant:
+    with db.transaction() as session:
+        row = session.scalar(select(ParticipantRow)
+                             .where(ParticipantRow.token_hash == hash_token(body.token)))
+        if row is None:
+            raise Unauthorized("this participant token is not valid (join again for a new one)",
+                               code="invalid_participant_token")
+        return participant_view(session, row)
+
+
+# --- the agent ------------------------------------------------------------------------------
+
+
+def _agent(session: Session, participant_id: int) -> AgentRow:
+    get_or_404(session, ParticipantRow, participant_id, "participant")
+    return session.scalars(select(AgentRow)
+                           .where(AgentRow.participant_id == participant_id)).one()
+
+
+@router.get("/participants/{participant_id}/agent")
+def get_agent(participant_id: int, db: DbDep) -> s.Agent:
+    with db.transaction() as session:
+        return agent_view(session, _agent(session, participant_id))
+
+
+@router.put("/participants/{participant_id}/agent/structure")
+def set_structure(participant_id: int, body: s.AgentStructureSet, db: DbDep) -> s.Agent:
+    with db.transaction() as session:
+        agent = _agent(session, participant_id)
+        if agent.kind != "structured":
+            raise Conflict(f"participant {participant_id} is in the baseline condition; its MLP "
+                           "agent has no structure", code="baseline_has_no_structure")
+        agent.structure = body.structure.model_dump(mode="json")
+        agent.structure_version += 1
+        agent.structure_job_id = body.job_id
+        agent.updated_at = utcnow()
+        session.flush()
+        return agent_view(session, agent)
+
+
+# --- history and submission -----------------------------------------------------------------
+
+
+def _own_policy(session: Session, participant_id: int, policy_id: int) -> PolicyRow:
+    policy = session.get(PolicyRow, policy_id)
+    if policy is None or policy.participant_id != participant_id:
+        raise NotFound(f"participant {participant_id} has no policy {policy_id}",
+                       code="policy_not_found")
+    return policy
+
+
+@router.post("/participants/{participant_id}/history", status_code=status.HTTP_201_CREATED)
+def add_history(participant_id: int, body: s.HistoryCreate, db: DbDep) -> s.HistoryEntry:
+    with db.transaction() as session:
+        get_or_404(session, ParticipantRow, participant_id, "participant")
+        _own_policy(session, participant_id, body.policy_id)
+        if body.rollout_id is not None:
+            rollout = session.get(RolloutRow, body.rollout_id)
+            if rollout is None or rollout.policy_id != body.policy_id:
+                raise InvalidInput(f"rollout {body.rollout_id} is not a rollout of policy "
+                                   f"{body.policy_id}", code="rollout_mismatch")
+        row = HistoryRow(participant_id=participant_id, policy_id=body.policy_id,
+                         nominal_eas=body.nominal_eas, rollout_id=body.rollout_id)
+        session.add(row)
+        session.flush()
+        return history_view(row)
+
+
+@router.get("/participants/{participant_id}/history")
+def list_history(participant_id: int, db: DbDep) -> list[s.HistoryEntry]:
+    with db.transaction() as session:
+        get_or_404(session, ParticipantRow, participant_id, "participant")
+        rows = session.scalars(select(HistoryRow).where(HistoryRow.participant_id ==
+                                                        participant_id).order_by(HistoryRow.id))
+        return [history_view(row) for row in rows]
+
+
+@router.post("/participants/{participant_id}/submission")
+def submit(participant_id: int, body: s.SubmissionCreate, db: DbDep) -> s.Participant:
+    try:
+        return _submit(participant_id, body, db)
+    except IntegrityError:
+        # A concurrent submission committed first; answering again sees it (no-op or 409).
+        return _submit(participant_id, body, db)
+
+
+def _submit(participant_id: int, body: s.SubmissionCreate, db: DbDep) -> s.Participant:
+    with db.transaction() as session:
+        participant = get_or_404(session, ParticipantRow, participant_id, "participant")
+        _own_policy(session, participant_id, body.policy_id)
+        existing = session.scalar(select(SubmissionRow)
+                                  .where(SubmissionRow.participant_id == participant_id))
+        if existing is not None:
+            if existing.policy_id == body.policy_id:
+                return participant_view(session, participant)  # the same submission again
+            raise Conflict(f"participant {participant_id} already submitted policy "
+                           f"{existing.policy_id}; a submission is final",
+                           code="already_submitted")
+        study = session.get(StudyRow, participant.study_id)
+        needed = study.min_tests if study else 0
+        tested = tested_count(session, participant_id)
+        if tested < needed:
+            raise Conflict(f"the agent was tested {tested} time(s); test it at least {needed} "
+                           "times before submitting", code="not_tested_enough",
+                           details={"tested": tested, "required": needed})
+        session.add(SubmissionRow(participant_id=participant_id, policy_id=body.policy_id))
+        session.flush()
+        return participant_view(session, participant)
+

@@ -1,0 +1,36 @@
+"""The service's own routes: `/health` (open, for healthchecks) and the audit log."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, Query
+from sqlalchemy import select, text
+
+from interpretrt.store import schemas as s
+from interpretrt.store.deps import DbDep, require_token
+from interpretrt.store.migrate import current_revision
+from interpretrt.store.models import AuditRow
+from interpretrt.store.views import audit_view
+
+health_router = APIRouter()
+router = APIRouter(dependencies=[Depends(require_token)])
+
+
+@health_router.get("/health")
+def health(db: DbDep) -> s.Health:
+    with db.engine.connect() as connection:
+        connection.execute(text("SELECT 1"))
+    return s.Health(status="ok", database=db.engine.dialect.name,
+                    revision=current_revision(db.engine))
+
+
+@router.get("/audit")
+def audit_log(db: DbDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+              target_type: str | None = None) -> list[s.AuditEntry]:
+    query = select(AuditRow)
+    if target_type is not None:
+        query = query.where(AuditRow.target_type == target_type)
+    with db.transaction() as session:
+        rows = session.scalars(query.order_by(AuditRow.id.desc()).limit(limit))
+        return [audit_view(row) for row in rows]

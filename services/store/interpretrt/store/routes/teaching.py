@@ -1,0 +1,234 @@
+"""What a participant teaches with: instructions and demonstrations.
+
+Neither is ever destroyed by a participant: "not used for training" is the `used` flag. Deleting
+is an experimenter's act (`DELETE` with the actor's name) and leaves an audit entry holding the
+record's metadata, written in the same transaction as the deletion.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from typing import Annotated
+
+from fastapi import APIRouter, File, Form, Request, Response, UploadFile, status
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session, undefer
+from starlette.concurrency import run_in_threadpool
+
+from interpretrt.demonstration import MAX_NPZ_BYTES
+from interpretrt.store import audit
+from interpretrt.store import schemas as s
+from interpretrt.store.deps import DbDep, SettingsDep, get_or_404
+from interpretrt.store.errors import Conflict, InvalidInput, NotFound
+from interpretrt.store.models import DemonstrationRow, InstructionRow, ParticipantRow, utcnow
+from interpretrt.store.payloads import check_png, check_size, read_demonstration, read_upload
+from interpretrt.store.views import audit_view, demonstration_view, instruction_view
+
+router = APIRouter()
+
+PNG = "image/png"
+NPZ = "application/octet-stream"
+
+
+def _participant(session: Session, participant_id: int) -> ParticipantRow:
+    return get_or_404(session, ParticipantRow, participant_id, "participant")
+
+
+# --- instructions ---------------------------------------------------------------------------
+
+
+def _ordered_instructions(session: Session, participant_id: int,
+                          used: bool | None = None) -> list[InstructionRow]:
+    query = select(InstructionRow).where(InstructionRow.participant_id == participant_id)
+    if used is not None:
+        query = query.where(InstructionRow.used == used)
+    return list(session.scalars(query.order_by(InstructionRow.position, InstructionRow.id)))
+
+
+@router.post("/participants/{participant_id}/instructions", status_code=status.HTTP_201_CREATED)
+def add_instruction(participant_id: int, body: s.InstructionCreate, db: DbDep) -> s.Instruction:
+    with db.transaction() as session:
+        participant = _participant(session, participant_id)
+        if participant.condition != "interpret":
+            raise Conflict(f"participant {participant_id} is in the baseline condition, which "
+                           "teaches by demonstrations only", code="baseline_has_no_instructions")
+        last = session.scalar(select(func.max(InstructionRow.position))
+                              .where(InstructionRow.participant_id == participant_id))
+        row = InstructionRow(participant_id=participant_id, text=body.text, used=body.used,
+                             position=0 if last is None else last + 1)
+        session.add(row)
+        session.flush()
+        return instruction_view(row)
+
+
+@router.get("/participants/{participant_id}/instructions")
+def list_instructions(participant_id: int, db: DbDep,
+                      used: bool | None = None) -> list[s.Instruction]:
+    with db.transaction() as session:
+        _participant(session, participant_id)
+        return [instruction_view(row)
+                for row in _ordered_instructions(session, participant_id, used)]
+
+
+@router.put("/participants/{participant_id}/instructions/order")
+def reorder_instructions(participant_id: int, body: s.InstructionOrder,
+                         db: DbDep) -> list[s.Instruction]:
+    with db.transaction() as session:
+        _participant(session, participant_id)
+        rows = {row.id: row for row in _ordered_instructions(session, participant_id)}
+        if sorted(body.ids) != sorted(rows):
+            raise InvalidInput(f"send every instruction id of participant {participant_id} "
+                               f"exactly once (have {sorted(rows)}, got {body.ids})",
+                               code="invalid_order")
+        now = utcnow()
+        for position, instruction_id in enumerate(body.ids):
+            rows[instruction_id].position = position
+            rows[instruction_id].updated_at = now
+        session.flush()
+        return [instruction_view(rows[i]) for i in body.ids]
+
+
+@router.patch("/instructions/{instruction_id}")
+def set_instruction_used(instruction_id: int, body: s.UsedUpdate, db: DbDep) -> s.Instruction:
+    with db.transaction() as session:
+        row = get_or_404(session, InstructionRow, instruction_id, "instruction")
+        if row.used != body.used:
+            row.used = body.used
+            row.updated_at = utcnow()
+        session.flush()
+        return instruction_view(row)
+
+
+@router.delete("/instructions/{instruction_id}")
+def delete_instruction(instruction_id: int, body: s.DeletionRequest, db: DbDep) -> s.AuditEntry:
+    with db.transaction() as session:
+        row = get_or_404(session, InstructionRow, instruction_id, "instruction")
+        snapshot = instruction_view(row).model_dump(mode="json")
+        session.delete(row)
+        entry = audit.record(session, actor=body.actor, action="delete",
+                             target_type="instruction", target_id=instruction_id,
+                             reason=body.reason, snapshot=snapshot)
+        return audit_view(entry)
+
+
+# --- demonstrations -------------------------------------------------------------------------
+
+
+@router.post("/participants/{participant_id}/demonstrations",
+             status_code=status.HTTP_201_CREATED)
+async def add_demonstration(participant_id: int, db: DbDep, settings: SettingsDep,
+                            demonstration: Annotated[UploadFile, File()],
+                            thumbnail: Annotated[UploadFile | None, File()] = None,
+                            used: Annotated[bool, Form()] = True) -> s.Demonstration:
+    npz = await read_upload(demonstration, MAX_NPZ_BYTES, "demonstration")
+    png = None
+    if thumbnail is not None:
+        png = check_png(await read_upload(thumbnail, settings.max_blob_bytes, "thumbnail"))
+    # Parsing and the database work are blocking: keep them off the event loop.
+    return await run_in_threadpool(_store_demonstration, db, participant_id, npz, png, used)
+
+
+def _store_demonstration(db: DbDep, participant_id: int, npz: bytes, png: bytes | None,
+                         used: bool) -> s.Demonstration:
+    demo = read_demonstration(npz)
+    with db.transaction() as session:
+        _participant(session, participant_id)
+        row = DemonstrationRow(
+            participant_id=participant_id, track_seed=int(demo.track_seed),
+            start=demo.start.to_dict(), length=len(demo), source=demo.source,
+            metrics=demo.metrics, npz=npz, npz_bytes=len(npz),
+            sha256=hashlib.sha256(npz).hexdigest(), thumbnail=png,
+            has_thumbnail=png is not None, used=used)
+        session.add(row)
+        session.flush()
+        return demonstration_view(row)
+
+
+@router.get("/participants/{participant_id}/demonstrations")
+def list_demonstrations(participant_id: int, db: DbDep,
+                        used: bool | None = None) -> list[s.Demonstration]:
+    with db.transaction() as session:
+        _participant(session, participant_id)
+        query = select(DemonstrationRow).where(DemonstrationRow.participant_id == participant_id)
+        if used is not None:
+            query = query.where(DemonstrationRow.used == used)
+        return [demonstration_view(row) for row in session.scalars(
+            query.order_by(DemonstrationRow.id))]
+
+
+@router.get("/demonstrations/{demonstration_id}")
+def get_demonstration(demonstration_id: int, db: DbDep) -> s.Demonstration:
+    with db.transaction() as session:
+        return demonstration_view(get_or_404(session, DemonstrationRow, demonstration_id,
+                                             "demonstration"))
+
+
+@router.get("/demonstrations/{demonstration_id}/npz", response_class=Response,
+            responses={200: {"content": {NPZ: {}}}})
+def demonstration_npz(demonstration_id: int, db: DbDep) -> Response:
+    with db.transaction() as session:
+        data = session.scalar(select(DemonstrationRow.npz)
+                              .where(DemonstrationRow.id == demonstration_id))
+    if data is None:
+        raise NotFound(f"no demonstration with id {demonstration_id}",
+                       code="demonstration_not_found")
+    return Response(content=bytes(data), media_type=NPZ)
+
+
+@router.get("/demonstrations/{demonstration_id}/thumbnail", response_class=Response,
+            responses={200: {"content": {PNG: {}}}})
+def demonstration_thumbnail(demonstration_id: int, db: DbDep) -> Response:
+    with db.transaction() as session:
+        row = get_or_404(session, DemonstrationRow, demonstration_id, "demonstration")
+        data = session.scalar(select(DemonstrationRow.thumbnail)
+                              .where(DemonstrationRow.id == row.id))
+    if data is None:
+        raise NotFound(f"demonstration {demonstration_id} has no thumbnail",
+                       code="thumbnail_not_found")
+    return Response(content=bytes(data), media_type=PNG)
+
+
+@router.put("/demonstrations/{demonstration_id}/thumbnail")
+async def set_demonstration_thumbnail(demonstration_id: int, request: Request, db: DbDep,
+                                      settings: SettingsDep) -> s.Demonstration:
+    png = check_png(check_size(await request.body(), settings.max_blob_bytes, "thumbnail"))
+    return await run_in_threadpool(_store_thumbnail, db, demonstration_id, png)
+
+
+def _store_thumbnail(db: DbDep, demonstration_id: int, png: bytes) -> s.Demonstration:
+    with db.transaction() as session:
+        row = session.scalar(select(DemonstrationRow).options(undefer(DemonstrationRow.thumbnail))
+                             .where(DemonstrationRow.id == demonstration_id))
+        if row is None:
+            raise NotFound(f"no demonstration with id {demonstration_id}",
+                           code="demonstration_not_found")
+        row.thumbnail = png
+        row.has_thumbnail = True
+        row.updated_at = utcnow()
+        session.flush()
+        return demonstration_view(row)
+
+
+@router.patch("/demonstrations/{demonstration_id}")
+def set_demonstration_used(demonstration_id: int, body: s.UsedUpdate,
+                           db: DbDep) -> s.Demonstration:
+    with db.transaction() as session:
+        row = get_or_404(session, DemonstrationRow, demonstration_id, "demonstration")
+        if row.used != body.used:
+            row.used = body.used
+            row.updated_at = utcnow()
+        session.flush()
+        return demonstration_view(row)
+
+
+@router.delete("/demonstrations/{demonstration_id}")
+def delete_demonstration(demonstration_id: int, body: s.DeletionRequest,
+                         db: DbDep) -> s.AuditEntry:
+    with db.transaction() as session:
+        row = get_or_404(session, DemonstrationRow, demonstration_id, "demonstration")
+        snapshot = demonstration_view(row).model_dump(mode="json")
+        session.delete(row)
+        entry = audit.record(session, actor=body.actor, action="delete",
+                             target_type="demonstration", target_id=demonstration_id,
+                             reason=body.reason, snapshot=snapshot)
+        return audit_view(entry)

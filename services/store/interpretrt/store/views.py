@@ -1,0 +1,117 @@
+"""Rows to response models: what the API shows of each table.
+
+Some views need a second look at the database (a participant's tested count, a study's group
+sizes), so every function takes the open session. None of them loads a deferred blob.
+"""
+
+from __future__ import annotations
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from interpretrt.store import schemas as s
+from interpretrt.store.models import (
+    AgentRow,
+    AuditRow,
+    DemonstrationRow,
+    EvaluationRow,
+    HistoryRow,
+    InstructionRow,
+    JobRow,
+    ParticipantRow,
+    PolicyRow,
+    RolloutRow,
+    StudyRow,
+    SubmissionRow,
+)
+
+
+def study_view(session: Session, row: StudyRow) -> s.Study:
+    counts = dict(session.execute(
+        select(ParticipantRow.condition, func.count())
+        .where(ParticipantRow.study_id == row.id).group_by(ParticipantRow.condition)
+    ).tuples().all())
+    per_condition = {condition: int(counts.get(condition, 0)) for condition in s.CONDITIONS}
+    return s.Study(id=row.id, name=row.name, description=row.description,
+                   assignment=row.assignment, block_size=row.block_size,  # type: ignore[arg-type]
+                   min_tests=row.min_tests, seed=row.seed, enrolled=row.enrolled,
+                   participants_per_condition=per_condition, created_at=row.created_at)
+
+
+def tested_count(session: Session, participant_id: int) -> int:
+    return int(session.scalar(
+        select(func.count()).select_from(RolloutRow).where(
+            RolloutRow.participant_id == participant_id,
+            RolloutRow.purpose.in_(s.TESTED_PURPOSES))
+    ) or 0)
+
+
+def participant_view(session: Session, row: ParticipantRow) -> s.Participant:
+    agent_id = session.scalar(select(AgentRow.id).where(AgentRow.participant_id == row.id))
+    submission = session.scalar(
+        select(SubmissionRow).where(SubmissionRow.participant_id == row.id))
+    return s.Participant(
+        id=row.id, study_id=row.study_id, label=row.label, join_code=row.join_code,
+        condition=row.condition,  # type: ignore[arg-type]
+        enrolment_index=row.enrolment_index, agent_id=int(agent_id or 0),
+        tested_count=tested_count(session, row.id),
+        submitted_policy_id=submission.policy_id if submission else None,
+        submitted_at=submission.submitted_at if submission else None,
+        joined_at=row.joined_at, created_at=row.created_at)
+
+
+def agent_view(session: Session, row: AgentRow) -> s.Agent:
+    current = session.scalar(select(func.max(PolicyRow.id))
+                             .where(PolicyRow.participant_id == row.participant_id))
+    return s.Agent(id=row.id, participant_id=row.participant_id,
+                   kind=row.kind,  # type: ignore[arg-type]
+                   structure=row.structure, structure_version=row.structure_version,
+                   structure_job_id=row.structure_job_id, current_policy_id=current,
+                   updated_at=row.updated_at)
+
+
+def instruction_view(row: InstructionRow) -> s.Instruction:
+    return s.Instruction.model_validate(row)
+
+
+def demonstration_view(row: DemonstrationRow) -> s.Demonstration:
+    return s.Demonstration(id=row.id, participant_id=row.participant_id,
+                           track_seed=row.track_seed, start=row.start, length=row.length,
+                           source=row.source, metrics=row.metrics, used=row.used,
+                           has_thumbnail=row.has_thumbnail, npz_bytes=row.npz_bytes,
+                           sha256=row.sha256, created_at=row.created_at,
+                           updated_at=row.updated_at)
+
+
+def policy_view(row: PolicyRow) -> s.Policy:
+    return s.Policy(id=row.id, participant_id=row.participant_id, job_id=row.job_id,
+                    kind=row.kind,  # type: ignore[arg-type]
+                    instructions=row.instructions, demonstration_ids=row.demonstration_ids,
+                    variables=row.variables, description=row.description,
+                    connections=row.connections, code=row.code, summary=row.summary,
+                    loss_curve=row.loss_curve, nominal_eas=row.nominal_eas,
+                    weights_bytes=row.weights_bytes, created_at=row.created_at)
+
+
+def rollout_view(row: RolloutRow) -> s.Rollout:
+    return s.Rollout(id=row.id, policy_id=row.policy_id, participant_id=row.participant_id,
+                     job_id=row.job_id, purpose=row.purpose,  # type: ignore[arg-type]
+                     track_seed=row.track_seed, start=row.start, metrics=row.metrics,
+                     eas=row.eas, has_trajectory=row.has_trajectory,
+                     has_thumbnail=row.has_thumbnail, created_at=row.created_at)
+
+
+def evaluation_view(row: EvaluationRow) -> s.Evaluation:
+    return s.Evaluation.model_validate(row)
+
+
+def history_view(row: HistoryRow) -> s.HistoryEntry:
+    return s.HistoryEntry.model_validate(row)
+
+
+def job_view(row: JobRow) -> s.Job:
+    return s.Job.model_validate(row)
+
+
+def audit_view(row: AuditRow) -> s.AuditEntry:
+    return s.AuditEntry.model_validate(row)
