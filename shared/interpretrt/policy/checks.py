@@ -1,0 +1,243 @@
+"""`check_structure`: is this structure safe to run, well-formed, trainable and sane?
+
+1. Validation (`validation.validate_code`): refused code never runs.
+2. A dry run in a sandbox child: the output is (B, 3) and finite, gradients reach every parameter
+   (those that get none are named), the parameters and their initial values are listed.
+3. Probes on synthetic driving states (`interpretrt.carracing.observation.synthetic_observation`):
+   standing still on a straight, at the left and right edges of the road, on the grass, entering a
+   hairpin at speed, crawling through a hairpin. A structure that would never move off the line,
+   that steers away from the road, or whose speed target collapses in a hairpin (a hand-written
+   prototype stopped for good there because its target speed went to zero) gets a warning a
+   person can read. Warnings never refuse a structure; an error does.
+
+Sign conventions: CarRacing's steer +1 is full right; a tile's `x > 0` means the car is LEFT of
+the centre, so at the left edge a sane policy steers right (steer > 0).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from interpretrt.policy.errors import CodeRejected, SandboxError
+from interpretrt.policy.sandbox import SandboxLimits, run_sandboxed
+from interpretrt.policy.validation import FEATURES_CLASS, POLICY_CLASS, validate_code
+
+DRY_RUN_BATCH = 64
+GAS_TO_MOVE = 0.05
+STEER_MARGIN = 0.01
+
+
+def default_check_limits() -> SandboxLimits:
+    """Tighter limits than training: a dry run and a few probes take well under a second."""
+    return SandboxLimits(cpu_seconds=10, wall_seconds=20, memory_mb=1024)
+
+
+@dataclass
+class ProbeResult:
+    """One synthetic state, the (clipped) action the structure took, and any warning."""
+
+    name: str
+    description: str
+    steer: float
+    gas: float
+    brake: float
+    warning: str | None = None
+
+
+@dataclass
+class StructureReport:
+    """The verdict: `ok` (it can be trained and run) and what a person should read."""
+
+    ok: bool
+    error: str | None = None
+    stage: str = "done"
+    """Where it stopped: `validation`, `dry_run` or `done`."""
+    warnings: list[str] = field(default_factory=list)
+    parameters: dict[str, Any] = field(default_factory=dict)
+    params_without_grad: list[str] = field(default_factory=list)
+    probes: list[ProbeResult] = field(default_factory=list)
+    call_mode: str = ""
+    output_shape: list[int] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+# (name, description, synthetic_observation keyword arguments)
+PROBE_STATES: tuple[tuple[str, str, dict[str, float]], ...] = (
+    ("standstill_straight", "standing still in the middle of a straight",
+     {"offset": 0.0, "heading": 0.0, "speed": 0.0, "curvature": 0.0}),
+    ("left_edge", "at the left edge of a straight at speed 40",
+     {"offset": 0.18, "heading": 0.0, "speed": 40.0, "curvature": 0.0}),
+    ("right_edge", "at the right edge of a straight at speed 40",
+     {"offset": -0.18, "heading": 0.0, "speed": 40.0, "curvature": 0.0}),
+    ("grass_left", "on the grass left of the road at speed 30",
+     {"offset": 0.32, "heading": 0.0, "speed": 30.0, "curvature": 0.0}),
+    ("hairpin_fast", "entering a sharp left hairpin at speed 80",
+     {"offset": 0.0, "heading": 0.0, "speed": 80.0, "curvature": 0.3}),
+    ("hairpin_crawl", "crawling through a sharp left hairpin at speed 5",
+     {"offset": 0.0, "heading": 0.0, "speed": 5.0, "curvature": 0.3}),
+)
+
+
+def check_structure(code: str, kind: str = "structured",
+                    limits: SandboxLimits | None = None) -> StructureReport:
+    """Validate, dry-run and probe structure code; never raises for a bad structure."""
+    class_name = FEATURES_CLASS if kind == "feature_mlp" else POLICY_CLASS
+    try:
+        validate_code(code, class_name=class_name)
+    except CodeRejected as exc:
+        return StructureReport(ok=False, error=str(exc), stage="validation")
+    return dry_run(code, kind=kind, limits=limits)
+
+
+def dry_run(code: str, kind: str = "structured", limits: SandboxLimits | None = None,
+            validate: bool = True) -> StructureReport:
+    """The sandboxed part of the check. `validate=False` is for the sandbox's containment tests,
+    which must prove the limits hold for code the validator would refuse."""
+    try:
+        raw = run_sandboxed(_dry_run_job, code, kind, validate,
+                            limits=limits or default_check_limits())
+    except SandboxError as exc:
+        return StructureReport(ok=False, error=str(exc), stage="dry_run")
+    except CodeRejected as exc:
+        return StructureReport(ok=False, error=str(exc), stage="validation")
+    report = StructureReport(
+        ok=raw["error"] is None, error=raw["error"], stage="dry_run" if raw["error"] else "done",
+        parameters=raw["parameters"], params_without_grad=raw["params_without_grad"],
+        call_mode=raw["call_mode"], output_shape=raw["output_shape"],
+        probes=[ProbeResult(**probe) for probe in raw["probes"]],
+    )
+    report.warnings = _warnings(report, raw)
+    return report
+
+
+def _warnings(report: StructureReport, raw: dict[str, Any]) -> list[str]:
+    warnings = list(raw["notes"])
+    if report.params_without_grad:
+        names = ", ".join(f"`{name}`" for name in report.params_without_grad)
+        warnings.append(
+            f"Training cannot change {names}: no gradient reaches them from the output on "
+            "typical states (unused, detached, or behind a step function)."
+        )
+    if not report.parameters and report.ok:
+        warnings.append("The structure has no trainable parameters, so the demonstrations "
+                        "cannot change how it drives.")
+    warnings.extend(probe.warning for probe in report.probes if probe.warning)
+    return warnings
+
+
+# --- the child side ------------------------------------------------------------------------
+
+
+def _dry_run_job(code: str, kind: str, validate: bool) -> dict[str, Any]:
+    import torch
+
+    from interpretrt.policy.runtime import (
+        PolicyModel,
+        call_module,
+        detect_call_mode,
+        load_structure,
+        probe_inputs,
+    )
+    from interpretrt.policy.training import named_params
+
+    raw: dict[str, Any] = {"error": None, "parameters": {}, "params_without_grad": [],
+                           "call_mode": "", "output_shape": [], "probes": [], "notes": []}
+    class_name = FEATURES_CLASS if kind == "feature_mlp" else POLICY_CLASS
+    core = load_structure(code, class_name, validate=validate)
+    mode = detect_call_mode(core, width=None if kind == "feature_mlp" else 3)
+    raw["call_mode"] = mode
+    raw["parameters"] = named_params(core)
+    if mode == "loop":
+        raw["notes"].append("The structure only works on one sample at a time and cannot be "
+                            "vectorised; training it will be slow.")
+    tiles, indicators = probe_inputs(batch=DRY_RUN_BATCH, seed=1)
+    out = call_module(core, mode, tiles, indicators)
+    raw["output_shape"] = list(out.shape)
+    if not torch.isfinite(out).all():
+        raw["error"] = ("The structure's output contains NaN or infinite values on ordinary "
+                        "driving states; look for a division by zero or a log of zero.")
+        return raw
+    target = torch.randn(out.shape, generator=torch.Generator().manual_seed(2))
+    loss = torch.nn.functional.mse_loss(out, target)
+    params = dict(core.named_parameters())
+    trainable = {name: p for name, p in params.items() if p.requires_grad}
+    if loss.requires_grad and trainable:
+        grads = torch.autograd.grad(loss, list(trainable.values()), allow_unused=True)
+        raw["params_without_grad"] = [
+            name for (name, _), grad in zip(trainable.items(), grads, strict=True)
+            if grad is None or not bool(torch.any(grad != 0))
+        ]
+    else:
+        raw["params_without_grad"] = list(trainable)
+    if kind != "feature_mlp":
+        raw["probes"] = _probes(PolicyModel(core, mode=mode), raw["notes"])
+    return raw
+
+
+def _probes(model: Any, notes: list[str]) -> list[dict[str, Any]]:
+    import numpy as np
+
+    from interpretrt.policy.runtime import as_batch_policy
+
+    try:
+        from interpretrt.carracing.observation import synthetic_observation
+    except ImportError:
+        notes.append("The driving probes were skipped: the synthetic observations are not "
+                     "available in this installation.")
+        return []
+    states = [synthetic_observation(**kwargs) for _, _, kwargs in PROBE_STATES]
+    tiles = np.stack([tiles for tiles, _ in states])
+    indicators = np.stack([ind for _, ind in states])
+    actions = as_batch_policy(model)(tiles, indicators)
+    probes = {}
+    for (name, description, _), action in zip(PROBE_STATES, actions, strict=True):
+        steer, gas, brake = (float(value) for value in action)
+        probes[name] = {"name": name, "description": description, "steer": steer, "gas": gas,
+                        "brake": brake, "warning": None}
+    _judge(probes)
+    return list(probes.values())
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(value) for value in values)
+
+
+def _judge(probes: dict[str, dict[str, Any]]) -> None:
+    """Attach a plain-words warning to each probe whose action a driver would call wrong."""
+    still = probes["standstill_straight"]
+    if not _finite(still["gas"], still["brake"]) or still["gas"] < GAS_TO_MOVE or (
+        still["brake"] >= still["gas"]
+    ):
+        still["warning"] = (
+            f"Standing still on a straight, the agent gives gas {still['gas']:.2f} and brake "
+            f"{still['brake']:.2f}: it would never move off the start line."
+        )
+    for name, side, want in (("left_edge", "left", "right"), ("right_edge", "right", "left"),
+                             ("grass_left", "left", "right")):
+        probe = probes[name]
+        steer = probe["steer"]
+        wrong = steer <= STEER_MARGIN if want == "right" else steer >= -STEER_MARGIN
+        if not math.isfinite(steer) or wrong:
+            where = "on the grass" if name.startswith("grass") else "at the edge"
+            probe["warning"] = (
+                f"{where.capitalize()} of the road on the {side}, the agent steers "
+                f"{steer:+.2f} (positive is right): it should steer {want}, back onto the road."
+            )
+    crawl = probes["hairpin_crawl"]
+    if not _finite(crawl["gas"]) or crawl["gas"] < GAS_TO_MOVE:
+        crawl["warning"] = (
+            f"Crawling through a hairpin at speed 5, the agent gives gas {crawl['gas']:.2f}: its "
+            "target speed in sharp corners is about zero, so it would stop there for good."
+        )
+    fast, straight = probes["hairpin_fast"], probes["left_edge"]
+    if _finite(fast["gas"], fast["brake"]) and fast["brake"] < 0.05 and fast["gas"] >= max(
+        0.5, straight["gas"]
+    ):
+        fast["warning"] = (
+            f"Entering a hairpin at speed 80, the agent gives gas {fast['gas']:.2f} and no "
+            "brake: it does not slow down for sharp corners."
+        )

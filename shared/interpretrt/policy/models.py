@@ -1,0 +1,64 @@
+"""The unstructured baselines: the paper's MLP and the LLM-feature-layer MLP.
+
+* `MLPPolicy`: flattened observation -> 80 hidden (ReLU) -> 3, randomly initialised from a seed.
+  `inputs="paper58"` (the default) feeds the 56 tile values plus speed and heading, the paper's
+  58 x 80 + 80 x 3; `inputs="all63"` feeds every observation value.
+* `FeatureMLPPolicy`: the paper's third variant ("feature-engineered MLP"). The LLM writes only a
+  feature layer, a class `RacecarFeatures(nn.Module)` mapping `(tiles, indicators) -> (B, F)`;
+  an MLP `F -> 80 -> 3` on top of it learns the control. The feature layer is structure code and
+  so is loaded only inside a sandbox child.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from interpretrt.policy.runtime import N_ACTIONS, call_module
+
+MLP_INPUTS = {"paper58": 58, "all63": 63}
+HIDDEN = 80
+
+
+def _seeded_mlp(n_inputs: int, hidden: int, seed: int) -> nn.Sequential:
+    # A private generator state: building a model never disturbs the caller's global RNG.
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return nn.Sequential(nn.Linear(n_inputs, hidden), nn.ReLU(), nn.Linear(hidden, N_ACTIONS))
+
+
+def flatten_observation(tiles: torch.Tensor, indicators: torch.Tensor, inputs: str) -> torch.Tensor:
+    """(B, 8, 7), (B, 7) -> (B, 58) or (B, 63) as `inputs` says."""
+    flat_tiles = tiles.reshape(tiles.shape[0], -1)
+    extra = indicators[:, :2] if inputs == "paper58" else indicators
+    return torch.cat([flat_tiles, extra], dim=1)
+
+
+class MLPPolicy(nn.Module):
+    """The baseline: an MLP on the flattened observation."""
+
+    def __init__(self, inputs: str = "paper58", hidden: int = HIDDEN, seed: int = 0) -> None:
+        super().__init__()
+        if inputs not in MLP_INPUTS:
+            raise ValueError(f"inputs must be one of {sorted(MLP_INPUTS)}, not {inputs!r}")
+        self.inputs = inputs
+        self.net = _seeded_mlp(MLP_INPUTS[inputs], hidden, seed)
+
+    def forward(self, tiles: torch.Tensor, indicators: torch.Tensor) -> torch.Tensor:
+        return self.net(flatten_observation(tiles, indicators, self.inputs))
+
+
+class FeatureMLPPolicy(nn.Module):
+    """An LLM-written feature layer (`RacecarFeatures`) followed by an MLP F -> 80 -> 3."""
+
+    def __init__(self, features: nn.Module, n_features: int, feature_mode: str = "batched",
+                 hidden: int = HIDDEN, seed: int = 0) -> None:
+        super().__init__()
+        self.features = features
+        self.feature_mode = feature_mode
+        self.n_features = n_features
+        self.head = _seeded_mlp(n_features, hidden, seed)
+
+    def forward(self, tiles: torch.Tensor, indicators: torch.Tensor) -> torch.Tensor:
+        features = call_module(self.features, self.feature_mode, tiles, indicators)
+        return self.head(features.reshape(features.shape[0], -1))

@@ -1,0 +1,195 @@
+"""The strategy summary: the structure's description with its learned constants, and sign flips.
+
+* Placeholders `{{name}}` / `{{name|raw}}` (two decimals) and `{{name|speed}}` (value x 100,
+  rounded: speeds are stored as speed / 100) in the description are filled with the learned value
+  of parameter `self.name`. A description without placeholders gets a short "Learned constants"
+  list appended instead.
+* `[Connections]` states the structure's intent: "w_x initialized positive", "depends on
+  mean_x (positively correlated)" together with "w_x * mean_x". A weight whose learned sign
+  contradicts its intent is reported in plain words (the paper saw a damping weight flip positive
+  and the car wobble). A weight with no stated intent is compared with the sign it started from.
+
+Pure text work on numbers: no torch, nothing is run.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+_PLACEHOLDER = re.compile(r"\{\{\s*([A-Za-z_]\w*)\s*(?:\|\s*([A-Za-z_]\w*)\s*)?\}\}")
+_SIGN_WORD = re.compile(r"\b(positiv\w*|negativ\w*)", re.I)
+_CORRELATED = re.compile(r"([A-Za-z_]\w*)\s*\(\s*(positively|negatively)\s+correlated", re.I)
+SIGN_TOLERANCE = 1e-3
+SPEED_HINTS = ("speed", "velocity", "v_")
+
+
+@dataclass
+class SignFlip:
+    """A parameter whose learned sign contradicts what the structure meant it to be."""
+
+    name: str
+    intended: int
+    learned: float
+    source: str
+    message: str
+
+
+@dataclass
+class StrategySummary:
+    """The filled-in description and what a person should know about the learned weights."""
+
+    text: str
+    constants: dict[str, float | list[Any]]
+    sign_flips: list[SignFlip] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def _scalar(value: Any) -> float | None:
+    while isinstance(value, list) and len(value) == 1:
+        value = value[0]
+    if isinstance(value, int | float):
+        return float(value)
+    return None
+
+
+def _render(value: Any, how: str) -> str:
+    number = _scalar(value)
+    if number is None:
+        flat = _flatten(value)
+        return "[" + ", ".join(_render(item, how) for item in flat[:8]) + (
+            ", ..." if len(flat) > 8 else "") + "]"
+    if how == "speed":
+        return f"{round(number * 100):d}"
+    return f"{number:.2f}"
+
+
+def _flatten(value: Any) -> list[float]:
+    if isinstance(value, list):
+        return [item for sub in value for item in _flatten(sub)]
+    return [float(value)]
+
+
+def fill_placeholders(description: str, params: dict[str, Any]) -> tuple[str, list[str], int]:
+    """(text, notes, number of placeholders) with every `{{name|filter}}` replaced."""
+    notes: list[str] = []
+    count = 0
+
+    def replace(match: re.Match[str]) -> str:
+        nonlocal count
+        count += 1
+        name, how = match.group(1), (match.group(2) or "raw").lower()
+        if name not in params:
+            notes.append(f"The summary names `{name}`, which is not a parameter of the structure.")
+            return f"{name}(?)"
+        if how not in ("raw", "speed"):
+            notes.append(f"The summary asks for `{name}|{how}`; only `raw` and `speed` exist, so "
+                         "it shows the raw value.")
+            how = "raw"
+        return _render(params[name], how)
+
+    return _PLACEHOLDER.sub(replace, description), notes, count
+
+
+def _constants_list(params: dict[str, Any]) -> str:
+    lines = ["Learned constants:"]
+    for name, value in params.items():
+        line = f"  - {name} = {_render(value, 'raw')}"
+        number = _scalar(value)
+        if number is not None and any(hint in name.lower() for hint in SPEED_HINTS):
+            line += f" (speed {round(number * 100)})"
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def intended_signs(connections: str, names: list[str]) -> dict[str, tuple[int, str]]:
+    """Parameter name -> (+1 or -1, the phrase that says so), from the `[Connections]` text."""
+    intents: dict[str, tuple[int, str]] = {}
+    if not connections:
+        return intents
+    # 1. A clause that names exactly one parameter and a sign: "w_x initialized positive (0.3)".
+    for clause in re.split(r"[,;\n]", connections):
+        present = [n for n in names if re.search(rf"\b{re.escape(n)}\b", clause)]
+        signs = _SIGN_WORD.findall(clause)
+        if len(present) == 1 and len(signs) == 1:
+            intents.setdefault(present[0], (_sign_of(signs[0]), clause.strip(" -*")))
+    # 2. A feature's stated correlation, carried by the weight that multiplies it.
+    for block in re.split(r"\n\s*[*•]\s", "\n" + connections):
+        for feature, word in _CORRELATED.findall(block):
+            for name in names:
+                if name in intents:
+                    continue
+                product = (rf"\b{re.escape(name)}\s*\*\s*\(?\s*{re.escape(feature)}\b|"
+                           rf"\b{re.escape(feature)}\s*\)?\s*\*\s*{re.escape(name)}\b")
+                if re.search(product, block):
+                    intents[name] = (_sign_of(word),
+                                     f"depends on {feature} ({word.lower()} correlated)")
+    return intents
+
+
+def _sign_of(word: str) -> int:
+    return 1 if word.lower().startswith("positiv") else -1
+
+
+def _sign_word(sign: int) -> str:
+    return "positive" if sign > 0 else "negative"
+
+
+def find_sign_flips(learned: dict[str, Any], connections: str = "",
+                    initial: dict[str, Any] | None = None) -> list[SignFlip]:
+    """Scalar parameters whose learned sign contradicts [Connections] (else their start)."""
+    scalars = {name: _scalar(value) for name, value in learned.items()}
+    names = [name for name, value in scalars.items() if value is not None]
+    intents = intended_signs(connections, names)
+    flips: list[SignFlip] = []
+    for name in names:
+        value = scalars[name]
+        assert value is not None
+        if name in intents:
+            sign, phrase = intents[name]
+            source = f"[Connections]: “{phrase}”"
+        else:
+            start = _scalar((initial or {}).get(name))
+            if start is None or abs(start) < SIGN_TOLERANCE:
+                continue
+            sign, source = (1 if start > 0 else -1), f"it started at {start:+.2f}"
+        if value * sign < 0 and abs(value) > SIGN_TOLERANCE:
+            flips.append(SignFlip(
+                name=name, intended=sign, learned=value, source=source,
+                message=(
+                    f"`{name}` was meant to be {_sign_word(sign)} ({source}), but the "
+                    f"demonstrations turned it {_sign_word(-sign)} ({value:+.2f}): that part of "
+                    "the strategy now pushes the other way than intended, which can make the car "
+                    "wobble or drift. Check the demonstrations, or say in an instruction which "
+                    "way it should go."
+                ),
+            ))
+    return flips
+
+
+def summarize(description: str, learned_params: dict[str, Any], connections: str = "",
+              initial_params: dict[str, Any] | None = None) -> StrategySummary:
+    """Fill the description with the learned constants and report sign flips."""
+    text, notes, count = fill_placeholders(description or "", learned_params)
+    if count == 0 and learned_params:
+        text = (text.rstrip() + "\n\n" if text.strip() else "") + _constants_list(learned_params)
+    constants = {name: (_scalar(v) if _scalar(v) is not None else v)
+                 for name, v in learned_params.items()}
+    return StrategySummary(
+        text=text, constants=constants,
+        sign_flips=find_sign_flips(learned_params, connections, initial_params), notes=notes,
+    )
+
+
+def summarize_artifact(artifact: Any) -> StrategySummary:
+    """The summary of a loaded `PolicyArtifact` (its sections and learned parameters)."""
+    if artifact.kind == "mlp":
+        return StrategySummary(
+            text="This agent is a plain neural network (an MLP): it has no readable strategy, "
+                 "only 5,000 or so weights fitted to the demonstrations.",
+            constants={},
+        )
+    sections = artifact.sections or {}
+    return summarize(sections.get("description", ""), artifact.learned_params,
+                     sections.get("connections", ""), artifact.initial_params)

@@ -1,0 +1,333 @@
+"""Behaviour cloning, as in the paper's "Learning Details", fast.
+
+The recipe: Adam at lr 1e-3, 800 batches of 512 (state, action) pairs sampled (with replacement)
+across all used demonstrations whatever their size, MSE on the actions. Observations are already
+in [-1, 1] by construction and are *not* rescaled: structure code is written against the
+documented units. A structure starts from the weights its code sets; the MLP from a seeded random
+initialisation.
+
+Speed: every batch's indices come from one seeded `torch.randint` call up front, the data sit in
+contiguous float32 tensors, and the loop does gather, forward, backward, step and nothing else, so
+800 batches take well under a second on one core for a structure or the MLP.
+
+Where it runs: every kind runs the whole loop inside one sandbox child (structure code never runs
+in the caller; the MLP gets the same single-threaded, limited process), whose progress messages
+reach the caller's `progress(batch, loss)` callback. `fit` is the loop itself, for callers that
+are already inside a sandbox child.
+
+Options beyond the paper (off by default): `step_scale="init"` scales each parameter's step by its
+initial magnitude (Adam moves a parameter by at most ~lr per step, ~0.8 in 800 steps, so a gain
+initialised at 10 barely moves otherwise); `keep_best=True` evaluates the loss on a fixed sample
+every `eval_every` batches and keeps the best weights.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from interpretrt.policy.artifact import PolicyArtifact, save_artifact
+from interpretrt.policy.errors import TrainingError
+from interpretrt.policy.sandbox import SandboxLimits, report_progress, run_sandboxed
+from interpretrt.policy.validation import FEATURES_CLASS, POLICY_CLASS, validate_code
+
+KINDS = ("structured", "mlp", "feature_mlp")
+ProgressFn = Callable[[int, float], None]
+EVAL_SAMPLES = 4096
+
+
+@dataclass
+class BCConfig:
+    """Behaviour-cloning hyperparameters (defaults: the paper's)."""
+
+    lr: float = 1e-3
+    """Adam's learning rate."""
+    batch_size: int = 512
+    """(state, action) pairs per batch, sampled with replacement across all demonstrations."""
+    n_batches: int = 800
+    """Batches to train for, regardless of how much data there is."""
+    seed: int = 0
+    """Seeds the batch sampling and the MLP's initialisation."""
+    mlp_inputs: str = "paper58"
+    """MLP input layout: `paper58` (56 tile values, speed, heading) or `all63`."""
+    hidden: int = 80
+    """Hidden width of the MLP (and of the feature-MLP's head)."""
+    step_scale: str = "none"
+    """`none` (the paper) or `init`: each parameter's lr times max(1, its initial magnitude)."""
+    keep_best: bool = False
+    """Keep the weights with the lowest loss on a fixed sample, checked every `eval_every`."""
+    eval_every: int = 50
+    """Batches between checks when `keep_best` is on."""
+
+    def __post_init__(self) -> None:
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise TrainingError(f"lr must be a positive number, not {self.lr}.")
+        for name in ("batch_size", "n_batches", "eval_every", "hidden"):
+            if int(getattr(self, name)) < 1:
+                raise TrainingError(f"{name} must be at least 1, not {getattr(self, name)}.")
+        if self.mlp_inputs not in ("paper58", "all63"):
+            raise TrainingError(f"mlp_inputs must be 'paper58' or 'all63', not "
+                                f"{self.mlp_inputs!r}.")
+        if self.step_scale not in ("none", "init"):
+            raise TrainingError(f"step_scale must be 'none' or 'init', not {self.step_scale!r}.")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> BCConfig:
+        names = {f.name for f in fields(cls)}
+        return cls(**{key: value for key, value in data.items() if key in names})
+
+
+@dataclass
+class TrainResult:
+    """What a training run produced."""
+
+    kind: str
+    loss_curve: list[float]
+    artifact: bytes
+    initial_params: dict[str, Any]
+    learned_params: dict[str, Any]
+    seconds: float
+    call_mode: str = "batched"
+    best_batch: int | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def final_loss(self) -> float:
+        return self.loss_curve[-1] if self.loss_curve else float("nan")
+
+
+def stack_arrays(demos: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(tiles, indicators, actions) float32 from demonstrations or a (tiles, ind, act) tuple."""
+    if isinstance(demos, tuple) and len(demos) == 3 and isinstance(demos[0], np.ndarray):
+        tiles, indicators, actions = demos
+    else:
+        demos = list(demos)
+        if not demos:
+            raise TrainingError("There are no demonstrations to train on; mark at least one "
+                                "demonstration as used.")
+        tiles = np.concatenate([np.asarray(d.tiles) for d in demos])
+        indicators = np.concatenate([np.asarray(d.indicators) for d in demos])
+        actions = np.concatenate([np.asarray(d.actions) for d in demos])
+    tiles, indicators, actions = (np.ascontiguousarray(a, dtype=np.float32)
+                                  for a in (tiles, indicators, actions))
+    n = tiles.shape[0]
+    if n == 0:
+        raise TrainingError("The demonstrations hold no steps; drive at least one step.")
+    if tiles.shape[1:] != (8, 7) or indicators.shape != (n, 7) or actions.shape != (n, 3):
+        raise TrainingError(
+            f"Training data must be tiles (N, 8, 7), indicators (N, 7), actions (N, 3); got "
+            f"{tiles.shape}, {indicators.shape}, {actions.shape}."
+        )
+    for name, array in (("tiles", tiles), ("indicators", indicators), ("actions", actions)):
+        if not np.isfinite(array).all():
+            raise TrainingError(f"The demonstrations' {name} contain NaN or infinite values.")
+    return tiles, indicators, actions
+
+
+def named_params(model: nn.Module) -> dict[str, Any]:
+    """Parameter name -> value (a float or nested lists), names without the wrapper prefix."""
+    out: dict[str, Any] = {}
+    for name, param in model.named_parameters():
+        short = name.removeprefix("core.")
+        out[short] = param.detach().tolist()
+    return out
+
+
+def _optimizer(model: nn.Module, config: BCConfig) -> torch.optim.Optimizer:
+    # The fused CPU kernel updates every parameter in one call: for a structure's handful of
+    # scalars that is most of the per-batch optimizer cost gone (measured 2.6x on the loop).
+    params = [p for p in model.parameters() if p.requires_grad]
+    if config.step_scale == "init":
+        groups = [{"params": [p],
+                   "lr": config.lr * max(1.0, float(p.detach().abs().mean()))} for p in params]
+        return torch.optim.Adam(groups, lr=config.lr, fused=True)
+    return torch.optim.Adam(params, lr=config.lr, fused=True)
+
+
+def fit(
+    model: nn.Module,
+    arrays: tuple[np.ndarray, np.ndarray, np.ndarray],
+    config: BCConfig,
+    progress: ProgressFn | None = None,
+) -> tuple[list[float], int | None]:
+    """Train `model` in place; returns the per-batch loss curve and the kept batch (keep_best)."""
+    tiles, indicators, actions = (torch.from_numpy(a) for a in arrays)
+    n = tiles.shape[0]
+    generator = torch.Generator().manual_seed(config.seed)
+    batches = torch.randint(0, n, (config.n_batches, config.batch_size), generator=generator)
+    losses = torch.empty(config.n_batches)
+    if not any(p.requires_grad for p in model.parameters()):
+        return _frozen_curve(model, tiles, indicators, actions, batches, losses), None
+    optimizer = _optimizer(model, config)
+    best: tuple[float, int, dict[str, torch.Tensor]] | None = None
+    eval_set = _eval_set(tiles, indicators, actions, config) if config.keep_best else None
+    mse = nn.functional.mse_loss
+    model.train()
+    for step in range(config.n_batches):
+        index = batches[step]
+        out = model(tiles.index_select(0, index), indicators.index_select(0, index))
+        loss = mse(out, actions.index_select(0, index))
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        losses[step] = loss.detach()
+        if progress is not None:
+            progress(step + 1, float(losses[step]))
+        if eval_set is not None and ((step + 1) % config.eval_every == 0
+                                     or step + 1 == config.n_batches):
+            best = _keep_if_best(model, eval_set, step + 1, best)
+    curve = losses.tolist()
+    if not all(math.isfinite(value) for value in curve):
+        first = next(i for i, value in enumerate(curve) if not math.isfinite(value))
+        raise TrainingError(f"Training diverged: the loss became NaN or infinite at batch "
+                            f"{first + 1}; the structure's output may blow up.")
+    if best is not None:
+        model.load_state_dict(best[2])
+        return curve, best[1]
+    return curve, None
+
+
+def _frozen_curve(model: nn.Module, tiles: torch.Tensor, indicators: torch.Tensor,
+                  actions: torch.Tensor, batches: torch.Tensor,
+                  losses: torch.Tensor) -> list[float]:
+    with torch.no_grad():
+        for step, index in enumerate(batches):
+            out = model(tiles[index], indicators[index])
+            losses[step] = nn.functional.mse_loss(out, actions[index])
+    return losses.tolist()
+
+
+def _eval_set(tiles: torch.Tensor, indicators: torch.Tensor, actions: torch.Tensor,
+              config: BCConfig) -> tuple[torch.Tensor, ...]:
+    generator = torch.Generator().manual_seed(config.seed + 1)
+    n = tiles.shape[0]
+    index = torch.randperm(n, generator=generator)[:EVAL_SAMPLES]
+    return tiles[index], indicators[index], actions[index]
+
+
+def _keep_if_best(model: nn.Module, eval_set: tuple[torch.Tensor, ...], step: int,
+                  best: tuple[float, int, dict[str, torch.Tensor]] | None
+                  ) -> tuple[float, int, dict[str, torch.Tensor]] | None:
+    with torch.no_grad():
+        loss = float(nn.functional.mse_loss(model(eval_set[0], eval_set[1]), eval_set[2]))
+    if math.isfinite(loss) and (best is None or loss < best[0]):
+        return loss, step, copy.deepcopy(model.state_dict())
+    return best
+
+
+def build_model(kind: str, config: BCConfig, code: str | None = None,
+                validate: bool = True) -> tuple[nn.Module, str, dict[str, str]]:
+    """(model, call mode, artefact options) for a kind; structure kinds only in a sandbox."""
+    from interpretrt.policy.models import FeatureMLPPolicy, MLPPolicy
+    from interpretrt.policy.runtime import PolicyModel, detect_call_mode, load_structure
+
+    if kind == "mlp":
+        model = MLPPolicy(inputs=config.mlp_inputs, hidden=config.hidden, seed=config.seed)
+        return model, "batched", {"mlp_inputs": config.mlp_inputs, "hidden": str(config.hidden)}
+    if code is None:
+        raise TrainingError(f"Training a {kind} policy needs its structure code.")
+    if kind == "structured":
+        core = load_structure(code, POLICY_CLASS, validate=validate)
+        policy = PolicyModel(core)
+        return policy, policy.mode, {}
+    features = load_structure(code, FEATURES_CLASS, validate=validate)
+    mode = detect_call_mode(features, width=None)
+    from interpretrt.policy.runtime import call_module, probe_inputs
+
+    with torch.no_grad():
+        n_features = int(call_module(features, mode, *probe_inputs()).shape[1])
+    model = FeatureMLPPolicy(features, n_features, feature_mode=mode, hidden=config.hidden,
+                             seed=config.seed)
+    return model, mode, {"n_features": str(n_features), "hidden": str(config.hidden)}
+
+
+def _run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.ndarray],
+         config_dict: dict[str, Any], sections: dict[str, Any] | None,
+         progress: ProgressFn | None) -> dict[str, Any]:
+    """Build, fit and package one model; the body of both the local and the sandboxed run."""
+    start = time.perf_counter()
+    config = BCConfig.from_dict(config_dict)
+    model, mode, options = build_model(kind, config, code)
+    initial = named_params(model)
+    curve, best_batch = fit(model, arrays, config, progress)
+    learned = named_params(model)
+    artifact = PolicyArtifact(
+        kind=kind, weights=dict(model.state_dict()), code=code or "",
+        class_name={"structured": POLICY_CLASS, "feature_mlp": FEATURES_CLASS}.get(kind, ""),
+        call_mode=mode, sections=sections or {}, config=config.to_dict(), loss_curve=curve,
+        initial_params=initial, learned_params=learned, options=options,
+    )
+    return {
+        "kind": kind, "loss_curve": curve, "artifact": save_artifact(artifact),
+        "initial_params": initial, "learned_params": learned, "call_mode": mode,
+        "best_batch": best_batch, "seconds": time.perf_counter() - start,
+    }
+
+
+def _sandboxed_run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.ndarray],
+                   config_dict: dict[str, Any], sections: dict[str, Any] | None,
+                   every: int) -> dict[str, Any]:
+    def send(batch: int, loss: float) -> None:
+        if batch % every == 0 or batch == config_dict["n_batches"]:
+            report_progress((batch, loss))
+
+    return _run(kind, code, arrays, config_dict, sections, send)
+
+
+def train(
+    kind: str,
+    demos: Sequence[Any] | tuple[np.ndarray, np.ndarray, np.ndarray],
+    config: BCConfig | None = None,
+    code: str | None = None,
+    progress: ProgressFn | None = None,
+    *,
+    sections: dict[str, Any] | None = None,
+    limits: SandboxLimits | None = None,
+    progress_every: int = 1,
+) -> TrainResult:
+    """Behaviour-clone a policy of `kind` on `demos` (Demonstrations or a tuple of arrays).
+
+    Structure kinds are validated here (raising `CodeRejected`) and trained in a sandbox child;
+    `progress(batch, loss)` runs in this process after every `progress_every` batches.
+    """
+    if kind not in KINDS:
+        raise TrainingError(f"kind must be one of {', '.join(KINDS)}, not {kind!r}.")
+    config = config or BCConfig()
+    arrays = stack_arrays(demos)
+    start = time.perf_counter()
+    if kind != "mlp":
+        if not code:
+            raise TrainingError(f"Training a {kind} policy needs its structure code.")
+        validate_code(code, POLICY_CLASS if kind == "structured" else FEATURES_CLASS)
+
+    def forward_progress(payload: Any) -> None:
+        if progress is not None:
+            progress(int(payload[0]), float(payload[1]))
+
+    # The MLP runs in a sandbox child too: it gets one torch thread there (two threads on a
+    # shared two-core machine made it 20x slower) and the same code path as a structure.
+    raw = run_sandboxed(
+        _sandboxed_run, kind, code if kind != "mlp" else None, arrays, config.to_dict(),
+        sections, max(1, progress_every), limits=limits, progress=forward_progress,
+    )
+    notes = []
+    if raw["call_mode"] == "loop":
+        notes.append("The structure only works one sample at a time and could not be "
+                     "vectorised; training it is slow.")
+    return TrainResult(
+        kind=kind, loss_curve=raw["loss_curve"], artifact=raw["artifact"],
+        initial_params=raw["initial_params"], learned_params=raw["learned_params"],
+        seconds=time.perf_counter() - start, call_mode=raw["call_mode"],
+        best_batch=raw["best_batch"], notes=notes,
+    )

@@ -1,0 +1,18 @@
+"""The training bench runs and reports every figure it promises."""
+
+from __future__ import annotations
+
+import pytest
+
+from interpretrt.bench.train import run_train_bench
+
+pytestmark = pytest.mark.slow  # four full 800-batch trainings
+
+
+def test_bench_reports_its_figures(warm_sandbox: float) -> None:
+    figures = run_train_bench(naive_batches=1, samples=2000, include_offline=False)
+    for key in ("structured_s", "mlp_s", "naive_s", "speedup"):
+        assert figures[key] > 0, key
+    assert figures["offline_restructure_s"] is None
+    assert figures["speedup"] == pytest.approx(figures["naive_s"] / figures["structured_s"])
+    assert figures["naive_s"] == pytest.approx(figures["naive_measured_s"] * 800)

@@ -1,0 +1,67 @@
+"""The strategy summary: learned constants filled in, sign flips reported in plain words."""
+
+from __future__ import annotations
+
+from interpretrt.policy.summary import find_sign_flips, intended_signs, summarize
+
+CONNECTIONS = """
+ * raw_steer (B,)
+    - depends on mean_tile_x (positively correlated), mean_tile_theta (negatively correlated)
+    - computed as w_x * mean_tile_x + w_theta * mean_tile_theta + w_head * current_heading
+    - no bias (zero inputs -> zero steer)
+    - w_head negative (-0.2)
+ * damping (B,)
+    - w_damp initialized negative (-0.3)
+"""
+
+
+def test_placeholders_are_filled() -> None:
+    summary = summarize(
+        "A desired speed of {{v_corner|speed}} near sharp corners and {{v_straight|speed}} "
+        "otherwise; steering gain {{w_x}} ({{w_x|raw}}).",
+        {"v_corner": 0.312, "v_straight": [0.776], "w_x": 0.4567},
+    )
+    assert summary.text == ("A desired speed of 31 near sharp corners and 78 otherwise; "
+                            "steering gain 0.46 (0.46).")
+    assert summary.notes == [] and summary.constants["v_straight"] == 0.776
+
+
+def test_unknown_names_and_filters_are_noted() -> None:
+    summary = summarize("{{nothing}} and {{w|loud}}", {"w": 1.0})
+    assert summary.text == "nothing(?) and 1.00"
+    assert len(summary.notes) == 2
+
+
+def test_without_placeholders_a_constants_list_is_appended() -> None:
+    summary = summarize("It keeps to the middle.", {"w_x": 0.5, "target_speed": 0.62,
+                                                    "gains": [[0.1, 0.2]]})
+    assert summary.text.startswith("It keeps to the middle.\n\nLearned constants:")
+    assert "  - target_speed = 0.62 (speed 62)" in summary.text
+    assert "  - gains = [0.10, 0.20]" in summary.text
+
+
+def test_intents_from_connections() -> None:
+    intents = intended_signs(CONNECTIONS, ["w_x", "w_theta", "w_head", "w_damp", "other"])
+    assert {name: sign for name, (sign, _) in intents.items()} == {
+        "w_x": 1, "w_theta": -1, "w_head": -1, "w_damp": -1}
+
+
+def test_a_flipped_weight_is_reported_in_plain_words() -> None:
+    learned = {"w_x": 0.4, "w_theta": -0.1, "w_head": -0.2, "w_damp": 0.12}
+    flips = find_sign_flips(learned, CONNECTIONS)
+    assert [flip.name for flip in flips] == ["w_damp"]
+    message = flips[0].message
+    assert "`w_damp` was meant to be negative" in message and "+0.12" in message
+    assert "wobble" in message
+
+
+def test_without_intent_the_starting_sign_is_the_intent() -> None:
+    flips = find_sign_flips({"k": -0.3, "j": 0.2, "tiny": -0.0001}, "",
+                            {"k": 0.5, "j": 0.1, "tiny": 0.2})
+    assert [flip.name for flip in flips] == ["k"]
+    assert "it started at +0.50" in flips[0].message
+
+
+def test_summary_carries_the_flips() -> None:
+    summary = summarize("Steers.", {"w_x": -0.2}, CONNECTIONS)
+    assert [flip.name for flip in summary.sign_flips] == ["w_x"]

@@ -1,0 +1,106 @@
+"""Behaviour cloning: the paper's recipe, deterministic, fast, in the sandbox."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from interpretrt.policy.artifact import load_artifact
+from interpretrt.policy.errors import CodeRejected, TrainingError
+from interpretrt.policy.sandbox import run_sandboxed
+from interpretrt.policy.training import BCConfig, train
+from tests.policy import tasks
+from tests.policy.data import synthetic_arrays
+from tests.policy.sample_code import FEATURES, LANE_KEEPER, UNBATCHED
+
+SMALL = BCConfig(n_batches=200)
+
+
+def test_structured_training_decreases_loss_and_reports_progress(warm_sandbox: float) -> None:
+    seen: list[tuple[int, float]] = []
+    result = train("structured", synthetic_arrays(), code=LANE_KEEPER,
+                   progress=lambda b, loss: seen.append((b, loss)))
+    assert len(result.loss_curve) == 800 and [b for b, _ in seen] == list(range(1, 801))
+    assert np.mean(result.loss_curve[-50:]) < 0.5 * np.mean(result.loss_curve[:10])
+    assert result.initial_params["w_x"] == 0.5
+    assert result.learned_params["w_x"] != result.initial_params["w_x"]
+    artifact = load_artifact(result.artifact)
+    assert artifact.kind == "structured" and artifact.code == LANE_KEEPER
+    assert artifact.loss_curve == result.loss_curve and artifact.config["lr"] == 1e-3
+
+
+def test_training_is_deterministic(warm_sandbox: float) -> None:
+    data = synthetic_arrays()
+    first = train("structured", data, SMALL, code=LANE_KEEPER)
+    second = train("structured", data, SMALL, code=LANE_KEEPER)
+    assert first.loss_curve == second.loss_curve
+    assert first.learned_params == second.learned_params
+    other = train("structured", data, BCConfig(n_batches=200, seed=1), code=LANE_KEEPER)
+    assert other.loss_curve != first.loss_curve
+
+
+def test_mlp_training(warm_sandbox: float) -> None:
+    data = synthetic_arrays()
+    result = train("mlp", data, SMALL)
+    again = train("mlp", data, SMALL)
+    assert result.loss_curve == again.loss_curve
+    assert result.loss_curve[-1] < result.loss_curve[0]
+    artifact = load_artifact(result.artifact)
+    assert artifact.weights["net.0.weight"].shape == (80, 58)
+    wide = load_artifact(train("mlp", data, BCConfig(n_batches=5, mlp_inputs="all63")).artifact)
+    assert wide.weights["net.0.weight"].shape == (80, 63)
+
+
+def test_unbatched_structure_trains_under_vmap(warm_sandbox: float) -> None:
+    result = train("structured", synthetic_arrays(n=1000), SMALL, code=UNBATCHED)
+    assert result.call_mode == "vmap"
+    assert result.loss_curve[-1] < result.loss_curve[0]
+
+
+def test_feature_mlp_trains(warm_sandbox: float) -> None:
+    result = train("feature_mlp", synthetic_arrays(n=1000), SMALL, code=FEATURES)
+    artifact = load_artifact(result.artifact)
+    assert artifact.kind == "feature_mlp" and artifact.options["n_features"] == "4"
+    assert result.loss_curve[-1] < result.loss_curve[0]
+
+
+def test_options_beyond_the_paper_run(warm_sandbox: float) -> None:
+    data = synthetic_arrays()
+    best = train("structured", data, BCConfig(n_batches=200, keep_best=True), code=LANE_KEEPER)
+    assert best.best_batch is not None and 50 <= best.best_batch <= 200
+    scaled = train("structured", data, BCConfig(n_batches=50, step_scale="init"),
+                   code=LANE_KEEPER)
+    assert len(scaled.loss_curve) == 50
+
+
+def test_trained_artifact_acts_in_a_sandbox(warm_sandbox: float) -> None:
+    tiles, indicators, _ = synthetic_arrays(n=5)
+    result = train("structured", synthetic_arrays(), SMALL, code=LANE_KEEPER)
+    actions = run_sandboxed(tasks.act_with_artifact, result.artifact, tiles, indicators)
+    assert actions.shape == (5, 3) and actions.dtype == np.float32
+    assert np.all(actions[:, 1:] >= 0) and np.all(np.abs(actions[:, 0]) <= 1)
+
+
+def test_demonstration_objects_are_accepted(warm_sandbox: float) -> None:
+    demonstration = pytest.importorskip("interpretrt.demonstration")
+    from interpretrt.carracing.start import NOMINAL_START
+
+    tiles, indicators, actions = synthetic_arrays(n=300)
+    demos = [demonstration.Demonstration(track_seed=1, start=NOMINAL_START, tiles=tiles,
+                                         indicators=indicators, actions=actions, source="human")]
+    assert len(train("mlp", demos, BCConfig(n_batches=3)).loss_curve) == 3
+
+
+def test_bad_inputs_are_refused_with_reasons() -> None:
+    with pytest.raises(TrainingError, match="no demonstrations"):
+        train("mlp", [])
+    with pytest.raises(TrainingError, match="kind"):
+        train("tree", synthetic_arrays(n=10))
+    with pytest.raises(CodeRejected, match="`os`"):
+        train("structured", synthetic_arrays(n=10), code="import os\n" + LANE_KEEPER)
+    tiles, indicators, actions = synthetic_arrays(n=10)
+    actions[0, 0] = np.nan
+    with pytest.raises(TrainingError, match="NaN"):
+        train("mlp", (tiles, indicators, actions))
+    with pytest.raises(TrainingError, match="lr"):
+        BCConfig(lr=0)
