@@ -1,0 +1,35 @@
+# The simulator service: live driving (WebSocket), track geometry, rollouts and evaluation.
+# Build from the repository root so that the shared library is in the context:
+#   docker build -f services/simulator/Dockerfile -t interpretrt-simulator .
+FROM python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    PIP_NO_CACHE_DIR=1 \
+    INTERPRET_SIMULATOR_HOST=0.0.0.0 \
+    INTERPRET_SIMULATOR_PORT=8010 \
+    INTERPRET_SIMULATOR_DEMONSTRATIONS_DIR=/data/demonstrations
+
+# Box2D ships wheels for CPython 3.11; swig and a compiler are here for platforms where it does not.
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends swig build-essential curl \
+    && rm -rf /var/lib/apt/lists/*
+
+WORKDIR /app
+COPY pyproject.toml constraints.txt README.md ./
+COPY shared ./shared
+COPY services ./services
+COPY prompts ./prompts
+# The constraints file pins torch; pass PyTorch's CPU wheel index as a build argument
+# (--build-arg PIP_EXTRA_INDEX_URL=...) to keep the multi-GB CUDA build out of the image.
+ARG PIP_EXTRA_INDEX_URL=""
+RUN PIP_EXTRA_INDEX_URL="${PIP_EXTRA_INDEX_URL}" pip install -c constraints.txt .
+
+RUN useradd --create-home simulator && mkdir -p /data/demonstrations \
+    && chown simulator /data/demonstrations
+USER simulator
+VOLUME /data/demonstrations
+EXPOSE 8010
+HEALTHCHECK --interval=10s --timeout=3s --start-period=20s --retries=3 \
+    CMD curl -fsS "http://127.0.0.1:${INTERPRET_SIMULATOR_PORT}/health" || exit 1
+CMD ["python", "-m", "interpretrt.simulator"]

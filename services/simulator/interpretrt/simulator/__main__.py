@@ -1,0 +1,19 @@
+"""`python -m interpretrt.simulator`: serve the simulator with uvicorn (host, port: settings)."""
+
+from __future__ import annotations
+
+
+def main() -> None:
+    import uvicorn
+
+    from interpretrt.simulator.app import create_app
+    from interpretrt.simulator.settings import SimulatorSettings
+
+    settings = SimulatorSettings()
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
+                log_level=settings.log_level)
+
+
+# The guard matters: evaluation workers are spawned, and spawn re-imports the main module.
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,176 @@
+"""The simulator service's FastAPI application: `create_app(settings=None, sink=None)`.
+
+Routes: `/health`; `WS /v1/drive` (live driving, see `protocol.py`); `GET /v1/tracks/{seed}`;
+`POST /v1/rollouts`; `POST /v1/evaluations`; `GET /v1/demonstrations/{id}`;
+`GET /v1/sessions/{id}`. A request the simulator cannot serve gets a 422 whose `detail` names the
+field, in FastAPI's own validation-error shape, so clients read one format.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from typing import Annotated, Any
+
+from fastapi import Depends, FastAPI, HTTPException, Path, Request, WebSocket
+from fastapi.responses import Response
+
+from interpretrt.carracing.rollout import PolicyOutputError, rollout
+from interpretrt.carracing.start import StartConfig
+from interpretrt.carracing.suite import evaluate, evaluate_artifact, results_table, summarise
+from interpretrt.carracing.suite_conditions import TRACK_SEED_LIMIT, suite_runs
+from interpretrt.simulator.live import drive
+from interpretrt.simulator.policies import (
+    UnknownTeacher,
+    artifacts_supported,
+    rollout_artifact,
+    teacher_policy,
+)
+from interpretrt.simulator.protocol import PROTOCOL_VERSION
+from interpretrt.simulator.schemas import EvaluationRequest, PolicySpec, RolloutRequest
+from interpretrt.simulator.session import SessionRegistry
+from interpretrt.simulator.settings import SimulatorSettings
+from interpretrt.simulator.sinks import DemonstrationSink, DirectorySink, UnknownDemonstration
+from interpretrt.simulator.tracks import track_geometry_of
+
+
+def unprocessable(field: tuple[str, ...], message: str) -> HTTPException:
+    """A 422 in the shape of FastAPI's validation errors, naming `field`."""
+    return HTTPException(
+        status_code=422, detail=[{"loc": list(field), "msg": message, "type": "value_error"}]
+    )
+
+
+def _settings(request: Request) -> SimulatorSettings:
+    return request.app.state.settings
+
+
+def _sink(request: Request) -> DemonstrationSink:
+    return request.app.state.sink
+
+
+SettingsDep = Annotated[SimulatorSettings, Depends(_settings)]
+SinkDep = Annotated[DemonstrationSink, Depends(_sink)]
+TrackSeed = Annotated[int, Path(ge=0, le=TRACK_SEED_LIMIT, description="The track's seed.")]
+
+
+def create_app(
+    settings: SimulatorSettings | None = None, sink: DemonstrationSink | None = None
+) -> FastAPI:
+    """The application; `sink` defaults to a `DirectorySink` on the settings' folder."""
+    settings = settings or SimulatorSettings()
+    app = FastAPI(title="InterPReT simulator", version="1")
+    app.state.settings = settings
+    app.state.sink = sink or DirectorySink(settings.demonstrations_dir)
+    app.state.sessions = SessionRegistry()
+
+    @app.get("/health")
+    def health() -> dict[str, Any]:
+        return {"status": "ok", "protocol": PROTOCOL_VERSION, "artifacts": artifacts_supported()}
+
+    @app.websocket("/v1/drive")
+    async def drive_socket(websocket: WebSocket) -> None:
+        await drive(websocket, app.state.sessions, app.state.sink)
+
+    @app.get("/v1/tracks/{seed}")
+    def track(seed: TrackSeed) -> dict[str, Any]:
+        return track_geometry_of(seed)
+
+    @app.get("/v1/sessions/{session_id}")
+    def session(session_id: str) -> dict[str, Any]:
+        record = app.state.sessions.get(session_id)
+        if record is None:
+            raise HTTPException(404, f"no session {session_id!r} (sessions are kept in memory)")
+        return record.to_dict()
+
+    @app.get("/v1/demonstrations/{demonstration_id}")
+    def demonstration(demonstration_id: str, sink: SinkDep) -> Response:
+        try:
+            data = sink.load(demonstration_id)
+        except UnknownDemonstration:
+            raise HTTPException(404, f"no demonstration {demonstration_id!r}") from None
+        return Response(data, media_type="application/octet-stream", headers={
+            "Content-Disposition": f'attachment; filename="{demonstration_id}.npz"'})
+
+    @app.post("/v1/rollouts")
+    def make_rollout(body: RolloutRequest) -> dict[str, Any]:
+        return _rollout(body)
+
+    @app.post("/v1/evaluations")
+    def make_evaluation(body: EvaluationRequest, settings: SettingsDep) -> dict[str, Any]:
+        return _evaluation(body, settings.evaluation_processes)
+
+    return app
+
+
+def _rollout(body: RolloutRequest) -> dict[str, Any]:
+    start = body.start_config()
+    check_start_fits(body.track_seed, start, ("body", "start"))
+    try:
+        if body.policy.teacher is not None:
+            policy = _teacher(body.policy)
+            return rollout(policy, body.track_seed, start, body.noise, body.max_steps,
+                           noise_seed=body.noise_seed).to_dict()
+        _require_artifacts()
+        from interpretrt.policy.sandbox import run_sandboxed
+
+        return run_sandboxed(rollout_artifact, body.policy.artifact_bytes(), body.track_seed,
+                             start.to_dict(), body.noise, body.noise_seed, body.max_steps)
+    except PolicyOutputError as error:
+        raise unprocessable(("body", "policy"), str(error)) from error
+    except Exception as error:
+        _reraise_policy_error(error)
+        raise
+
+
+def check_start_fits(track_seed: int, start: StartConfig, field: tuple[str, ...]) -> None:
+    """Refuse a start the track cannot host (a tile past its end) before any work starts."""
+    try:
+        start.tile_index(int(track_geometry_of(track_seed)["n_tiles"]))
+    except ValueError as error:
+        raise unprocessable(field, str(error)) from error
+
+
+def _evaluation(body: EvaluationRequest, processes: int) -> dict[str, Any]:
+    runs = suite_runs(body.train_seed, body.profile)
+    began = time.perf_counter()
+    try:
+        if body.policy.teacher is not None:
+            _teacher(body.policy)
+            factory = functools.partial(teacher_policy, body.policy.teacher)
+            results = evaluate(factory, runs, processes=processes)
+        else:
+            _require_artifacts()
+            results = evaluate_artifact(body.policy.artifact_bytes(), runs, processes=processes)
+    except PolicyOutputError as error:
+        raise unprocessable(("body", "policy"), str(error)) from error
+    except Exception as error:
+        _reraise_policy_error(error)
+        raise
+    return {"train_seed": body.train_seed, "profile": body.profile,
+            "seconds": round(time.perf_counter() - began, 3),
+            "runs": results_table(results), "summary": summarise(results)}
+
+
+def _teacher(spec: PolicySpec) -> Any:
+    assert spec.teacher is not None
+    try:
+        return teacher_policy(spec.teacher)
+    except UnknownTeacher as error:
+        raise unprocessable(("body", "policy", "teacher"), str(error)) from error
+
+
+def _require_artifacts() -> None:
+    if not artifacts_supported():
+        raise unprocessable(("body", "policy", "artifact"),
+                            "this installation cannot load policy artefacts; send a teacher")
+
+
+def _reraise_policy_error(error: Exception) -> None:
+    """The policy package's own errors (bad artefact, sandbox limits) are the request's fault."""
+    try:
+        from interpretrt.policy.errors import PolicyError
+    except ImportError:
+        return
+    if isinstance(error, PolicyError):
+        raise unprocessable(("body", "policy"), str(error)) from error

@@ -1,0 +1,63 @@
+"""The live-driving WebSocket endpoint: moves protocol messages between a client and its session.
+
+A message the session refuses gets an `error` reply and the session goes on. A connection that
+drops mid-drive still saves what it recorded, so a browser tab closed by accident loses nothing.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from fastapi import WebSocket, WebSocketDisconnect
+
+from interpretrt.simulator.protocol import (
+    ProtocolError,
+    parse_action,
+    parse_message,
+    parse_open,
+    parse_start,
+)
+from interpretrt.simulator.session import DrivingSession, SessionRegistry
+from interpretrt.simulator.sinks import DemonstrationSink
+
+log = logging.getLogger(__name__)
+
+
+async def drive(websocket: WebSocket, registry: SessionRegistry, sink: DemonstrationSink) -> None:
+    """Serve one connection until the client stops or goes away."""
+    await websocket.accept()
+    session = DrivingSession(registry.new(), sink)
+    try:
+        while True:
+            text = await websocket.receive_text()
+            replies, finished = _handle(session, text)
+            for reply in replies:
+                await websocket.send_json(reply)
+            if finished:
+                await websocket.close()
+                return
+    except WebSocketDisconnect:
+        saved = session.save_recording()
+        if saved is not None:
+            log.info("session %s disconnected; kept demonstration %s (%d steps)",
+                     session.record.session_id, saved["demonstration"], saved["steps"])
+    finally:
+        session.close()
+
+
+def _handle(session: DrivingSession, text: str) -> tuple[list[dict[str, Any]], bool]:
+    """The replies to one message, and whether the session is over."""
+    try:
+        message = parse_message(text)
+        kind = message["type"]
+        if kind == "open":
+            return [session.open(parse_open(message))], False
+        if kind == "action":
+            return [session.act(parse_action(message))], False
+        if kind == "reset":
+            start = parse_start(message["start"]) if message.get("start") is not None else None
+            return session.reset(start, discard=bool(message.get("discard", False))), False
+        return [session.stop()], True
+    except ProtocolError as error:
+        return [error.to_message()], False
