@@ -17,13 +17,14 @@ RUN apt-get update \
 
 WORKDIR /app
 COPY pyproject.toml constraints.txt README.md ./
+# torch first, the CPU build from PyTorch's own index at the pinned version (rollouts of
+# structured policies run torch in the sandbox): the install below then finds it satisfied and
+# never pulls the multi-GB CUDA build.
+RUN pip install -c constraints.txt torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu
 COPY shared ./shared
 COPY services ./services
 COPY prompts ./prompts
-# The constraints file pins torch; pass PyTorch's CPU wheel index as a build argument
-# (--build-arg PIP_EXTRA_INDEX_URL=...) to keep the multi-GB CUDA build out of the image.
-ARG PIP_EXTRA_INDEX_URL=""
-RUN PIP_EXTRA_INDEX_URL="${PIP_EXTRA_INDEX_URL}" pip install -c constraints.txt .
+RUN pip install -c constraints.txt .
 
 RUN useradd --create-home simulator && mkdir -p /data/demonstrations \
     && chown simulator /data/demonstrations

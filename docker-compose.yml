@@ -1,0 +1,245 @@
+# InterPReT as containers: `cp deploy/.env.example .env`, set the secrets, `docker compose up`.
+# Public: the gateway on ${INTERPRET_GATEWAY_PUBLISH_PORT:-8000}; Flower (queues) on 5555.
+# Everything else talks on the compose network only. See docs/deployment.md.
+
+x-worker-env: &worker-env
+  INTERPRET_JOBS_REDIS_URL: redis://redis:6379/0
+  # A deployment has its own Redis: no key prefix, so Flower sees the queues as they are.
+  INTERPRET_JOBS_KEY_PREFIX: ""
+  INTERPRET_JOBS_STORE_URL: http://store:8001
+  INTERPRET_JOBS_STORE_TOKEN: ${INTERPRET_STORE_TOKEN:?set INTERPRET_STORE_TOKEN in .env}
+  INTERPRET_JOBS_VISIBILITY_TIMEOUT_S: ${INTERPRET_JOBS_VISIBILITY_TIMEOUT_S:-7200}
+  INTERPRET_JOBS_LEASE_S: ${INTERPRET_JOBS_LEASE_S:-120}
+  INTERPRET_JOBS_QUEUED_GRACE_S: ${INTERPRET_JOBS_QUEUED_GRACE_S:-30}
+  INTERPRET_JOBS_MAX_ATTEMPTS: ${INTERPRET_JOBS_MAX_ATTEMPTS:-5}
+  INTERPRET_STORE_URL: http://store:8001
+  INTERPRET_STORE_TOKEN: ${INTERPRET_STORE_TOKEN:?set INTERPRET_STORE_TOKEN in .env}
+  INTERPRET_SANDBOX_CPU_SECONDS: ${INTERPRET_SANDBOX_CPU_SECONDS:-600}
+  INTERPRET_SANDBOX_WALL_SECONDS: ${INTERPRET_SANDBOX_WALL_SECONDS:-900}
+  INTERPRET_SANDBOX_MEMORY_MB: ${INTERPRET_SANDBOX_MEMORY_MB:-2048}
+
+x-worker-depends: &worker-depends
+  redis:
+    condition: service_healthy
+  store:
+    condition: service_healthy
+
+services:
+  redis:
+    image: redis:7.2-alpine
+    # Append-only keeps queued messages over a restart; if they are lost anyway, the reconciler
+    # sends the store's queued jobs again.
+    command: ["redis-server", "--appendonly", "yes"]
+    volumes:
+      - redis-data:/data
+    healthcheck:
+      test: ["CMD", "redis-cli", "ping"]
+      interval: 5s
+      timeout: 3s
+      retries: 10
+    restart: unless-stopped
+
+  postgres:
+    image: postgres:16-alpine
+    environment:
+      POSTGRES_USER: ${POSTGRES_USER:-interpret}
+      POSTGRES_PASSWORD: ${POSTGRES_PASSWORD:?set POSTGRES_PASSWORD in .env}
+      POSTGRES_DB: ${POSTGRES_DB:-interpret}
+    volumes:
+      - postgres-data:/var/lib/postgresql/data
+    healthcheck:
+      test: ["CMD-SHELL", "pg_isready -U \"$${POSTGRES_USER}\" -d \"$${POSTGRES_DB}\""]
+      interval: 5s
+      timeout: 3s
+      retries: 20
+    restart: unless-stopped
+
+  store:
+    build:
+      context: .
+      dockerfile: services/store/Dockerfile
+    image: interpretrt-store
+    environment:
+      INTERPRET_STORE_ENVIRONMENT: production
+      INTERPRET_DATABASE_URL: postgresql+psycopg://${POSTGRES_USER:-interpret}:${POSTGRES_PASSWORD:?set POSTGRES_PASSWORD in .env}@postgres:5432/${POSTGRES_DB:-interpret}
+      INTERPRET_STORE_HOST: 0.0.0.0
+      INTERPRET_STORE_PORT: "8001"
+      INTERPRET_STORE_TOKEN: ${INTERPRET_STORE_TOKEN:?set INTERPRET_STORE_TOKEN in .env}
+    depends_on:
+      postgres:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8001/health', timeout=2)"]
+      interval: 10s
+      timeout: 5s
+      start_period: 30s
+      retries: 5
+    restart: unless-stopped
+
+  simulator:
+    build:
+      context: .
+      dockerfile: services/simulator/Dockerfile
+    image: interpretrt-simulator
+    environment:
+      INTERPRET_SIMULATOR_HOST: 0.0.0.0
+      INTERPRET_SIMULATOR_PORT: "8010"
+      INTERPRET_SIMULATOR_DEMONSTRATIONS_DIR: /data/demonstrations
+      INTERPRET_SIMULATOR_EVALUATION_PROCESSES: ${INTERPRET_SIMULATOR_EVALUATION_PROCESSES:-2}
+      INTERPRET_STORE_URL: http://store:8001
+      INTERPRET_STORE_TOKEN: ${INTERPRET_STORE_TOKEN:?set INTERPRET_STORE_TOKEN in .env}
+    volumes:
+      - demonstrations:/data/demonstrations
+    depends_on:
+      store:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8010/health', timeout=2)"]
+      interval: 10s
+      timeout: 5s
+      start_period: 30s
+      retries: 5
+    restart: unless-stopped
+
+  gateway:
+    build:
+      context: .
+      dockerfile: services/gateway/Dockerfile
+    image: interpretrt-gateway
+    environment:
+      <<: *worker-env
+      INTERPRET_GATEWAY_ENVIRONMENT: production
+      INTERPRET_GATEWAY_HOST: 0.0.0.0
+      INTERPRET_GATEWAY_PORT: "8000"
+      INTERPRET_GATEWAY_EXPERIMENTER_KEY: ${INTERPRET_GATEWAY_EXPERIMENTER_KEY:?set INTERPRET_GATEWAY_EXPERIMENTER_KEY in .env}
+      INTERPRET_GATEWAY_STORE_URL: http://store:8001
+      INTERPRET_GATEWAY_STORE_TOKEN: ${INTERPRET_STORE_TOKEN:?set INTERPRET_STORE_TOKEN in .env}
+      INTERPRET_GATEWAY_SIMULATOR_URL: http://simulator:8010
+      INTERPRET_GATEWAY_REDIS_URL: redis://redis:6379/0
+    ports:
+      - "${INTERPRET_GATEWAY_PUBLISH_PORT:-8000}:8000"
+    depends_on:
+      redis:
+        condition: service_healthy
+      store:
+        condition: service_healthy
+      simulator:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=2)"]
+      interval: 10s
+      timeout: 5s
+      start_period: 30s
+      retries: 5
+    restart: unless-stopped
+
+  restructurer:
+    build:
+      context: .
+      dockerfile: services/restructurer/Dockerfile
+    image: interpretrt-restructurer
+    environment:
+      <<: *worker-env
+      INTERPRET_WORKER_QUEUE: restructure
+      INTERPRET_WORKER_NODE: restructure
+      INTERPRET_LLM_PROVIDER: ${INTERPRET_LLM_PROVIDER:-offline}
+      INTERPRET_LLM_BASE_URL: ${INTERPRET_LLM_BASE_URL:-https://api.openai.com/v1}
+      INTERPRET_LLM_MODEL: ${INTERPRET_LLM_MODEL:-gpt-5-mini}
+      INTERPRET_LLM_API_KEY: ${INTERPRET_LLM_API_KEY:-}
+      INTERPRET_LLM_CACHE_DIR: /data/restructurer
+    volumes:
+      - restructurer-cache:/data/restructurer
+    depends_on: *worker-depends
+    healthcheck:
+      # A solo-pool worker does not answer a broker ping while it runs a job: check that it can
+      # reach its broker and store instead (the container exits if the worker process does).
+      test: ["CMD", "python", "-m", "interpretrt.jobs.healthcheck"]
+      interval: 30s
+      timeout: 10s
+      start_period: 60s
+      retries: 3
+    restart: unless-stopped
+
+  trainer:
+    build:
+      context: .
+      dockerfile: services/trainer/Dockerfile
+    image: interpretrt-trainer
+    environment:
+      <<: *worker-env
+      INTERPRET_WORKER_QUEUE: train
+      INTERPRET_WORKER_NODE: train
+    depends_on: *worker-depends
+    deploy:
+      replicas: ${INTERPRET_TRAINER_REPLICAS:-2}
+    healthcheck:
+      # A solo-pool worker does not answer a broker ping while it runs a job: check that it can
+      # reach its broker and store instead (the container exits if the worker process does).
+      test: ["CMD", "python", "-m", "interpretrt.jobs.healthcheck"]
+      interval: 30s
+      timeout: 10s
+      start_period: 60s
+      retries: 3
+    restart: unless-stopped
+
+  evaluator:
+    image: interpretrt-trainer
+    build:
+      context: .
+      dockerfile: services/trainer/Dockerfile
+    environment:
+      <<: *worker-env
+      INTERPRET_WORKER_QUEUE: evaluate
+      INTERPRET_WORKER_NODE: evaluate
+    depends_on: *worker-depends
+    healthcheck:
+      # A solo-pool worker does not answer a broker ping while it runs a job: check that it can
+      # reach its broker and store instead (the container exits if the worker process does).
+      test: ["CMD", "python", "-m", "interpretrt.jobs.healthcheck"]
+      interval: 30s
+      timeout: 10s
+      start_period: 60s
+      retries: 3
+    restart: unless-stopped
+
+  reconciler:
+    image: interpretrt-trainer
+    build:
+      context: .
+      dockerfile: services/trainer/Dockerfile
+    command: ["python", "-m", "interpretrt.jobs.reconciler"]
+    environment:
+      <<: *worker-env
+      INTERPRET_JOBS_RECONCILE_INTERVAL_S: ${INTERPRET_JOBS_RECONCILE_INTERVAL_S:-10}
+      INTERPRET_JOBS_HEARTBEAT_FILE: /tmp/reconciler-heartbeat
+    depends_on: *worker-depends
+    healthcheck:
+      # Healthy while a pass finished within the last minute.
+      test: ["CMD", "python", "-c", "import os, sys, time; sys.exit(time.time() - os.path.getmtime('/tmp/reconciler-heartbeat') > 60)"]
+      interval: 15s
+      timeout: 5s
+      start_period: 30s
+      retries: 3
+    restart: unless-stopped
+
+  flower:
+    image: mher/flower:2.0
+    command: ["celery", "--broker=redis://redis:6379/0", "flower", "--port=5555"]
+    ports:
+      - "${INTERPRET_FLOWER_PUBLISH_PORT:-5555}:5555"
+    depends_on:
+      redis:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:5555/healthcheck', timeout=2)"]
+      interval: 15s
+      timeout: 5s
+      start_period: 20s
+      retries: 3
+    restart: unless-stopped
+
+volumes:
+  redis-data:
+  postgres-data:
+  demonstrations:
+  restructurer-cache:

@@ -1,0 +1,35 @@
+# The restructure worker: a Celery worker on the `restructure` queue (prompts -> LLM or the
+# offline restructurer -> parsed, validated, sandboxed structure).
+# Build from the repository root so that the shared library is in the context:
+#   docker build -f services/restructurer/Dockerfile -t interpretrt-restructurer .
+FROM python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    PIP_NO_CACHE_DIR=1
+
+# Box2D has wheels for CPython 3.11 on x86-64; swig and a compiler cover the other platforms.
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends swig build-essential \
+    && rm -rf /var/lib/apt/lists/*
+
+WORKDIR /app
+# torch first, the CPU build from PyTorch's own index and at the pinned version: the project's
+# install below then finds it satisfied and never pulls the multi-GB CUDA build.
+COPY pyproject.toml constraints.txt README.md ./
+RUN pip install -c constraints.txt torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu
+COPY shared ./shared
+COPY services ./services
+COPY prompts ./prompts
+RUN pip install -c constraints.txt -e .
+
+# The result cache of the restructurer (an unchanged prompt is not sent to the LLM twice).
+ENV INTERPRET_LLM_CACHE_DIR=/data/restructurer
+RUN useradd --create-home worker && mkdir -p /data/restructurer && chown worker /data/restructurer
+USER worker
+VOLUME /data/restructurer
+# A worker has no HTTP port, and a solo-pool worker does not answer a broker ping while it runs a
+# job: the healthcheck checks that it reaches its broker and the store.
+HEALTHCHECK --interval=30s --timeout=10s --start-period=60s --retries=3 \
+    CMD python -m interpretrt.jobs.healthcheck || exit 1
+CMD ["sh", "-c", "exec celery -A interpretrt.jobs.app:celery_app worker -Q \"${INTERPRET_WORKER_QUEUE:-restructure}\" -n \"${INTERPRET_WORKER_NODE:-restructure}@%h\" --pool solo --loglevel INFO --without-gossip --without-mingle"]

@@ -1,0 +1,34 @@
+"""The Celery tasks of the training worker: `interpret.train` and `interpret.evaluate`.
+
+Each task only names a job; `run_stage` claims it in the store, runs the stage, and moves a
+train-and-test chain on. The `evaluate` queue runs both the test drive of a train-and-test
+(child jobs of kind `rollout`) and whole evaluation-suite jobs (kind `evaluate`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from interpretrt.jobs import queues
+from interpretrt.jobs.app import celery_app
+from interpretrt.jobs.context import worker_context
+from interpretrt.jobs.stages import StageRun, run_stage
+from interpretrt.trainer.evaluation_stage import evaluate_stage
+from interpretrt.trainer.testing_stage import run_test_drive
+from interpretrt.trainer.training_stage import train_stage
+
+
+@celery_app.task(name=queues.TASK_TRAIN)
+def train(job_id: str) -> dict[str, Any] | None:
+    """Train the policy of a train-and-test (or of a standalone train job)."""
+    return run_stage(worker_context(celery_app), job_id, train_stage)
+
+
+def _evaluate_or_test(run: StageRun) -> dict[str, Any]:
+    return evaluate_stage(run) if run.job.kind == queues.KIND_EVALUATE else run_test_drive(run)
+
+
+@celery_app.task(name=queues.TASK_EVALUATE)
+def evaluate(job_id: str) -> dict[str, Any] | None:
+    """Test-drive a freshly trained policy, or run the evaluation suite on a stored one."""
+    return run_stage(worker_context(celery_app), job_id, _evaluate_or_test)

@@ -1,0 +1,107 @@
+"""The train stage: fit the agent's structure (or the baseline MLP) to the used demonstrations.
+
+Reads the demonstrations marked used and, for a structured agent, its current structure; trains
+with `interpretrt.policy.training.train` (which runs structure code only in the sandbox);
+stores the policy with its safetensors artefact, keyed by this job's id so a re-run after a
+crash finds it instead of storing a second one.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from interpretrt.demonstration import Demonstration, DemonstrationError
+from interpretrt.jobs.stages import StageFailed, StageRun
+from interpretrt.policy.errors import PolicyError, SandboxCrashed
+from interpretrt.store import schemas as s
+
+SECTIONS = ("variables", "description", "connections", "code")
+
+
+def _existing_policy(run: StageRun) -> s.Policy | None:
+    for policy in run.store.list_policies(run.participant_id):
+        if policy.job_id == run.job.id:
+            return policy
+    return None
+
+
+def _used_demonstrations(run: StageRun) -> tuple[list[int], list[Demonstration]]:
+    records = run.store.list_demonstrations(run.participant_id, used=True)
+    if not records:
+        raise StageFailed("no demonstrations are marked used: drive at least one demonstration "
+                          "(or mark one used) before training")
+    ids = [record.id for record in records]
+    try:
+        demos = [Demonstration.from_npz(run.store.demonstration_npz(i)) for i in ids]
+    except DemonstrationError as exc:
+        raise StageFailed(f"a used demonstration cannot be read: {exc}") from exc
+    return ids, demos
+
+
+def _structure(run: StageRun) -> dict[str, Any]:
+    agent = run.store.get_agent(run.participant_id)
+    if not agent.structure or not agent.structure.get("code"):
+        raise StageFailed("the agent has no structure to train yet: restructure it first")
+    return agent.structure
+
+
+def _progress_callback(run: StageRun, n_batches: int):  # type: ignore[no-untyped-def]
+    def on_progress(batch: int, loss: float) -> None:
+        run.report(batch / max(1, n_batches), message=f"batch {batch} of {n_batches}",
+                   batch=batch, loss=loss, force=batch == n_batches)
+    return on_progress
+
+
+def _config(run: StageRun) -> Any:
+    from interpretrt.policy.training import BCConfig
+
+    n_batches = run.payload.get("n_batches")
+    return BCConfig(n_batches=int(n_batches)) if n_batches else BCConfig()
+
+
+def train_stage(run: StageRun) -> dict[str, Any]:
+    """Train and store the policy; returns `{"policy_id", "final_loss", ...}`."""
+    from interpretrt.policy.training import train
+
+    existing = _existing_policy(run)
+    if existing is not None:
+        return {"policy_id": existing.id, "final_loss": (existing.loss_curve or [None])[-1]}
+    demo_ids, demos = _used_demonstrations(run)
+    kind = str(run.payload.get("policy_kind", "mlp"))
+    structure = _structure(run) if kind == "structured" else {}
+    config = _config(run)
+    run.report(0.0, message=f"training on {len(demos)} demonstrations")
+    sections = {name: structure.get(name, "") for name in SECTIONS} if structure else None
+    try:
+        result = train(kind, demos, config, code=structure.get("code"),
+                       progress=_progress_callback(run, int(config.n_batches)),
+                       sections=sections)
+    except PolicyError as exc:
+        if isinstance(exc, SandboxCrashed):
+            raise  # the child was killed from outside (out of memory?): worth another attempt
+        raise StageFailed(f"training failed: {exc}") from exc
+    loss_curve = [float(value) for value in result.loss_curve]
+    meta = s.PolicyCreate(
+        kind=kind, job_id=run.job.id, instructions=_instruction_refs(run),
+        demonstration_ids=demo_ids, variables=structure.get("variables", ""),
+        description=structure.get("description", ""),
+        connections=structure.get("connections", ""), code=structure.get("code", ""),
+        summary=_summary(structure, result), loss_curve=loss_curve)
+    policy = run.store.create_policy(run.participant_id, meta, result.artifact)
+    run.report(1.0, message="policy stored", force=True)
+    return {"policy_id": policy.id, "final_loss": loss_curve[-1] if loss_curve else None,
+            "train_seconds": float(result.seconds)}
+
+
+def _instruction_refs(run: StageRun) -> list[dict[str, Any]]:
+    """The instructions this chain trained with (as submitted), with their ids where known."""
+    texts = [str(text) for text in run.payload.get("instructions") or []]
+    if not texts:
+        return []
+    by_text = {item.text: item.id for item in run.store.list_instructions(run.participant_id)}
+    return [{"id": by_text[text], "text": text} for text in texts if text in by_text]
+
+
+def _summary(structure: dict[str, Any], result: Any) -> str:
+    """The strategy in English (structured agents); the baseline MLP has none."""
+    return str(structure.get("description", ""))

@@ -1,0 +1,184 @@
+"""The train-and-test chain: its plan, and moving a chain on to its next stage.
+
+A train-and-test is a parent job (kind `train_and_test`, the one the gateway shows) and one child
+job per stage, with ids `<parent>-<stage>`. Each child is claimed, run and completed by the
+worker of its queue; the parent holds the plan (`payload["stages"]`), the overall progress and
+the stage timings. `advance(...)` is idempotent: it looks at the children in plan order and
+creates-and-sends the first one that has not succeeded, completes the parent when all have, and
+fails it when one failed for good. Workers call it after every stage; the reconciler calls it for
+chains that look stuck.
+"""
+
+from __future__ import annotations
+
+import logging
+from datetime import UTC, datetime
+from typing import Any
+
+from interpretrt.jobs import queues
+from interpretrt.jobs.context import JobContext
+from interpretrt.store import schemas as s
+from interpretrt.store.errors import Conflict, NotFound
+
+log = logging.getLogger(__name__)
+
+#: The share of the parent's progress bar each stage fills, in plan order.
+STAGE_WEIGHTS = {"restructure": 0.10, "train": 0.75, "rollout": 0.13, "history": 0.02}
+#: The stages a child job of each kind runs (the evaluate child does the rollout and history).
+CHILD_KIND = {"restructure": "restructure", "train": "train", "test": "rollout"}
+TEST_STAGES = ("rollout", "history")
+
+
+def child_id(parent_id: str, step: str) -> str:
+    """The id of the child job running `step` (`restructure`, `train` or `test`)."""
+    return f"{parent_id}-{step}"
+
+
+def plan_steps(needs_restructure: bool) -> list[str]:
+    """The child steps of a chain: restructure (when needed), train, test."""
+    return (["restructure"] if needs_restructure else []) + ["train", "test"]
+
+
+def progress_stages(steps: list[str]) -> list[str]:
+    """The stage names the parent reports, in order (the test step reports two)."""
+    names: list[str] = []
+    for step in steps:
+        names.extend(TEST_STAGES if step == "test" else (step,))
+    return names
+
+
+def stage_span(steps: list[str], stage: str) -> tuple[float, float]:
+    """The part [start, end] of the parent's progress that `stage` fills."""
+    names = progress_stages(steps)
+    total = sum(STAGE_WEIGHTS[name] for name in names)
+    start = 0.0
+    for name in names:
+        width = STAGE_WEIGHTS[name] / total
+        if name == stage:
+            return start, min(1.0, start + width)
+        start += width
+    raise ValueError(f"stage {stage!r} is not in the plan {names}")
+
+
+def declare_queues(context: JobContext) -> None:
+    """(Re)declare the three queues in Redis, whatever the connection's cache believes.
+
+    kombu remembers per connection which queues it declared; after the broker lost its data (a
+    FLUSHDB, a restart without persistence that the client did not notice) a send would find no
+    binding and the message would go nowhere. The reconciler calls this before re-sending.
+    """
+    from kombu import Exchange, Queue
+
+    with context.celery.connection_for_write() as connection:
+        channel = connection.default_channel
+        for name in queues.QUEUES:
+            Queue(name, Exchange(name), routing_key=name)(channel).declare()
+
+
+def send(context: JobContext, job: s.Job) -> None:
+    """Put a message for `job` on its queue, keyed by the job id."""
+    queue = queues.KIND_QUEUE[job.kind]
+    context.celery.send_task(queues.TASK_FOR_QUEUE[queue], args=[job.id], task_id=job.id,
+                             queue=queue, headers={queues.JOB_HEADER: job.id})
+
+
+def _get(context: JobContext, job_id: str) -> s.Job | None:
+    try:
+        return context.store.get_job(job_id)
+    except NotFound:
+        return None
+
+
+def _create_child(context: JobContext, parent: s.Job, step: str) -> s.Job:
+    return context.store.create_job(
+        CHILD_KIND[step], id=child_id(parent.id, step), participant_id=parent.participant_id,
+        parent_id=parent.id, payload=parent.payload, lease_seconds=context.settings.lease_s,
+        max_attempts=context.settings.max_attempts)
+
+
+def _finish(context: JobContext, parent: s.Job, children: dict[str, s.Job]) -> None:
+    result: dict[str, Any] = {}
+    timings: dict[str, float] = {}
+    for step, child in children.items():
+        result.update(child.result or {})
+        seconds = (child.result or {}).get("seconds")
+        if isinstance(seconds, int | float):
+            timings[step] = float(seconds)  # measured by the worker; the store adds its own
+    result.pop("seconds", None)
+    done = context.store.complete_job(parent.id, result=result, timings=timings)
+    context.publisher.publish(parent.id, {"state": done.state, "stage": None, "fraction": 1.0,
+                                          "result": result})
+
+
+def _fail(context: JobContext, parent: s.Job, child: s.Job) -> None:
+    error = f"{child.kind} stage failed: {child.error or 'no reason given'}"
+    try:
+        failed = context.store.fail_job(parent.id, error=error, retryable=False)
+    except Conflict:
+        return  # already finished by another path
+    context.publisher.publish(parent.id, {"state": failed.state, "error": error})
+
+
+def advance(context: JobContext, parent_id: str, *, resend_stale: bool = False,
+            in_broker: set[str] | None = None) -> str:
+    """Move the chain on; returns what it did (for the reconciler's log and the tests).
+
+    `resend_stale` (the reconciler) also re-sends the current child when it is queued but has no
+    message in Redis (`in_broker` lists those that have one), or running past its deadline.
+    """
+    parent = _get(context, parent_id)
+    if parent is None or parent.state in ("succeeded", "failed"):
+        return "finished"
+    steps: list[str] = list(parent.payload.get("steps", plan_steps(False)))
+    children: dict[str, s.Job] = {}
+    for step in steps:
+        child = _get(context, child_id(parent.id, step))
+        if child is None:
+            child = _create_child(context, parent, step)
+            send(context, child)
+            return f"sent {child.id}"
+        if child.state == "failed":
+            _fail(context, parent, child)
+            return f"failed at {child.id}"
+        if child.state != "succeeded":
+            return _maybe_resend(context, child, resend_stale, in_broker)
+        children[step] = child
+    _finish(context, parent, children)
+    return "completed"
+
+
+def _maybe_resend(context: JobContext, child: s.Job, resend_stale: bool,
+                  in_broker: set[str] | None) -> str:
+    if not resend_stale:
+        return f"waiting for {child.id}"
+    if child.state == "queued" and (in_broker is None or child.id not in in_broker) \
+            and _age_s(child.queued_at) >= context.settings.queued_grace_s:
+        send(context, child)
+        context.store.requeue_job(child.id)
+        return f"re-sent {child.id}"
+    if child.state == "running" and child.deadline is not None and _age_s(child.deadline) > 0:
+        return resend_stale_job(context, child)
+    return f"waiting for {child.id}"
+
+
+def resend_stale_job(context: JobContext, job: s.Job) -> str:
+    """Send a job whose worker stopped renewing its lease again, or fail it when it has used
+    all its attempts (a job that kills its worker every time must not loop)."""
+    if job.attempts >= job.max_attempts:
+        error = (f"gave up after {job.attempts} attempts: the worker stopped reporting each time "
+                 "(killed, out of memory, or the machine restarted)")
+        try:
+            context.store.fail_job(job.id, error=error, retryable=False)
+        except Conflict:
+            return f"left {job.id}"
+        if job.parent_id:
+            advance(context, job.parent_id)
+        return f"gave up on {job.id}"
+    send(context, job)
+    return f"re-sent stale {job.id}"
+
+
+def _age_s(moment: datetime) -> float:
+    """Seconds since `moment` (negative when it lies ahead); naive times are UTC."""
+    aware = moment if moment.tzinfo else moment.replace(tzinfo=UTC)
+    return (datetime.now(UTC) - aware).total_seconds()

@@ -1,0 +1,62 @@
+"""`JobContext`: the store client, the Celery app, the settings and the progress publisher that
+dispatch, the stage tasks and the reconciler share.
+
+Workers build one per process, after the pool forked (`worker_context()`), since neither an
+httpx client nor a Redis connection may cross a fork.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import redis
+from celery import Celery
+
+from interpretrt.jobs.events import ProgressPublisher
+from interpretrt.jobs.settings import JobsSettings
+from interpretrt.store.client import StoreClient
+
+
+@dataclass
+class JobContext:
+    """Everything a job-system call needs to reach the store and the broker."""
+
+    settings: JobsSettings
+    store: StoreClient
+    celery: Celery
+    publisher: ProgressPublisher
+    redis: redis.Redis
+
+    @classmethod
+    def create(cls, settings: JobsSettings | None = None, celery: Celery | None = None,
+               store: StoreClient | None = None) -> JobContext:
+        from interpretrt.jobs.app import make_celery
+
+        settings = settings or JobsSettings()
+        client = redis.Redis.from_url(settings.redis_url, socket_timeout=10,
+                                      socket_connect_timeout=5)
+        return cls(settings=settings,
+                   store=store or StoreClient(settings.store_url, settings.store_token),
+                   celery=celery or make_celery(settings),
+                   publisher=ProgressPublisher(client, settings.key_prefix),
+                   redis=client)
+
+    def close(self) -> None:
+        self.store.close()
+        self.redis.close()
+
+
+_worker_contexts: dict[int, JobContext] = {}
+
+
+def worker_context(celery: Celery) -> JobContext:
+    """This process's context for tasks of `celery` (built on first use after a fork)."""
+    pid = os.getpid()
+    context = _worker_contexts.get(pid)
+    if context is None:
+        settings = getattr(celery.conf, "interpret_settings", None) or JobsSettings()
+        context = JobContext.create(settings, celery=celery)
+        _worker_contexts.clear()  # contexts inherited from a parent process are unusable here
+        _worker_contexts[pid] = context
+    return context

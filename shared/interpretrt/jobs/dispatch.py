@@ -1,0 +1,144 @@
+"""Submitting work: what the gateway (or a test, or the CLI) calls to start a job.
+
+    context = JobContext.create()                       # INTERPRET_JOBS_* settings
+    job = submit_train_and_test(context, participant_id=7)
+    # poll: context.store.get_job(job.id); stream: subscribe to events.job_channel(prefix, job.id)
+
+Every submit first writes the job to the store, then sends its message: a job is never only in
+Redis. Submitting again with the same `job_id` (an idempotency key from the client) returns the
+job already created instead of starting a second one.
+"""
+
+from __future__ import annotations
+
+import uuid
+from typing import Any
+
+from interpretrt.jobs import chain, queues
+from interpretrt.jobs.context import JobContext
+from interpretrt.store import schemas as s
+from interpretrt.store.errors import Conflict
+
+#: The job states in which a participant's train-and-test is still in flight.
+ACTIVE_STATES: tuple[s.JobState, ...] = ("queued", "running")
+
+
+class JobAlreadyActive(Conflict):
+    """The participant has a train-and-test in flight; wait for it (or watch it) instead."""
+
+
+def new_job_id() -> str:
+    """A fresh job id (also the Celery task id): 32 hex digits."""
+    return uuid.uuid4().hex
+
+
+def used_instruction_texts(context: JobContext, participant_id: int) -> list[str]:
+    """The participant's instructions marked used, in their order."""
+    items = context.store.list_instructions(participant_id, used=True)
+    return [item.text for item in sorted(items, key=lambda item: item.position)]
+
+
+def needs_restructure(agent: s.Agent, instructions: list[str]) -> bool:
+    """A structured agent restructures when it has no structure yet or its used instruction set
+    changed since the structure was made; otherwise the current structure is reused."""
+    if agent.kind != "structured":
+        return False
+    if not agent.structure:
+        return True
+    return list(agent.structure.get("instructions") or []) != instructions
+
+
+def _active_train_and_test(context: JobContext, participant_id: int) -> s.Job | None:
+    for state in ACTIVE_STATES:
+        jobs = context.store.list_jobs(state=state, kind=queues.KIND_TRAIN_AND_TEST,
+                                       participant_id=participant_id, limit=1)
+        if jobs:
+            return jobs[0]
+    return None
+
+
+def submit_train_and_test(context: JobContext, participant_id: int, *,
+                          job_id: str | None = None, n_batches: int | None = None,
+                          track_seed: int | None = None,
+                          max_steps: int | None = None) -> s.Job:
+    """Start a train-and-test for the participant: restructure if the used instructions changed
+    (structured agents only), train on the used demonstrations, drive the nominal test, add a
+    history entry. Returns the parent job (queued).
+
+    Raises:
+        JobAlreadyActive: a train-and-test of this participant is queued or running.
+        interpretrt.store.errors.NotFound: no such participant.
+    """
+    if job_id is not None:
+        existing = _existing(context, job_id)
+        if existing is not None:
+            return existing
+    active = _active_train_and_test(context, participant_id)
+    if active is not None:
+        raise JobAlreadyActive(
+            f"participant {participant_id} already has train-and-test {active.id} "
+            f"({active.state}); wait for it to finish before starting another",
+            details={"job_id": active.id})
+    agent = context.store.get_agent(participant_id)
+    instructions = used_instruction_texts(context, participant_id) \
+        if agent.kind == "structured" else []
+    steps = chain.plan_steps(needs_restructure(agent, instructions))
+    payload: dict[str, Any] = {
+        "steps": steps,
+        "policy_kind": "structured" if agent.kind == "structured" else "mlp",
+        "instructions": instructions,
+        "n_batches": n_batches or context.settings.train_batches,
+        "track_seed": track_seed,
+        "max_steps": max_steps or context.settings.rollout_max_steps,
+    }
+    parent = context.store.create_job(
+        queues.KIND_TRAIN_AND_TEST, id=job_id or new_job_id(), participant_id=participant_id,
+        payload=payload, lease_seconds=context.settings.visibility_timeout_s,
+        max_attempts=context.settings.max_attempts)
+    chain.advance(context, parent.id)
+    return context.store.get_job(parent.id)
+
+
+def submit_restructure(context: JobContext, participant_id: int, *,
+                       job_id: str | None = None) -> s.Job:
+    """Restructure the participant's agent from its used instructions, on its own (the
+    participant wants to read the new strategy before training)."""
+    instructions = used_instruction_texts(context, participant_id)
+    return _create_and_send(context, queues.KIND_RESTRUCTURE, participant_id, job_id,
+                            {"instructions": instructions})
+
+
+def submit_evaluation(context: JobContext, participant_id: int, policy_id: int, *,
+                      profile: str = "paper", job_id: str | None = None) -> s.Job:
+    """Run the evaluation suite (`interpretrt.carracing.suite`) on one of the participant's
+    policies and store its results."""
+    return _create_and_send(context, queues.KIND_EVALUATE, participant_id, job_id,
+                            {"policy_id": policy_id, "profile": profile})
+
+
+def send_job(context: JobContext, job: s.Job) -> None:
+    """Send (again) the message of a job the store holds; a chain is moved on instead."""
+    if job.kind == queues.KIND_TRAIN_AND_TEST:
+        chain.advance(context, job.id, resend_stale=True)
+    else:
+        chain.send(context, job)
+
+
+def _existing(context: JobContext, job_id: str) -> s.Job | None:
+    from interpretrt.store.errors import NotFound
+
+    try:
+        return context.store.get_job(job_id)
+    except NotFound:
+        return None
+
+
+def _create_and_send(context: JobContext, kind: s.JobKind, participant_id: int,
+                     job_id: str | None, payload: dict[str, Any]) -> s.Job:
+    job = context.store.create_job(kind, id=job_id or new_job_id(),
+                                   participant_id=participant_id, payload=payload,
+                                   lease_seconds=context.settings.lease_s,
+                                   max_attempts=context.settings.max_attempts)
+    if job.state == "queued":
+        chain.send(context, job)
+    return job

@@ -1,0 +1,39 @@
+"""Waiting until a started child is ready: its health route answers, or its worker pings back."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import httpx
+
+from interpretrt.launcher.children import Child
+
+
+class StartFailed(RuntimeError):
+    """A child exited or did not become ready in time; the message carries its log's tail."""
+
+
+def wait_until(ready: Callable[[], bool], child: Child, timeout_s: float, what: str) -> None:
+    """Poll `ready` until it is true; fail early if the child exits."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if not child.running():
+            raise StartFailed(f"{child.spec.name} exited with code {child.process.returncode} "
+                              f"before {what}; its log ({child.log_path}) ends:\n"
+                              f"{child.log_tail()}")
+        if ready():
+            return
+        time.sleep(0.2)
+    raise StartFailed(f"{child.spec.name} did not get to {what} within {timeout_s:.0f} s; "
+                      f"its log ({child.log_path}) ends:\n{child.log_tail()}")
+
+
+def http_ok(url: str) -> Callable[[], bool]:
+    """A readiness check: GET `url` answers 2xx."""
+    def check() -> bool:
+        try:
+            return httpx.get(url, timeout=1.0).is_success
+        except httpx.HTTPError:
+            return False
+    return check

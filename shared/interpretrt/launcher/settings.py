@@ -1,0 +1,39 @@
+"""The launcher's configuration, read from `INTERPRET_LAUNCHER_*` variables (or `.env`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import AliasChoices, Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class LauncherSettings(BaseSettings):
+    """Where the local system keeps its data, which ports it uses, and which Redis it tries."""
+
+    model_config = SettingsConfigDict(env_prefix="INTERPRET_LAUNCHER_", env_file=".env",
+                                      extra="ignore", populate_by_name=True)
+
+    #: The SQLite database, demonstrations, logs and a private Redis's files go here.
+    data_dir: Path = Path("var")
+    host: str = "127.0.0.1"
+    gateway_port: int = Field(8000, ge=0, le=65535)
+    store_port: int = Field(8001, ge=0, le=65535)
+    simulator_port: int = Field(8010, ge=0, le=65535)
+    #: The Redis to use if it answers; otherwise the launcher starts its own redis-server on a
+    #: free port. `REDIS_URL` is read too, as many hosting setups export that name.
+    redis_url: str = Field("redis://127.0.0.1:6379/0",
+                           validation_alias=AliasChoices("INTERPRET_LAUNCHER_REDIS_URL",
+                                                         "REDIS_URL"))
+    #: Token between the services and the store (a local system keeps the development one).
+    store_token: str = "dev-store-token"
+    #: Seconds to wait for each service's health route before giving up.
+    start_timeout_s: float = Field(90.0, gt=0)
+    #: Seconds a child has to exit after SIGTERM before it is killed.
+    stop_timeout_s: float = Field(15.0, gt=0)
+    #: Workers started per queue.
+    workers_per_queue: int = Field(1, ge=1, le=16)
+    #: Run the reconciler loop inside the launcher.
+    reconciler: bool = True
+    #: Start the gateway when it is installed (false: store, simulator and workers only).
+    gateway: bool = True

@@ -1,0 +1,238 @@
+"""The local system: which processes `interpret up` starts, with which environment, in order.
+
+Order: Redis (only when none answers at the configured URL), the store (SQLite in the data dir),
+the simulator, the gateway (when installed), one Celery worker per queue, the reconciler loop.
+Each waits for the previous to be healthy. One environment serves every child, since each part
+reads only its own `INTERPRET_<PART>_*` variables. Stopping goes in reverse order.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import signal
+import sys
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from urllib.parse import urlsplit, urlunsplit
+
+from interpretrt.jobs import queues
+from interpretrt.launcher import health, redis_server
+from interpretrt.launcher.children import Child, ChildSpec
+from interpretrt.launcher.settings import LauncherSettings
+
+Say = Callable[[str], None]
+
+
+@dataclass
+class Stack:
+    """The running children, in start order, and the URLs people use."""
+
+    settings: LauncherSettings
+    children: list[Child] = field(default_factory=list)
+    urls: dict[str, str] = field(default_factory=dict)
+
+    def stop(self, say: Say) -> None:
+        for child in reversed(self.children):
+            code = child.stop(self.settings.stop_timeout_s)
+            say(f"stopped {child.spec.name} (exit {code})")
+        self.children.clear()
+
+    def first_exited(self) -> Child | None:
+        return next((child for child in self.children if not child.running()), None)
+
+
+def _with_db(url: str, db: int | None = None) -> str:
+    parts = urlsplit(url)
+    path = parts.path if db is None else f"/{db}"
+    return urlunsplit((parts.scheme, parts.netloc, path, parts.query, parts.fragment))
+
+
+def _environment(settings: LauncherSettings, redis_url: str, data: Path) -> dict[str, str]:
+    host = settings.host
+    store_url = f"http://{host}:{settings.store_port}"
+    simulator_url = f"http://{host}:{settings.simulator_port}"
+    return {
+        "INTERPRET_DATABASE_URL": f"sqlite:///{data / 'store.db'}",
+        "INTERPRET_STORE_HOST": host,
+        "INTERPRET_STORE_PORT": str(settings.store_port),
+        "INTERPRET_STORE_TOKEN": settings.store_token,
+        "INTERPRET_STORE_URL": store_url,
+        "INTERPRET_SIMULATOR_HOST": host,
+        "INTERPRET_SIMULATOR_PORT": str(settings.simulator_port),
+        "INTERPRET_SIMULATOR_DEMONSTRATIONS_DIR": str(data / "demonstrations"),
+        "INTERPRET_GATEWAY_HOST": host,
+        "INTERPRET_GATEWAY_PORT": str(settings.gateway_port),
+        "INTERPRET_GATEWAY_STORE_URL": store_url,
+        "INTERPRET_GATEWAY_STORE_TOKEN": settings.store_token,
+        "INTERPRET_GATEWAY_SIMULATOR_URL": simulator_url,
+        "INTERPRET_GATEWAY_REDIS_URL": redis_url,
+        "INTERPRET_JOBS_REDIS_URL": redis_url,
+        "INTERPRET_JOBS_STORE_URL": store_url,
+        "INTERPRET_JOBS_STORE_TOKEN": settings.store_token,
+        "PYTHONUNBUFFERED": "1",
+    }
+
+
+def gateway_installed() -> bool:
+    """The gateway package exists in this checkout with its entry point."""
+    try:
+        return importlib.util.find_spec("interpretrt.gateway.__main__") is not None
+    except ModuleNotFoundError:
+        return False
+
+
+def service_specs(settings: LauncherSettings, env: dict[str, str]) -> list[ChildSpec]:
+    """The HTTP services to start, in order."""
+    host, py = settings.host, sys.executable
+    specs = [
+        ChildSpec("store", [py, "-m", "interpretrt.store"], env,
+                  f"http://{host}:{settings.store_port}/health",
+                  f"http://{host}:{settings.store_port}"),
+        ChildSpec("simulator", [py, "-m", "interpretrt.simulator"], env,
+                  f"http://{host}:{settings.simulator_port}/health",
+                  f"http://{host}:{settings.simulator_port}"),
+    ]
+    if settings.gateway and gateway_installed():
+        specs.append(ChildSpec("gateway", [py, "-m", "interpretrt.gateway"], env,
+                               f"http://{host}:{settings.gateway_port}/health",
+                               f"http://{host}:{settings.gateway_port}"))
+    return specs
+
+
+def worker_specs(settings: LauncherSettings, env: dict[str, str]) -> list[ChildSpec]:
+    """One Celery worker per queue (or `workers_per_queue` of them), one task at a time each."""
+    specs = []
+    for queue in queues.QUEUES:
+        for number in range(1, settings.workers_per_queue + 1):
+            name = f"{queue}{number}"
+            specs.append(ChildSpec(f"worker-{name}", worker_argv(queue, name), env))
+    return specs
+
+
+def worker_argv(queue: str, node: str, concurrency: int = 1) -> list[str]:
+    """The command line of one Celery worker on one queue.
+
+    One task at a time runs in the worker's own process (the `solo` pool): the sandbox and the
+    restructurer's checks start child processes, which Celery's prefork pool processes (daemonic)
+    may not. Scale out by starting more workers; `concurrency` > 1 runs tasks in threads.
+    """
+    pool = ["--pool", "solo"] if concurrency == 1 else ["--pool", "threads", "--concurrency",
+                                                        str(concurrency)]
+    return [sys.executable, "-m", "celery", "-A", "interpretrt.jobs.app:celery_app", "worker",
+            "-Q", queue, "-n", f"{node}@%h", *pool, "--loglevel", "INFO", "--without-gossip",
+            "--without-mingle"]
+
+
+def reconciler_spec(env: dict[str, str]) -> ChildSpec:
+    return ChildSpec("reconciler", [sys.executable, "-m", "interpretrt.jobs.reconciler"], env)
+
+
+def _start(stack: Stack, spec: ChildSpec, log_dir: Path, say: Say) -> Child:
+    child = Child(spec, log_dir)
+    stack.children.append(child)
+    say(f"started {spec.name} (pid {child.pid}, log {child.log_path})")
+    if spec.health_url:
+        health.wait_until(health.http_ok(spec.health_url), child,
+                          stack.settings.start_timeout_s, f"answering {spec.health_url}")
+    return child
+
+
+def _wait_for_workers(stack: Stack, workers: list[Child], redis_url: str) -> None:
+    from interpretrt.jobs.app import make_celery
+    from interpretrt.jobs.settings import JobsSettings
+
+    app = make_celery(JobsSettings(redis_url=redis_url))
+    expected = {child.spec.name.removeprefix("worker-") for child in workers}
+    seen: set[str] = set()
+
+    def all_answer() -> bool:
+        replies = app.control.ping(timeout=0.5) or []
+        seen.update(name.split("@")[0] for reply in replies for name in reply)
+        return expected <= seen
+
+    health.wait_until(all_answer, workers[0], stack.settings.start_timeout_s,
+                      f"all workers answering a ping ({sorted(expected - seen)} missing)")
+
+
+def _redis(stack: Stack, log_dir: Path, data: Path, say: Say) -> str:
+    url = stack.settings.redis_url
+    if redis_server.redis_answers(url):
+        say(f"using the Redis at {url}")
+        return url
+    binary = redis_server.find_redis_server()
+    port = redis_server.free_port(stack.settings.host)
+    url = f"redis://{stack.settings.host}:{port}/0"
+    (data / "redis").mkdir(parents=True, exist_ok=True)
+    argv = redis_server.redis_server_argv(binary, port, data / "redis", stack.settings.host)
+    child = _start(stack, ChildSpec("redis", argv), log_dir, say)
+    health.wait_until(lambda: redis_server.redis_answers(url), child,
+                      stack.settings.start_timeout_s, f"answering PING at {url}")
+    say(f"no Redis answered at {stack.settings.redis_url}: started {binary} at {url}")
+    return url
+
+
+def start_stack(settings: LauncherSettings, say: Say) -> Stack:
+    """Start everything and wait until it is healthy; stops what started if anything fails."""
+    data = settings.data_dir.resolve()
+    log_dir = data / "logs"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    stack = Stack(settings)
+    try:
+        redis_url = _redis(stack, log_dir, data, say)
+        env = _environment(settings, redis_url, data)
+        for spec in service_specs(settings, env):
+            _start(stack, spec, log_dir, say)
+            stack.urls[spec.name] = spec.public_url or ""
+        workers = [_start(stack, spec, log_dir, say) for spec in worker_specs(settings, env)]
+        _wait_for_workers(stack, workers, redis_url)
+        if settings.reconciler:
+            _start(stack, reconciler_spec(env), log_dir, say)
+        stack.urls["redis"] = redis_url
+    except BaseException:
+        stack.stop(say)
+        raise
+    return stack
+
+
+def run_stack(settings: LauncherSettings | None = None, say: Say = print) -> int:
+    """`interpret up`: start, print the URLs, wait for Ctrl-C (or SIGTERM), stop everything."""
+    settings = settings or LauncherSettings()
+    stop = threading.Event()
+    received: list[int] = []
+
+    def on_signal(signum: int, _frame: object) -> None:
+        received.append(signum)
+        stop.set()
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        try:
+            stack = start_stack(settings, say)
+        except health.StartFailed as exc:
+            say(f"could not start the system: {exc}")
+            return 1
+        say("InterPReT is running:")
+        # The gateway is what people open; the rest is for whoever debugs.
+        for name, url in sorted(stack.urls.items(), key=lambda item: item[0] != "gateway"):
+            say(f"  {name:<10} {url}")
+        say("Press Ctrl-C to stop.")
+        code = _watch(stack, stop, say)
+        stack.stop(say)
+        return code
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _watch(stack: Stack, stop: threading.Event, say: Say) -> int:
+    while not stop.wait(0.5):
+        exited = stack.first_exited()
+        if exited is not None:
+            say(f"{exited.spec.name} exited with code {exited.process.returncode}; stopping "
+                f"everything. Its log ({exited.log_path}) ends:\n{exited.log_tail()}")
+            return 1
+    return 0
+
+

@@ -1,0 +1,1 @@
+"""Tests of the job system: real Celery workers on a real Redis, against the real store."""
