@@ -1,0 +1,77 @@
+"""`create_app(settings)`: the gateway's FastAPI application, assembled.
+
+Routes live in `interpretrt.gateway.routes.*`, one module per part of the participant's loop; this
+module wires them together with the error shape, the body-size cap, the OpenAPI documents and
+the connections opened at start-up.
+"""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+from interpretrt.gateway.body_limit import BodyLimitMiddleware
+from interpretrt.gateway.errors import install_error_handlers
+from interpretrt.gateway.routes import (
+    demonstrations,
+    drive,
+    experimenter,
+    health,
+    instructions,
+    jobs,
+    participant,
+    policy,
+)
+from interpretrt.gateway.settings import GatewaySettings
+from interpretrt.gateway.state import GatewayState
+
+API_PREFIX = "/api/v1"
+
+_DESCRIPTION = """\
+The public API of InterPReT: an experimenter creates studies and participants; each participant
+joins with a join code, then instructs, demonstrates, trains and tests their own agent.
+
+Authentication: `Authorization: Bearer <secret>`. The experimenter's secret is the deployment's
+key; a participant's is the token `POST /api/v1/join` returns. Every error has the shape
+`{"error": {"code": ..., "message": ..., "details": ...}}`.
+
+Live driving is the WebSocket `/api/v1/drive` (token as a bearer header or `?token=`), which
+carries the simulator's live-driving protocol and stores each finished demonstration.
+"""
+
+_TAGS = [
+    {"name": "experimenter", "description": "Studies, participants, true deletion (logged)."},
+    {"name": "participant", "description": "Join with a join code; who am I."},
+    {"name": "instructions", "description": "The InterPReT condition's instructions."},
+    {"name": "demonstrations", "description": "Upload, list, move; live driving at /drive."},
+    {"name": "training", "description": "Train-and-test jobs and their progress."},
+    {"name": "policy", "description": "Strategy, rollouts, history, submission."},
+    {"name": "health", "description": "Liveness for the launcher and compose."},
+]
+
+
+def create_app(settings: GatewaySettings | None = None) -> FastAPI:
+    settings = settings or GatewaySettings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        state = GatewayState.open(settings)
+        app.state.gateway = state
+        try:
+            yield
+        finally:
+            await state.close()
+
+    app = FastAPI(
+        title="InterPReT gateway", version="0.1.0", description=_DESCRIPTION,
+        openapi_tags=_TAGS, lifespan=lifespan,
+        openapi_url=f"{API_PREFIX}/openapi.json", docs_url=f"{API_PREFIX}/docs", redoc_url=None,
+    )
+    install_error_handlers(app)
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.include_router(health.router)
+    for module in (experimenter, participant, instructions, demonstrations, jobs, policy, drive):
+        app.include_router(module.router, prefix=API_PREFIX)
+    return app

@@ -1,0 +1,93 @@
+"""Who is calling: the experimenter (the deployment's API key) or one participant (a bearer token).
+
+Both travel as `Authorization: Bearer <secret>` (the experimenter may also send `X-API-Key`).
+A missing or unknown secret is 401; a valid secret of the wrong role is 403. A participant's token
+is checked by the store, which keeps only its hash; the gateway never stores tokens.
+
+WebSocket clients (browsers cannot set headers on a WebSocket) may send the token as the
+`token` query parameter of `/api/v1/drive`.
+"""
+
+from __future__ import annotations
+
+import hmac
+from dataclasses import dataclass
+from typing import Annotated
+
+from fastapi import Depends, Request
+
+from interpretrt.gateway.errors import ApiError
+from interpretrt.gateway.state import GatewayState, get_state
+from interpretrt.store.errors import NotFound, Unauthorized
+from interpretrt.store.schemas import Participant as StoreParticipant
+
+_BEARER = "bearer "
+
+
+@dataclass(frozen=True, slots=True)
+class Experimenter:
+    """The deployment's experimenter (one key per deployment)."""
+
+    name: str = "experimenter"
+
+
+def _secret_from_headers(request: Request) -> str | None:
+    header = request.headers.get("authorization", "")
+    if header[: len(_BEARER)].lower() == _BEARER:
+        return header[len(_BEARER):].strip() or None
+    return request.headers.get("x-api-key") or None
+
+
+def _unauthorized(message: str) -> ApiError:
+    return ApiError(401, "unauthorized", message)
+
+
+def is_experimenter_key(state: GatewayState, secret: str) -> bool:
+    return hmac.compare_digest(secret.encode(), state.settings.experimenter_key.encode())
+
+
+async def participant_for_token(state: GatewayState, token: str) -> StoreParticipant:
+    """The participant a token belongs to, or a 401 saying the token is not valid."""
+    cached = state.tokens.get(token)
+    if cached is not None:
+        return cached
+    try:
+        participant = await state.store.authenticate(token)
+    except (NotFound, Unauthorized):
+        raise _unauthorized("this participant token is not valid: join again with your join "
+                            "code (POST /api/v1/join)") from None
+    state.tokens.put(token, participant)
+    return participant
+
+
+async def require_experimenter(request: Request) -> Experimenter:
+    state = get_state(request)
+    secret = _secret_from_headers(request)
+    if secret is None:
+        raise _unauthorized("this route needs the experimenter key: send "
+                            "'Authorization: Bearer <key>' or 'X-API-Key: <key>'")
+    if is_experimenter_key(state, secret):
+        return Experimenter()
+    # A valid participant token is the wrong role (403), anything else is no credential (401).
+    try:
+        await participant_for_token(state, secret)
+    except ApiError:
+        raise _unauthorized("the experimenter key is wrong: send the key from "
+                            "INTERPRET_GATEWAY_EXPERIMENTER_KEY") from None
+    raise ApiError(403, "forbidden", "participants cannot use experimenter routes")
+
+
+async def require_participant(request: Request) -> StoreParticipant:
+    state = get_state(request)
+    secret = _secret_from_headers(request)
+    if secret is None:
+        raise _unauthorized("this route needs a participant token: send "
+                            "'Authorization: Bearer <token>' (POST /api/v1/join gives one)")
+    if is_experimenter_key(state, secret):
+        raise ApiError(403, "forbidden", "this route belongs to a participant: use the token "
+                       "the participant got from POST /api/v1/join")
+    return await participant_for_token(state, secret)
+
+
+ExperimenterDep = Annotated[Experimenter, Depends(require_experimenter)]
+ParticipantDep = Annotated[StoreParticipant, Depends(require_participant)]

@@ -1,0 +1,31 @@
+"""The one ownership rule: a participant sees only records whose `participant_id` is their own.
+
+A record of another participant is answered exactly like a record that does not exist (404), so
+ids leak nothing about other participants.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, TypeVar
+
+from interpretrt.gateway.errors import ApiError
+
+
+class Owned(Protocol):
+    @property
+    def participant_id(self) -> int | None: ...
+
+
+T = TypeVar("T", bound=Owned)
+
+
+def not_found(kind: str, record_id: object) -> ApiError:
+    return ApiError(404, "not_found", f"you have no {kind} with id {record_id}",
+                    {"kind": kind, "id": record_id})
+
+
+def owned_by(record: T, participant_id: int, kind: str, record_id: object) -> T:
+    """`record` if it belongs to the participant, else the same 404 as a missing record."""
+    if record.participant_id != participant_id:
+        raise not_found(kind, record_id)
+    return record

@@ -1,0 +1,113 @@
+"""A participant's demonstrations: upload (npz), list, read, move (used / not used), remove.
+
+An upload is read whole (the body-size middleware caps it), checked by
+`Demonstration.from_npz` — shapes, dtypes, finite values, action ranges, metadata — and only then
+sent to the store, so a refused upload leaves nothing behind. Live driving, which records
+demonstrations too, is `routes.drive`.
+"""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request, Response
+
+from interpretrt.demonstration import Demonstration, DemonstrationError
+from interpretrt.gateway.auth import ParticipantDep
+from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
+from interpretrt.gateway.ownership import not_found, owned_by
+from interpretrt.gateway.schemas import ItemMove
+from interpretrt.gateway.state import GatewayState, get_state
+from interpretrt.store import schemas as store
+from interpretrt.store.errors import NotFound
+
+router = APIRouter(prefix="/demonstrations", tags=["demonstrations"], responses=ERROR_RESPONSES)
+
+_NPZ_BODY = {
+    "requestBody": {
+        "required": True,
+        "description": "The bytes of `Demonstration.to_npz()`: an npz archive with float32 "
+                       "`tiles` (T, 8, 7), `indicators` (T, 7), `actions` (T, 3) and a JSON "
+                       "`metadata` string (track_seed, start, source, metrics).",
+        "content": {"application/octet-stream": {"schema": {"type": "string",
+                                                            "format": "binary"}}},
+    }
+}
+
+
+def check_npz(data: bytes) -> Demonstration:
+    """The demonstration in `data`, or a 422 that says what was wrong with it."""
+    if not data:
+        raise ApiError(422, "invalid_demonstration",
+                       "the body is empty: send the npz bytes of a demonstration")
+    try:
+        return Demonstration.from_npz(data)
+    except DemonstrationError as error:
+        raise ApiError(422, "invalid_demonstration", str(error)) from None
+
+
+async def save_demonstration(state: GatewayState, participant_id: int, data: bytes,
+                             used: bool = True) -> store.Demonstration:
+    """Check, then store, one demonstration for the participant (the upload and the drive)."""
+    check_npz(data)
+    return await state.store.add_demonstration(participant_id, data, used=used)
+
+
+async def _own(state: GatewayState, participant_id: int,
+               demonstration_id: int) -> store.Demonstration:
+    try:
+        record = await state.store.get_demonstration(demonstration_id)
+    except NotFound:
+        raise not_found("demonstration", demonstration_id) from None
+    return owned_by(record, participant_id, "demonstration", demonstration_id)
+
+
+@router.get("", response_model=list[store.Demonstration])
+async def list_demonstrations(participant: ParticipantDep, request: Request,
+                              used: bool | None = None) -> list[store.Demonstration]:
+    return await get_state(request).store.list_demonstrations(participant.id, used=used)
+
+
+@router.post("", response_model=store.Demonstration, status_code=201, openapi_extra=_NPZ_BODY)
+async def upload_demonstration(participant: ParticipantDep, request: Request,
+                               used: bool = True) -> store.Demonstration:
+    """Upload a demonstration as npz bytes (`Content-Type: application/octet-stream`)."""
+    data = await request.body()
+    return await save_demonstration(get_state(request), participant.id, data, used=used)
+
+
+@router.get("/{demonstration_id}", response_model=store.Demonstration)
+async def get_demonstration(demonstration_id: int, participant: ParticipantDep,
+                            request: Request) -> store.Demonstration:
+    return await _own(get_state(request), participant.id, demonstration_id)
+
+
+@router.get("/{demonstration_id}/npz", response_class=Response,
+            responses={200: {"content": {"application/octet-stream": {}}}})
+async def get_demonstration_npz(demonstration_id: int, participant: ParticipantDep,
+                                request: Request) -> Response:
+    state = get_state(request)
+    await _own(state, participant.id, demonstration_id)
+    data = await state.store.demonstration_npz(demonstration_id)
+    return Response(data, media_type="application/octet-stream")
+
+
+@router.patch("/{demonstration_id}", response_model=store.Demonstration)
+async def move_demonstration(demonstration_id: int, body: ItemMove, participant: ParticipantDep,
+                             request: Request) -> store.Demonstration:
+    """Move between used and not used for training."""
+    if body.position is not None:
+        raise ApiError(422, "invalid_request", "demonstrations keep the order they were given "
+                       "in: send only 'used' (true/false)", {"field": "position"})
+    if body.used is None:
+        raise ApiError(422, "invalid_request", "send 'used': true or false")
+    state = get_state(request)
+    await _own(state, participant.id, demonstration_id)
+    return await state.store.set_demonstration_used(demonstration_id, body.used)
+
+
+@router.delete("/{demonstration_id}", response_model=store.Demonstration)
+async def remove_demonstration(demonstration_id: int, participant: ParticipantDep,
+                               request: Request) -> store.Demonstration:
+    """Mark the demonstration not used (it stays in the 'not used' list)."""
+    state = get_state(request)
+    await _own(state, participant.id, demonstration_id)
+    return await state.store.set_demonstration_used(demonstration_id, False)

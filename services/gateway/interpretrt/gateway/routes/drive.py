@@ -1,0 +1,201 @@
+"""`/api/v1/drive`: live driving, the simulator's WebSocket proxied behind the participant token.
+
+The gateway authenticates the participant, opens its own connection to the simulator and moves
+messages both ways unchanged, with two additions: an `open` without a `track_seed` gets the
+study's track, and every demonstration the simulator reports (`saved`, `stopped`) is fetched,
+checked and stored for this participant — the reply then carries `stored_demonstration` (the
+store's record). A client that drops mid-drive loses nothing: the gateway stops the simulator
+session itself and stores what was recorded.
+
+Authentication: `Authorization: Bearer <token>`, or `?token=<token>` for browsers (which cannot
+set headers on a WebSocket). A refused token gets an `error` message and close code 4401; the
+experimenter key gets 4403.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+from typing import Any
+
+import httpx
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+from websockets.asyncio.client import ClientConnection, connect
+from websockets.exceptions import ConnectionClosed
+
+from interpretrt.gateway.auth import is_experimenter_key
+from interpretrt.gateway.errors import ApiError
+from interpretrt.gateway.routes.demonstrations import save_demonstration
+from interpretrt.gateway.state import GatewayState
+from interpretrt.store import schemas as store
+from interpretrt.store.errors import NotFound, Unauthorized
+
+log = logging.getLogger(__name__)
+router = APIRouter(tags=["demonstrations"])
+
+CLOSE_UNAUTHORIZED = 4401
+CLOSE_FORBIDDEN = 4403
+CLOSE_UPSTREAM = 4502
+
+
+def _token(websocket: WebSocket) -> str | None:
+    header = websocket.headers.get("authorization", "")
+    if header.lower().startswith("bearer "):
+        return header[7:].strip() or None
+    return websocket.query_params.get("token") or None
+
+
+async def _authenticate(websocket: WebSocket, state: GatewayState) -> store.Participant | None:
+    token = _token(websocket)
+    if token is not None and is_experimenter_key(state, token):
+        await _refuse(websocket, CLOSE_FORBIDDEN, "forbidden",
+                      "live driving belongs to a participant: use a participant token")
+        return None
+    if token is not None:
+        try:
+            return await state.store.authenticate(token)
+        except (NotFound, Unauthorized):
+            pass
+    await _refuse(websocket, CLOSE_UNAUTHORIZED, "unauthorized",
+                  "send a valid participant token ('Authorization: Bearer <token>' or "
+                  "'?token=<token>')")
+    return None
+
+
+async def _refuse(websocket: WebSocket, code: int, error: str, message: str) -> None:
+    await websocket.accept()
+    await websocket.send_json({"type": "error", "code": error, "message": message})
+    await websocket.close(code=code)
+
+
+def _simulator_ws_url(http_url: str) -> str:
+    base = http_url.rstrip("/")
+    if base.startswith("https://"):
+        return "wss://" + base[len("https://"):] + "/v1/drive"
+    return "ws://" + base.removeprefix("http://") + "/v1/drive"
+
+
+@router.websocket("/drive")
+async def drive(websocket: WebSocket) -> None:
+    state: GatewayState = websocket.app.state.gateway
+    participant = await _authenticate(websocket, state)
+    if participant is None:
+        return
+    try:
+        upstream = await connect(_simulator_ws_url(state.settings.simulator_url),
+                                 open_timeout=10, max_size=2**22)
+    except (OSError, TimeoutError, ConnectionClosed) as error:
+        await _refuse(websocket, CLOSE_UPSTREAM, "unavailable",
+                      f"the simulator does not answer: {error}")
+        return
+    await websocket.accept()
+    relay = _Relay(websocket, upstream, state, participant.id)
+    try:
+        await relay.run()
+    finally:
+        await upstream.close()
+
+
+class _Relay:
+    """One proxied drive: client → simulator and simulator → client, storing demonstrations."""
+
+    def __init__(self, client: WebSocket, upstream: ClientConnection, state: GatewayState,
+                 participant_id: int) -> None:
+        self.client = client
+        self.upstream = upstream
+        self.state = state
+        self.participant_id = participant_id
+        self.stored: set[str] = set()
+        self.client_gone = False
+
+    async def run(self) -> None:
+        to_sim = asyncio.create_task(self._client_to_simulator())
+        to_client = asyncio.create_task(self._simulator_to_client())
+        done, pending = await asyncio.wait({to_sim, to_client},
+                                           return_when=asyncio.FIRST_COMPLETED)
+        for task in pending:
+            task.cancel()
+        # Only one coroutine may read the simulator's socket: let the cancelled relay finish.
+        await asyncio.gather(*pending, return_exceptions=True)
+        if self.client_gone:
+            # The client dropped: end the simulator session ourselves and keep its recording.
+            await self._stop_upstream()
+        for task in done:
+            if task.exception() is not None:
+                log.warning("drive relay ended with %r", task.exception())
+        if not self.client_gone:
+            await self._close_client()
+
+    async def _client_to_simulator(self) -> None:
+        try:
+            while True:
+                text = await self.client.receive_text()
+                await self.upstream.send(self._rewrite_open(text))
+        except WebSocketDisconnect:
+            self.client_gone = True
+        except ConnectionClosed:
+            return
+
+    def _rewrite_open(self, text: str) -> str:
+        try:
+            message = json.loads(text)
+        except ValueError:
+            return text  # the simulator answers a bad message with its own error
+        if isinstance(message, dict) and message.get("type") == "open" \
+                and "track_seed" not in message:
+            message["track_seed"] = self.state.settings.track_seed
+            return json.dumps(message)
+        return text
+
+    async def _simulator_to_client(self) -> None:
+        try:
+            async for raw in self.upstream:
+                reply = await self._with_storage(raw)
+                try:
+                    await self.client.send_text(reply)
+                except (WebSocketDisconnect, RuntimeError):
+                    self.client_gone = True
+                    return
+        except ConnectionClosed:
+            return
+
+    async def _with_storage(self, raw: str | bytes) -> str:
+        text = raw if isinstance(raw, str) else raw.decode()
+        try:
+            message: Any = json.loads(text)
+        except ValueError:
+            return text
+        if not isinstance(message, dict) or message.get("type") not in ("saved", "stopped"):
+            return text
+        sim_id = message.get("demonstration")
+        if isinstance(sim_id, str) and sim_id not in self.stored:
+            # Shielded: a relay cancelled because the client left must still finish the write.
+            message.update(await asyncio.shield(self._store(sim_id)))
+        return json.dumps(message)
+
+    async def _store(self, sim_id: str) -> dict[str, Any]:
+        self.stored.add(sim_id)
+        try:
+            response = await self.state.simulator.get(f"/v1/demonstrations/{sim_id}")
+            response.raise_for_status()
+            record = await save_demonstration(self.state, self.participant_id, response.content)
+        except (httpx.HTTPError, ApiError) as error:
+            log.warning("demonstration %s of participant %s not stored: %s", sim_id,
+                        self.participant_id, error)
+            return {"stored_demonstration": None, "store_error": str(error)}
+        return {"stored_demonstration": record.model_dump(mode="json")}
+
+    async def _stop_upstream(self) -> None:
+        try:
+            await self.upstream.send(json.dumps({"type": "stop"}))
+            async with asyncio.timeout(10):
+                async for raw in self.upstream:
+                    await self._with_storage(raw)
+        except (ConnectionClosed, TimeoutError):
+            return
+
+    async def _close_client(self) -> None:
+        with contextlib.suppress(RuntimeError):  # already closed by the other side
+            await self.client.close()

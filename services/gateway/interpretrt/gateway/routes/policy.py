@@ -1,0 +1,179 @@
+"""The agent's policy: its strategy in English, test drives from a start, the performance history,
+and the submission of the final policy.
+
+A test drive (`POST /rollouts`) runs in the simulator with the policy's artefact and is recorded
+in the store as a `test` rollout: the store counts those (and the drive after each train-and-test)
+as the participant's tests, and refuses a submission before the study's minimum (four in the
+paper's study) with the reason.
+"""
+
+from __future__ import annotations
+
+import base64
+import logging
+from typing import Any
+
+import anyio
+import httpx
+from fastapi import APIRouter, Request, Response
+
+from interpretrt.gateway.auth import ParticipantDep
+from interpretrt.gateway.conditions import require_interpret_condition
+from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
+from interpretrt.gateway.ownership import not_found, owned_by
+from interpretrt.gateway.schemas import (
+    RolloutRequest,
+    RolloutView,
+    Strategy,
+    SubmitRequest,
+    SubmitResponse,
+)
+from interpretrt.gateway.state import GatewayState, get_state
+from interpretrt.gateway.strategy_text import StrategyText, strategy_of
+from interpretrt.gateway.trajectories import trajectory_npz
+from interpretrt.store import schemas as store
+from interpretrt.store.errors import Conflict, NotFound
+
+log = logging.getLogger(__name__)
+router = APIRouter(tags=["policy"], responses=ERROR_RESPONSES)
+
+
+async def _policy(state: GatewayState, participant: store.Participant,
+                  policy_id: int | None) -> store.Policy:
+    """The participant's policy `policy_id`, or their current one when None."""
+    if policy_id is None:
+        agent = await state.store.get_agent(participant.id)
+        if agent.current_policy_id is None:
+            raise ApiError(409, "no_policy", "the agent has not been trained yet: run "
+                           "train-and-test first (POST /api/v1/train-and-test)")
+        policy_id = agent.current_policy_id
+    try:
+        policy = await state.store.get_policy(policy_id)
+    except NotFound:
+        raise not_found("policy", policy_id) from None
+    return owned_by(policy, participant.id, "policy", policy_id)
+
+
+@router.get("/strategy", response_model=Strategy)
+async def strategy(participant: ParticipantDep, request: Request) -> Strategy:
+    """The current policy's strategy in plain language, with its learned constants."""
+    require_interpret_condition(participant, "the strategy summary")
+    state = get_state(request)
+    policy = await _policy(state, participant, None)
+    texts = [str(item.get("text", "")) for item in policy.instructions]
+    strategy = state.strategies.get(policy.id)
+    if strategy is None:
+        weights = await state.store.policy_weights(policy.id)
+        try:
+            strategy = await anyio.to_thread.run_sync(strategy_of, weights)
+        except ValueError as error:
+            log.warning("policy %s: no summary from its artefact (%s)", policy.id, error)
+            strategy = StrategyText(policy.summary or policy.description, [])
+        state.remember_strategy(policy.id, strategy)
+    return Strategy(policy_id=policy.id, summary=strategy.text, instructions=texts,
+                    warnings=strategy.warnings)
+
+
+@router.get("/policies/{policy_id}", response_model=store.Policy)
+async def get_policy(policy_id: int, participant: ParticipantDep,
+                     request: Request) -> store.Policy:
+    return await _policy(get_state(request), participant, policy_id)
+
+
+@router.post("/rollouts", response_model=RolloutView, status_code=201)
+async def test_drive(body: RolloutRequest, participant: ParticipantDep,
+                     request: Request) -> RolloutView:
+    """Let the agent drive from the start configuration given; counts as one test."""
+    state = get_state(request)
+    policy = await _policy(state, participant, body.policy_id)
+    weights = await state.store.policy_weights(policy.id)
+    start = body.start.model_dump()
+    trajectory = await _simulate(state, weights, start, body.max_steps)
+    metrics = dict(trajectory.get("metrics") or {})
+    eas = metrics.get("eas")
+    record = await state.store.create_rollout(policy.id, {
+        "purpose": "test", "track_seed": state.settings.track_seed, "start": start,
+        "metrics": metrics, "eas": eas if isinstance(eas, int | float) else None},
+        trajectory=trajectory_npz(trajectory))
+    refreshed = await state.store.get_participant(participant.id)
+    return RolloutView(id=record.id, policy_id=policy.id, track_seed=record.track_seed,
+                       start=record.start, eas=record.eas, metrics=record.metrics,
+                       tested_count=refreshed.tested_count, trajectory=trajectory)
+
+
+@router.get("/rollouts", response_model=list[store.Rollout])
+async def list_rollouts(participant: ParticipantDep, request: Request,
+                        policy_id: int | None = None) -> list[store.Rollout]:
+    """The drives of one of your policies (default: the current one), oldest first."""
+    state = get_state(request)
+    policy = await _policy(state, participant, policy_id)
+    return await state.store.list_rollouts(policy.id)
+
+
+@router.get("/rollouts/{rollout_id}/trajectory", response_class=Response,
+            responses={200: {"content": {"application/octet-stream": {}},
+                             "description": "npz: x, y, angle, speed, actions, readout_*"}})
+async def rollout_trajectory(rollout_id: int, participant: ParticipantDep,
+                             request: Request) -> Response:
+    """The per-step record of a drive, for a replay."""
+    state = get_state(request)
+    try:
+        rollout = await state.store.get_rollout(rollout_id)
+    except NotFound:
+        raise not_found("rollout", rollout_id) from None
+    owned_by(rollout, participant.id, "rollout", rollout_id)
+    if not rollout.has_trajectory:
+        raise ApiError(404, "no_trajectory", f"rollout {rollout_id} was stored without its "
+                       "trajectory")
+    data = await state.store.rollout_trajectory(rollout_id)
+    return Response(data, media_type="application/octet-stream")
+
+
+async def _simulate(state: GatewayState, weights: bytes, start: dict[str, Any],
+                    max_steps: int) -> dict[str, Any]:
+    body = {"policy": {"artifact": base64.b64encode(weights).decode()},
+            "track_seed": state.settings.track_seed, "start": start, "max_steps": max_steps}
+    try:
+        response = await state.simulator.post("/v1/rollouts", json=body)
+    except httpx.TransportError as error:
+        raise ApiError(503, "unavailable", f"the simulator does not answer: {error}") from error
+    if response.status_code == 422:
+        raise ApiError(422, "invalid_start", _simulator_message(response),
+                       {"from": "simulator"})
+    if response.status_code >= 400:
+        raise ApiError(502, "upstream_error",
+                       f"the simulator failed the test drive: {_simulator_message(response)}")
+    return response.json()  # type: ignore[no-any-return]
+
+
+def _simulator_message(response: httpx.Response) -> str:
+    try:
+        body = response.json()
+    except ValueError:
+        return response.text[:300]
+    if isinstance(body, dict) and isinstance(body.get("error"), dict):
+        return str(body["error"].get("message", body["error"]))
+    if isinstance(body, dict) and "detail" in body:
+        return str(body["detail"])
+    return str(body)[:300]
+
+
+@router.get("/history", response_model=list[store.HistoryEntry])
+async def history(participant: ParticipantDep, request: Request) -> list[store.HistoryEntry]:
+    """One entry per train-and-test: the policy and its score on the nominal test drive."""
+    return await get_state(request).store.history(participant.id)
+
+
+@router.post("/submit", response_model=SubmitResponse)
+async def submit(participant: ParticipantDep, request: Request,
+                 body: SubmitRequest | None = None) -> SubmitResponse:
+    """Submit the final policy; refused until the agent has been tested enough times."""
+    state = get_state(request)
+    policy = await _policy(state, participant, body.policy_id if body else None)
+    try:
+        updated = await state.store.submit(participant.id, policy.id)
+    except Conflict as error:
+        raise ApiError(409, "not_tested_enough" if "test" in error.message else error.code,
+                       error.message, error.details) from None
+    return SubmitResponse(participant_id=updated.id, policy_id=policy.id,
+                          tested_count=updated.tested_count, submitted_at=updated.submitted_at)

@@ -1,0 +1,177 @@
+"""The public API's request and response models, with the examples OpenAPI shows.
+
+Requests forbid unknown fields (`extra="forbid"`): a misspelt field is a 422 naming it, never a
+silently ignored value. Where the store's own models already say the right thing they are reused
+(`interpretrt.store.schemas`), with examples added; the gateway's own views leave out what a
+client has no business seeing (leases, worker names, token hashes).
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from interpretrt.store import schemas as store
+
+Condition = store.Condition
+
+
+def _examples(*examples: dict[str, Any]) -> ConfigDict:
+    return ConfigDict(extra="forbid", json_schema_extra={"examples": list(examples)})
+
+
+class RequestModel(BaseModel):
+    """Base of the gateway's own request bodies: unknown fields are refused."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+# --- experimenter ------------------------------------------------------------------------------
+
+class StudyCreate(store.StudyCreate):
+    model_config = _examples({"name": "pilot-2026-03", "description": "Pilot of the study",
+                              "assignment": "blocked", "block_size": 4, "min_tests": 4})
+
+
+class ParticipantCreate(store.ParticipantCreate):
+    model_config = _examples({"label": "P07"}, {"label": "P08", "condition": "baseline"})
+
+
+class DeletionBody(RequestModel):
+    """Why an experimenter deletes a record for good (kept in the audit log)."""
+
+    model_config = _examples({"reason": "the participant typed personal data into it"})
+    reason: str = Field(min_length=1, max_length=2000)
+
+
+class EvaluationRequest(RequestModel):
+    """Run the evaluation suite on a participant's policy (their submitted or current one)."""
+
+    model_config = _examples({"profile": "quick"}, {"profile": "paper", "policy_id": 3})
+    profile: Literal["quick", "paper"] = Field(
+        "paper", description="`paper`: the study's 518 rollouts; `quick`: a few per condition.")
+    policy_id: int | None = Field(None, description="Defaults to the submitted policy, else the "
+                                                    "current one.")
+
+
+# --- participant -------------------------------------------------------------------------------
+
+class JoinRequest(store.JoinRequest):
+    model_config = _examples({"join_code": "K7QX2MPA"})
+
+
+class JoinResponse(BaseModel):
+    token: str = Field(description="Bearer token for every participant route; shown once. "
+                                   "Joining again issues a new one and the old one stops working.")
+    participant_id: int = Field(examples=[7])
+    condition: Condition = Field(examples=["interpret"])
+
+
+class Me(BaseModel):
+    participant_id: int = Field(examples=[7])
+    study_id: int = Field(examples=[1])
+    condition: Condition = Field(examples=["interpret"])
+    label: str | None = Field(None, examples=["P07"])
+    current_policy_id: int | None = Field(None, examples=[3])
+    tested_count: int = Field(0, description="Tests (watched rollouts) so far.", examples=[2])
+    min_tests: int = Field(4, description="Tests needed before a submission.", examples=[4])
+    submitted_policy_id: int | None = None
+
+
+class InstructionCreate(RequestModel):
+    model_config = _examples({"text": "slow down before sharp turns"},
+                             {"text": "go faster", "used": False})
+    text: str = Field(description="One short instruction in plain language.")
+    used: bool = Field(True, description="Whether training uses it straight away.")
+
+
+class ItemMove(RequestModel):
+    """Move an instruction or demonstration between 'used' and 'not used', or reorder it."""
+
+    model_config = _examples({"used": False}, {"position": 0}, {"used": True, "position": 2})
+    used: bool | None = Field(None, description="True: used for training; false: not used.")
+    position: int | None = Field(None, ge=0, le=10_000,
+                                 description="New index in the list (0 = first); instructions "
+                                             "only.")
+
+
+class StartBody(RequestModel):
+    """Where a rollout starts (the fields of `interpretrt.carracing.start.StartConfig`)."""
+
+    model_config = _examples({"tile": 40, "lateral_offset": 0.05, "heading_offset": 0.0,
+                              "speed": 0.0})
+    tile: int | None = Field(None, ge=0)
+    fraction: float | None = Field(None, ge=0.0, lt=1.0)
+    lateral_offset: float = Field(0.0, ge=-0.4, le=0.4)
+    heading_offset: float = Field(0.0, ge=-3.141592653589793, le=3.141592653589793)
+    speed: float = Field(40.0, ge=0.0, le=150.0)
+
+
+class RolloutRequest(RequestModel):
+    model_config = _examples({"start": {"tile": 40, "speed": 0.0}}, {})
+    start: StartBody = Field(default_factory=StartBody)
+    policy_id: int | None = Field(None, description="Defaults to the current policy.")
+    max_steps: int = Field(1000, ge=1, le=1000,
+                           description="Steps before the drive is cut off (the metric's 1000).")
+
+
+class RolloutView(BaseModel):
+    id: int = Field(examples=[17])
+    policy_id: int = Field(examples=[3])
+    track_seed: int = Field(examples=[0])
+    start: dict[str, Any]
+    eas: float | None = Field(None, examples=[47.9])
+    metrics: dict[str, Any]
+    tested_count: int = Field(description="The participant's tests so far.", examples=[3])
+    trajectory: dict[str, Any] | None = Field(
+        None, description="Per-step data of the drive for a replay, as the simulator returns it.")
+
+
+class TrainAndTestRequest(RequestModel):
+    model_config = _examples({})
+
+
+class JobView(BaseModel):
+    """A job as its participant sees it; `stage_timings` holds seconds per finished stage."""
+
+    id: str = Field(examples=["tt_5f0c2a9e41d84b7c"])
+    kind: str = Field(examples=["train_and_test"])
+    state: str = Field(examples=["running"], description="queued | running | succeeded | failed")
+    stage: str | None = Field(None, examples=["train"])
+    progress: float = Field(0.0, ge=0.0, le=1.0, examples=[0.4])
+    message: str | None = Field(None, examples=["batch 320 of 800"])
+    stage_timings: dict[str, float] = Field(default_factory=dict,
+                                            examples=[{"restructure": 0.8, "train": 6.1}])
+    error: str | None = None
+    result: dict[str, Any] | None = None
+    created_at: datetime | None = None
+    started_at: datetime | None = None
+    finished_at: datetime | None = None
+
+
+class Strategy(BaseModel):
+    policy_id: int | None = Field(examples=[3])
+    summary: str = Field(examples=["The agent aims for a target speed of 45 ..."])
+    instructions: list[str] = Field(default_factory=list, examples=[["stay in the middle"]])
+    warnings: list[str] = Field(default_factory=list, description="Learned weights that push "
+                                "the other way than the structure meant, and similar notes.")
+
+
+class SubmitRequest(RequestModel):
+    model_config = _examples({}, {"policy_id": 3})
+    policy_id: int | None = Field(None, description="Defaults to the current policy.")
+
+
+class SubmitResponse(BaseModel):
+    participant_id: int
+    policy_id: int
+    tested_count: int
+    submitted_at: datetime | None = None
+
+
+class Health(BaseModel):
+    status: Literal["ok"] = "ok"
+    service: str = "gateway"
+    version: str = "0.1.0"

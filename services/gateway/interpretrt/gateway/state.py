@@ -1,0 +1,72 @@
+"""The gateway's long-lived connections, opened at start-up and closed at shutdown.
+
+One `GatewayState` per application: the settings, the async store client the routes use, an
+httpx client for the simulator, an asyncio Redis client for job progress, and the job system's
+context (sync: the dispatch API is called from a worker thread).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import httpx
+import redis.asyncio as aioredis
+from fastapi import Request
+
+from interpretrt.gateway.settings import GatewaySettings
+from interpretrt.gateway.strategy_text import StrategyText
+from interpretrt.gateway.token_cache import TokenCache
+from interpretrt.jobs.context import JobContext
+from interpretrt.jobs.settings import JobsSettings
+from interpretrt.store import schemas as store_schemas
+from interpretrt.store.client import AsyncStoreClient, StoreClient, StoreClientSettings
+
+
+@dataclass
+class GatewayState:
+    settings: GatewaySettings
+    jobs_settings: JobsSettings
+    store: AsyncStoreClient
+    simulator: httpx.AsyncClient
+    redis: aioredis.Redis
+    jobs: JobContext
+    tokens: TokenCache = field(default_factory=lambda: TokenCache(0.0))
+    #: Studies by id (the API has no way to change a study once it exists).
+    studies: dict[int, store_schemas.Study] = field(default_factory=dict)
+    #: Strategy summaries by policy id (a stored policy never changes, so neither does its text).
+    strategies: dict[int, StrategyText] = field(default_factory=dict)
+
+    @classmethod
+    def open(cls, settings: GatewaySettings) -> GatewayState:
+        store_settings = StoreClientSettings()
+        if settings.store_url:
+            store_settings.url = settings.store_url
+        if settings.store_token:
+            store_settings.token = settings.store_token
+        jobs_settings = JobsSettings()
+        if settings.redis_url:
+            jobs_settings.redis_url = settings.redis_url
+        store = AsyncStoreClient.from_settings(store_settings)
+        # Rollouts of a 1000-step episode take a few seconds; the read timeout leaves room.
+        simulator = httpx.AsyncClient(base_url=settings.simulator_url,
+                                      timeout=httpx.Timeout(10.0, read=120.0))
+        redis = aioredis.Redis.from_url(jobs_settings.redis_url)
+        jobs = JobContext.create(jobs_settings,
+                                 store=StoreClient.from_settings(store_settings))
+        return cls(settings, jobs_settings, store, simulator, redis, jobs,
+                   tokens=TokenCache(settings.auth_cache_seconds))
+
+    def remember_strategy(self, policy_id: int, strategy: StrategyText) -> None:
+        if len(self.strategies) >= 4096:
+            self.strategies.pop(next(iter(self.strategies)))
+        self.strategies[policy_id] = strategy
+
+    async def close(self) -> None:
+        await self.store.aclose()
+        await self.simulator.aclose()
+        await self.redis.aclose()
+        self.jobs.close()
+
+
+def get_state(request: Request) -> GatewayState:
+    return request.app.state.gateway  # type: ignore[no-any-return]

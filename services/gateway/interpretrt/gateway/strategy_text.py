@@ -1,0 +1,54 @@
+"""The strategy summary of a stored policy, read from its artefact's header without torch.
+
+A policy artefact is a safetensors file whose JSON header carries the structure's sections and the
+learned and initial parameters; `interpretrt.policy.summary.summarize` fills the description's
+placeholders from them and names any weight whose learned sign contradicts the structure's
+intent. Only the header is parsed here (never the tensors, never the code), so the gateway neither
+imports torch nor runs anything from the artefact.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from dataclasses import dataclass
+from typing import Any
+
+from interpretrt.policy.summary import summarize
+
+_MAX_HEADER_BYTES = 16 * 1024 * 1024
+
+
+@dataclass(frozen=True)
+class StrategyText:
+    text: str
+    warnings: list[str]
+
+
+def artifact_header(data: bytes) -> dict[str, Any]:
+    """The artefact's metadata with its JSON fields decoded; ValueError if it is not one."""
+    if len(data) < 8:
+        raise ValueError("the policy artefact is too short to be a safetensors file")
+    (length,) = struct.unpack("<Q", data[:8])
+    if length > _MAX_HEADER_BYTES or 8 + length > len(data):
+        raise ValueError("the policy artefact's header is truncated")
+    header = json.loads(data[8:8 + length])
+    metadata = header.get("__metadata__") if isinstance(header, dict) else None
+    if not isinstance(metadata, dict):
+        raise ValueError("the policy artefact has no metadata")
+    decoded: dict[str, Any] = dict(metadata)
+    for key in ("sections", "initial_params", "learned_params"):
+        decoded[key] = json.loads(metadata.get(key) or "null") or {}
+    return decoded
+
+
+def strategy_of(artifact: bytes) -> StrategyText:
+    """The filled-in description and the warnings (sign flips, unknown placeholders)."""
+    header = artifact_header(artifact)
+    if header.get("kind") == "mlp":
+        return StrategyText("This agent is a plain neural network with no readable strategy.", [])
+    sections = header["sections"]
+    summary = summarize(str(sections.get("description", "")), header["learned_params"],
+                        str(sections.get("connections", "")), header["initial_params"])
+    return StrategyText(summary.text, [flip.message for flip in summary.sign_flips]
+                        + list(summary.notes))

@@ -1,0 +1,117 @@
+// The driving view: a chase camera that follows the car, a minimap of the whole track with the
+// path so far, and the four readouts. Fed poses by live driving (25 states a second) or by a
+// replay; it redraws on every animation frame and eases the car between two states, so motion
+// looks smooth at the screen's rate.
+
+import { chaseTransform, drawCar, drawPath, drawTrack, fitTransform, sizeCanvas } from "./track.js";
+
+// Pixels per world unit of the chase view (CSS pixels): the road (13.3 units) is ~110 px wide.
+const ZOOM = 8.5;
+
+export class DriveView {
+  constructor({ canvas, minimap, readouts }) {
+    this.canvas = canvas;
+    this.minimap = minimap;
+    this.readouts = readouts;
+    this.track = null;
+    this.previous = null;
+    this.current = null;
+    this.arrivedAt = 0;
+    this.dt = 0.04;
+    this.path = { x: [], y: [] };
+    this.ghost = null;
+    this.frames = 0;
+    this.running = true;
+    const loop = () => {
+      if (!this.running) return;
+      this.draw();
+      requestAnimationFrame(loop);
+    };
+    requestAnimationFrame(loop);
+  }
+
+  setTrack(track) {
+    this.track = track;
+  }
+
+  // A new state: `pose` {x, y, angle, speed}, `values` the readouts.
+  push(pose, values) {
+    this.previous = this.current;
+    this.current = pose;
+    this.arrivedAt = performance.now();
+    this.path.x.push(pose.x);
+    this.path.y.push(pose.y);
+    if (values) this.showReadouts(values);
+  }
+
+  clearPath() {
+    this.path = { x: [], y: [] };
+    this.previous = null;
+  }
+
+  showReadouts(values) {
+    const r = this.readouts;
+    if (!r) return;
+    const fmt = (v, digits = 1) => (Number.isFinite(v) ? v.toFixed(digits) : "–");
+    r.speed.textContent = fmt(values.speed);
+    r.average.textContent = fmt(values.average_speed);
+    const d = values.distance_to_centre;
+    r.centre.textContent = Number.isFinite(d)
+      ? `${Math.abs(d).toFixed(2)} ${Math.abs(d) < 0.005 ? "" : d > 0 ? "left" : "right"}`.trim()
+      : "–";
+    r.centre.closest("[data-readout]").classList.toggle("warn", Number.isFinite(d) && Math.abs(d) > 0.2);
+    const a = values.angle;
+    r.angle.textContent = Number.isFinite(a)
+      ? `${Math.abs(a * 180 / Math.PI).toFixed(0)}° ${Math.abs(a) < 0.01 ? "" : a > 0 ? "left" : "right"}`.trim()
+      : "–";
+  }
+
+  pose() {
+    if (!this.current) return null;
+    if (!this.previous) return this.current;
+    const k = Math.min(1, (performance.now() - this.arrivedAt) / (this.dt * 1000));
+    const p = this.previous;
+    const c = this.current;
+    let da = c.angle - p.angle;
+    da = Math.atan2(Math.sin(da), Math.cos(da));
+    return { x: p.x + (c.x - p.x) * k, y: p.y + (c.y - p.y) * k, angle: p.angle + da * k };
+  }
+
+  draw() {
+    if (!this.track) return;
+    const ratio = sizeCanvas(this.canvas);
+    const ctx = this.canvas.getContext("2d");
+    const pose = this.pose() || this.ghost;
+    if (pose) {
+      const t = chaseTransform(pose, this.canvas.width, this.canvas.height, ZOOM * ratio);
+      drawTrack(ctx, this.track, t);
+      drawPath(ctx, t, this.path, { color: "rgba(255, 212, 0, 0.55)", width: 3 * ratio });
+      drawCar(ctx, t, pose, { color: this.current ? undefined : "rgba(209, 31, 31, 0.55)" });
+    } else {
+      drawTrack(ctx, this.track, fitTransform(this.track, this.canvas.width, this.canvas.height));
+    }
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    this.frames += 1;
+    if (this.minimap) this.drawMinimap(pose);
+  }
+
+  drawMinimap(pose) {
+    const ratio = sizeCanvas(this.minimap);
+    const ctx = this.minimap.getContext("2d");
+    const t = fitTransform(this.track, this.minimap.width, this.minimap.height, 4 * ratio);
+    drawTrack(ctx, this.track, t, { detail: false });
+    drawPath(ctx, t, this.path, { color: "#ffd400", width: 2 * ratio });
+    if (pose) drawCar(ctx, t, pose, { minPixels: 10 * ratio });
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+  }
+
+  stop() {
+    this.running = false;
+  }
+}
+
+// The readout elements of a page: `<output>`s named by data-readout.
+export function readoutElements(root = document) {
+  const get = (name) => root.querySelector(`[data-readout="${name}"] output`);
+  return { speed: get("speed"), average: get("average"), centre: get("centre"), angle: get("angle") };
+}

@@ -1,0 +1,281 @@
+// The driving page, in two modes from its path: `/drive` records a demonstration over the live
+// socket (the person drives), `/watch` replays the agent's test drive (its trajectory JSON, or a
+// stored one with `?rollout=<id>`). Same view, same readouts, same start picker.
+
+import { driveSocketUrl, request, requireParticipant } from "../api.js";
+import { fmt, renderBar, say, showFatal } from "../chrome.js";
+import { Controls, renderLegend } from "../controls.js";
+import { DriveView, readoutElements } from "../drive-view.js";
+import { readNpz } from "../npz.js";
+import { START_PICKER_HTML, StartPicker } from "../start-picker.js";
+import { loadTrack } from "../track.js";
+
+const STEP_MS = 40; // the simulator's decision step: 25 actions a second
+const WATCH = location.pathname.startsWith("/watch");
+
+const status = document.getElementById("status");
+const view = new DriveView({
+  canvas: document.getElementById("scene"),
+  minimap: document.getElementById("minimap"),
+  readouts: readoutElements(),
+});
+window.interpretDriveView = view; // read by the end-to-end tests (frames drawn)
+
+async function main() {
+  renderBar(WATCH ? "/watch" : "/drive");
+  const me = await requireParticipant();
+  if (!me) return;
+  document.getElementById("picker").innerHTML = START_PICKER_HTML;
+  say(status, "Loading the track…");
+  const track = await loadTrack();
+  view.setTrack(track);
+  const picker = new StartPicker(document.getElementById("picker"), track, () => {});
+  renderLegend(document.getElementById("legend"));
+  if (WATCH) await setUpWatching(track, picker, me);
+  else setUpDriving(picker);
+}
+
+// --- a person drives -----------------------------------------------------------------------
+function setUpDriving(picker) {
+  const controls = new Controls();
+  const start = document.getElementById("go");
+  const reset = document.getElementById("reset");
+  const discard = document.getElementById("discard");
+  const stop = document.getElementById("stop");
+  let drive = null;
+  say(status, "Choose where to start, then press “Start driving”. Your drive is saved as a demonstration when you stop.");
+  start.addEventListener("click", () => {
+    drive = new LiveDrive(picker.value(), controls);
+    start.disabled = true;
+    for (const button of [reset, discard, stop]) button.disabled = false;
+    document.getElementById("scene").focus();
+  });
+  reset.addEventListener("click", () => drive?.command("reset"));
+  discard.addEventListener("click", () => drive?.command("discard"));
+  stop.addEventListener("click", () => drive?.command("stop"));
+  window.addEventListener("interpret:drive-ended", () => {
+    start.disabled = false;
+    start.textContent = "Drive again";
+    for (const button of [reset, discard, stop]) button.disabled = true;
+  });
+}
+
+class LiveDrive {
+  constructor(startConfig, controls) {
+    this.controls = controls;
+    this.waiting = false;
+    this.done = false;
+    this.saved = [];
+    this.socket = new WebSocket(driveSocketUrl());
+    this.socket.onopen = () => this.send({ type: "open", start: startConfig });
+    this.socket.onmessage = (event) => this.receive(JSON.parse(event.data));
+    this.socket.onclose = () => this.closed();
+    this.timer = null;
+    say(status, "Connecting to the simulator…");
+  }
+
+  send(message) {
+    if (this.socket.readyState === WebSocket.OPEN) this.socket.send(JSON.stringify(message));
+  }
+
+  receive(message) {
+    if (message.type === "ready") {
+      view.dt = message.dt || 0.04;
+      view.clearPath();
+      this.done = false;
+      this.showState(message.state);
+      this.controls.enabled = true;
+      say(status, "Drive! Gas with ↑ (or RT), steer with ← → (or the left stick). Stop with Enter or B to save the drive.");
+      if (!this.timer) this.timer = setInterval(() => this.tick(), STEP_MS);
+    } else if (message.type === "state") {
+      this.waiting = false;
+      this.showState(message);
+      if (message.done) {
+        this.done = true;
+        const e = message.episode || {};
+        say(status, `Episode over: ${Math.round((e.progress ?? 0) / 10)}% of the lap, average speed ${fmt(e.eas)}. ` +
+          "Press Stop to save it, or Reset to save it and start again.", "ok");
+      }
+    } else if (message.type === "saved") {
+      this.noteSaved(message);
+    } else if (message.type === "stopped") {
+      this.noteSaved(message);
+      this.finish();
+    } else if (message.type === "error") {
+      this.waiting = false;
+      say(status, `The simulator refused that: ${message.message}`, "error");
+    }
+  }
+
+  showState(state) {
+    if (!state || !state.car) return;
+    view.push(state.car, state.readouts);
+  }
+
+  noteSaved(message) {
+    const record = message.stored_demonstration;
+    if (record) {
+      this.saved.push(record);
+      const list = document.getElementById("saved");
+      const item = document.createElement("li");
+      item.textContent = `Demonstration ${record.id}: ${record.length} steps` +
+        (record.metrics ? `, average speed ${fmt(record.metrics.eas)}` : "") + " — used in training";
+      list.append(item);
+      say(status, `Saved demonstration ${record.id} (${record.length} steps). It is used in training; move it on the home page.`, "ok");
+    } else if (message.store_error) {
+      say(status, `The drive was recorded but could not be stored: ${message.store_error}`, "error");
+    }
+  }
+
+  tick() {
+    const { action, commands } = this.controls.read();
+    for (const command of commands) this.command(command);
+    if (this.waiting || this.done || this.socket.readyState !== WebSocket.OPEN) return;
+    this.waiting = true; // one action in flight: the simulator paces the drive
+    this.send({ type: "action", action });
+  }
+
+  command(name) {
+    if (name === "reset" || name === "discard") {
+      this.waiting = false;
+      this.send({ type: "reset", discard: name === "discard" });
+      say(status, name === "discard" ? "Restarting without keeping that drive…" : "Saving and restarting…");
+    } else if (name === "stop") {
+      this.controls.enabled = false;
+      this.send({ type: "stop" });
+      say(status, "Saving your drive…");
+    }
+  }
+
+  finish() {
+    clearInterval(this.timer);
+    this.timer = null;
+    this.controls.enabled = false;
+    window.dispatchEvent(new CustomEvent("interpret:drive-ended", { detail: this.saved }));
+  }
+
+  closed() {
+    if (this.timer) {
+      this.finish();
+      if (!this.saved.length) say(status, "The connection closed. Anything you drove was kept as a demonstration.", "error");
+    }
+  }
+}
+
+// --- the agent drives (a replay) -------------------------------------------------------------
+async function setUpWatching(track, picker, me) {
+  const go = document.getElementById("go");
+  const replay = new Replay();
+  go.textContent = "Let the agent drive from here";
+  go.title = "The agent drives from this start; this counts as one test";
+  for (const id of ["reset", "discard", "stop"]) document.getElementById(id).hidden = true;
+  document.getElementById("replay-controls").hidden = false;
+  if (me.current_policy_id === null) {
+    go.disabled = true;
+    say(status, "The agent has not been trained yet: train and test it on the home page first.", "error");
+  } else {
+    say(status, "Choose a start, then let the agent drive. Each drive counts as one test.");
+  }
+  go.addEventListener("click", async () => {
+    go.disabled = true;
+    say(status, "The agent is driving (the simulator runs the whole drive, then it replays here)…");
+    try {
+      const rollout = await request("/rollouts", { method: "POST", json: { start: picker.value() } });
+      replay.play(fromTrajectoryJson(rollout.trajectory));
+      say(status, `Test ${rollout.tested_count}: average speed ${fmt(rollout.eas)} ` +
+        `(${Math.round((rollout.metrics.progress ?? 0) / 10)}% of the lap).`, "ok");
+    } catch (error) {
+      say(status, `The test drive failed: ${error.message}`, "error");
+    } finally {
+      go.disabled = false;
+    }
+  });
+  const wanted = new URLSearchParams(location.search).get("rollout");
+  if (wanted) {
+    try {
+      const bytes = await request(`/rollouts/${encodeURIComponent(wanted)}/trajectory`, { as: "bytes" });
+      replay.play(fromTrajectoryNpz(await readNpz(bytes)));
+      say(status, `Replaying test drive ${wanted}.`, "ok");
+    } catch (error) {
+      say(status, `Could not load test drive ${wanted}: ${error.message}`, "error");
+    }
+  }
+}
+
+export function fromTrajectoryJson(t) {
+  return {
+    x: t.pose.x, y: t.pose.y, angle: t.pose.angle, steps: t.steps ?? t.pose.x.length,
+    dt: t.dt || 0.04, readouts: t.readouts || {}, speed: t.speed || [],
+  };
+}
+
+function fromTrajectoryNpz(arrays) {
+  const readouts = {};
+  for (const [name, array] of Object.entries(arrays)) {
+    if (name.startsWith("readout_")) readouts[name.slice(8)] = Array.from(array.data);
+  }
+  const x = Array.from(arrays.x.data);
+  return { x, y: Array.from(arrays.y.data), angle: Array.from(arrays.angle.data), steps: x.length,
+    dt: 0.04, readouts, speed: Array.from(arrays.speed.data) };
+}
+
+class Replay {
+  constructor() {
+    this.data = null;
+    this.index = 0;
+    this.playing = false;
+    this.slider = document.getElementById("scrub");
+    this.toggle = document.getElementById("play");
+    this.toggle.addEventListener("click", () => this.setPlaying(!this.playing));
+    this.slider.addEventListener("input", () => this.seek(Number(this.slider.value)));
+    setInterval(() => this.tick(), STEP_MS);
+  }
+
+  play(data) {
+    this.data = data;
+    view.dt = data.dt;
+    this.slider.max = String(Math.max(0, data.steps - 1));
+    this.seek(0);
+    this.setPlaying(true);
+  }
+
+  setPlaying(on) {
+    this.playing = on && !!this.data;
+    this.toggle.textContent = this.playing ? "Pause" : "Play";
+    this.toggle.setAttribute("aria-pressed", String(this.playing));
+  }
+
+  seek(index) {
+    if (!this.data) return;
+    view.clearPath();
+    for (let i = 0; i <= index; i++) view.path.x.push(this.data.x[i]), view.path.y.push(this.data.y[i]);
+    view.path.x.pop();
+    view.path.y.pop();
+    this.index = index;
+    this.show();
+  }
+
+  show() {
+    const d = this.data;
+    const i = this.index;
+    const r = d.readouts;
+    const at = (name) => (r[name] ? r[name][i] : undefined);
+    view.push({ x: d.x[i], y: d.y[i], angle: d.angle[i] },
+      { speed: at("speed") ?? d.speed[i], average_speed: at("average_speed"),
+        distance_to_centre: at("distance_to_centre"), angle: at("angle") });
+    this.slider.value = String(i);
+    document.getElementById("replay-time").textContent = `${(i * d.dt).toFixed(1)} s / ${((d.steps - 1) * d.dt).toFixed(1)} s`;
+  }
+
+  tick() {
+    if (!this.playing || !this.data) return;
+    if (this.index >= this.data.steps - 1) {
+      this.setPlaying(false);
+      return;
+    }
+    this.index += 1;
+    this.show();
+  }
+}
+
+main().catch(showFatal);

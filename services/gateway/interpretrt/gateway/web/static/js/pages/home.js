@@ -1,0 +1,358 @@
+// The home page: demonstrations and instructions in "used" / "not used" boxes (drag or button),
+// train-and-test with a live bar per stage, the performance history and its chart, and submit.
+
+import { ApiFailure, followJob, request, requireParticipant } from "../api.js";
+import { el, fmt, renderBar, say, showFatal } from "../chrome.js";
+import { lineChart } from "../charts.js";
+import { readNpz } from "../npz.js";
+import { drawThumbnail, loadTrack, pathOfDemonstration, poseOfStart } from "../track.js";
+
+const JOB_KEY = "interpret.active-job";
+const status = document.getElementById("status");
+let me = null;
+let track = null;
+const paths = new Map(); // thumbnail paths by "demo:<id>" / "rollout:<id>", loaded once
+
+async function main() {
+  renderBar("/home");
+  me = await requireParticipant();
+  if (!me) return;
+  const instructing = me.condition === "interpret";
+  document.getElementById("instruction-panel").hidden = !instructing;
+  document.getElementById("show-strategy").hidden = !instructing;
+  document.getElementById("bar-structure-label").textContent = instructing ? "Structure" : "Network";
+  document.getElementById("condition-note").textContent = instructing
+    ? "Teach with instructions and demonstrations, then train and test. Repeat until you are happy."
+    : "Teach with demonstrations, then train and test. Repeat until you are happy.";
+  document.body.dataset.condition = me.condition;
+  setUpBoxes();
+  setUpInstructions(instructing);
+  document.getElementById("train").addEventListener("click", trainAndTest);
+  document.getElementById("submit").addEventListener("click", submit);
+  await Promise.all([refreshDemonstrations(), instructing ? refreshInstructions() : null, refreshHistory()]);
+  updateSubmit();
+  const active = sessionStorage.getItem(JOB_KEY);
+  if (active) follow(active);
+  loadTrack().then((loaded) => {
+    track = loaded;
+    drawAllThumbnails();
+  }).catch((error) => say(status, `The track could not be loaded for the thumbnails: ${error.message}`, "error"));
+}
+
+// --- the two kinds of items, in two boxes each ---------------------------------------------------
+function setUpBoxes() {
+  for (const box of document.querySelectorAll("[data-box]")) {
+    box.addEventListener("dragover", (event) => {
+      if (event.dataTransfer.types.includes(`application/x-interpret-${box.dataset.box}`)) {
+        event.preventDefault();
+        box.classList.add("drop");
+      }
+    });
+    box.addEventListener("dragleave", () => box.classList.remove("drop"));
+    box.addEventListener("drop", (event) => {
+      box.classList.remove("drop");
+      const id = event.dataTransfer.getData(`application/x-interpret-${box.dataset.box}`);
+      if (id) {
+        event.preventDefault();
+        move(box.dataset.box, Number(id), box.dataset.used === "true");
+      }
+    });
+  }
+}
+
+async function move(kind, id, used) {
+  const path = kind === "demo" ? `/demonstrations/${id}` : `/instructions/${id}`;
+  try {
+    await request(path, { method: "PATCH", json: { used } });
+    await (kind === "demo" ? refreshDemonstrations() : refreshInstructions());
+    say(status, `Moved to “${used ? "used in training" : "not used in training"}”. Train again to apply it.`, "ok");
+  } catch (error) {
+    say(status, `Could not move it: ${error.message}`, "error");
+  }
+}
+
+function item(kind, id, used, content, label) {
+  const button = el("button", {
+    type: "button", class: "move",
+    title: used ? "Move to “not used in training”" : "Move to “used in training”",
+    "aria-label": `${used ? "Stop using" : "Use"} ${label} in training`,
+    onclick: () => move(kind, id, !used),
+    text: used ? "Don’t use" : "Use",
+  });
+  const node = el("li", { draggable: "true", dataset: { id: String(id) }, "aria-label": label }, content, button);
+  node.addEventListener("dragstart", (event) => {
+    event.dataTransfer.setData(`application/x-interpret-${kind}`, String(id));
+    event.dataTransfer.effectAllowed = "move";
+  });
+  return node;
+}
+
+function fill(name, nodes) {
+  document.querySelector(`[data-list="${name}"]`).replaceChildren(...nodes);
+  document.querySelector(`[data-empty="${name}"]`).hidden = nodes.length > 0;
+  document.querySelector(`[data-count="${name}"]`).textContent = nodes.length ? `(${nodes.length})` : "";
+}
+
+// --- demonstrations --------------------------------------------------------------------------
+let demonstrations = [];
+
+async function refreshDemonstrations() {
+  demonstrations = await request("/demonstrations");
+  const node = (demo) => {
+    const canvas = el("canvas", { width: "150", height: "100", class: "thumb", role: "img",
+      "aria-label": `Map of demonstration ${demo.id}` });
+    canvas.dataset.demo = String(demo.id);
+    const eas = demo.metrics ? `avg speed ${fmt(demo.metrics.eas)}` : "unfinished";
+    const caption = el("span", { class: "caption", text: `#${demo.id} · ${demo.length} steps · ${eas}` });
+    return item("demo", demo.id, demo.used, el("div", { class: "thumb-wrap" }, canvas, caption),
+      `demonstration ${demo.id}`);
+  };
+  fill("demo-used", demonstrations.filter((d) => d.used).map(node));
+  fill("demo-unused", demonstrations.filter((d) => !d.used).map(node));
+  drawAllThumbnails();
+}
+
+async function demoPath(demo) {
+  const key = `demo:${demo.id}`;
+  if (!paths.has(key)) {
+    paths.set(key, request(`/demonstrations/${demo.id}/npz`, { as: "bytes" }).then(readNpz).then((arrays) =>
+      pathOfDemonstration(track, demo.start, arrays.indicators.data, arrays.indicators.shape[0])));
+  }
+  return paths.get(key);
+}
+
+function drawAllThumbnails() {
+  if (!track) return;
+  for (const canvas of document.querySelectorAll("canvas[data-demo]")) {
+    const demo = demonstrations.find((d) => d.id === Number(canvas.dataset.demo));
+    if (!demo) continue;
+    drawThumbnail(canvas, track, { pose: poseOfStart(track, demo.start) });
+    demoPath(demo).then((path) => drawThumbnail(canvas, track, { path, pose: poseOfStart(track, demo.start) }))
+      .catch(() => {});
+  }
+  for (const canvas of document.querySelectorAll("canvas[data-rollout]")) {
+    const id = canvas.dataset.rollout;
+    drawThumbnail(canvas, track);
+    rolloutPath(id).then((path) => drawThumbnail(canvas, track, {
+      path, color: "#29b6f6",
+      pose: { x: path.x[path.x.length - 1], y: path.y[path.y.length - 1], angle: path.angle[path.angle.length - 1] },
+    })).catch(() => {});
+  }
+}
+
+function rolloutPath(id) {
+  const key = `rollout:${id}`;
+  if (!paths.has(key)) {
+    paths.set(key, request(`/rollouts/${id}/trajectory`, { as: "bytes" }).then(readNpz).then((a) => ({
+      x: Array.from(a.x.data), y: Array.from(a.y.data), angle: Array.from(a.angle.data) })));
+  }
+  return paths.get(key);
+}
+
+// --- instructions ----------------------------------------------------------------------------
+function setUpInstructions(instructing) {
+  if (!instructing) return;
+  const form = document.getElementById("instruction-form");
+  const input = document.getElementById("instruction-text");
+  form.addEventListener("submit", async (event) => {
+    event.preventDefault();
+    const text = input.value.trim();
+    if (!text) {
+      say(status, "Type an instruction first, e.g. “stay in the middle of the road”.", "error");
+      input.focus();
+      return;
+    }
+    try {
+      await request("/instructions", { method: "POST", json: { text } });
+      input.value = "";
+      await refreshInstructions();
+      say(status, "Instruction added. Train and test the agent to restructure it.", "ok");
+    } catch (error) {
+      say(status, `Could not add the instruction: ${error.message}`, "error");
+    }
+  });
+}
+
+async function refreshInstructions() {
+  const instructions = await request("/instructions");
+  const node = (ins) => item("instruction", ins.id, ins.used, el("span", { class: "text", text: ins.text }),
+    `instruction “${ins.text}”`);
+  const ordered = [...instructions].sort((a, b) => a.position - b.position);
+  fill("instruction-used", ordered.filter((i) => i.used).map(node));
+  fill("instruction-unused", ordered.filter((i) => !i.used).map(node));
+}
+
+// --- train and test --------------------------------------------------------------------------
+const STAGE_OF = { restructure: "structure", train: "train", rollout: "test", history: "test" };
+let losses = [];
+
+async function trainAndTest() {
+  const button = document.getElementById("train");
+  button.disabled = true;
+  try {
+    const job = await request("/train-and-test", { method: "POST", json: {} });
+    follow(job.id);
+  } catch (error) {
+    if (error instanceof ApiFailure && error.code === "job_active" && error.details?.job_id) {
+      follow(error.details.job_id);
+      return;
+    }
+    button.disabled = false;
+    say(status, error.code === "no_demonstrations"
+      ? "Give at least one demonstration (and keep it in “used in training”) before training."
+      : `Could not start training: ${error.message}`, "error");
+  }
+}
+
+function resetBars() {
+  losses = [];
+  document.getElementById("loss-chart").replaceChildren();
+  for (const bar of document.querySelectorAll(".stage-bar")) {
+    bar.querySelector("progress").value = 0;
+    bar.querySelector(".note").textContent = "waiting";
+    bar.dataset.state = "waiting";
+  }
+}
+
+function setBar(name, fraction, note, state = "running") {
+  const bar = document.querySelector(`.stage-bar[data-stage="${name}"]`);
+  bar.querySelector("progress").value = fraction;
+  if (note !== undefined) bar.querySelector(".note").textContent = note;
+  bar.dataset.state = state;
+}
+
+async function follow(jobId) {
+  sessionStorage.setItem(JOB_KEY, jobId);
+  document.getElementById("train").disabled = true;
+  document.getElementById("progress").hidden = false;
+  resetBars();
+  say(status, "Training has started. You can keep working; the bars show each stage.");
+  let final = null;
+  try {
+    await followJob(jobId, (name, data) => {
+      if (name === "snapshot" || name === "end") showRow(data);
+      else if (name === "progress") showEvent(data);
+      if (name === "end") final = data;
+    });
+  } catch (error) {
+    say(status, `Lost the progress stream: ${error.message}. Reload the page to see the result.`, "error");
+  }
+  sessionStorage.removeItem(JOB_KEY);
+  document.getElementById("train").disabled = false;
+  if (!final) return;
+  if (final.state === "succeeded") {
+    for (const name of ["structure", "train", "test"]) {
+      const bar = document.querySelector(`.stage-bar[data-stage="${name}"]`);
+      if (bar.dataset.state !== "skipped") setBar(name, 1, "done", "done");
+    }
+    me = await request("/me");
+    await refreshHistory();
+    updateSubmit();
+    const eas = final.result?.nominal_eas ?? final.result?.eas;
+    say(status, `Trained and tested${Number.isFinite(eas) ? `: average speed ${fmt(eas)}` : ""}. ` +
+      "See the history below" + (me.condition === "interpret" ? ", or read the agent's strategy." : "."), "ok");
+  } else {
+    say(status, `Training failed: ${final.error || "no reason given"}`, "error");
+  }
+}
+
+function showRow(job) {
+  const timings = job.stage_timings || {};
+  if ("restructure" in timings) setBar("structure", 1, `done in ${fmt(timings.restructure)} s`, "done");
+  if ("train" in timings) setBar("train", 1, `done in ${fmt(timings.train)} s`, "done");
+  if (job.stage) showEvent({ stage: job.stage, stage_fraction: job.progress, message: job.message });
+}
+
+function showEvent(event) {
+  const bar = STAGE_OF[event.stage];
+  if (!bar) return;
+  const structureBar = document.querySelector('.stage-bar[data-stage="structure"]');
+  if (bar !== "structure" && structureBar.dataset.state === "waiting") {
+    setBar("structure", 1, me.condition === "interpret" ? "unchanged (same instructions)" : "not needed", "skipped");
+  }
+  if (bar === "test" || bar === "train") {
+    const trainBar = document.querySelector('.stage-bar[data-stage="train"]');
+    if (bar === "test" && trainBar.dataset.state !== "done") setBar("train", 1, "done", "done");
+  }
+  const fraction = Number.isFinite(event.stage_fraction) ? event.stage_fraction : 0;
+  const shown = event.stage === "history" ? 1 : fraction;
+  let note = event.message || `${Math.round(shown * 100)}%`;
+  if (Number.isFinite(event.loss)) {
+    losses.push(event.loss);
+    note = `loss ${event.loss.toPrecision(3)}` + (event.message ? ` · ${event.message}` : "");
+    drawLoss();
+  }
+  setBar(bar, shown, note);
+}
+
+function drawLoss() {
+  const svg = document.getElementById("loss-chart");
+  if (losses.length < 2) return;
+  const max = Math.max(...losses);
+  const min = Math.min(...losses);
+  const span = max - min || 1;
+  const points = losses.map((v, i) => `${(i / (losses.length - 1)) * 200},${38 - ((v - min) / span) * 36}`);
+  svg.innerHTML = `<polyline points="${points.join(" ")}" fill="none" stroke="currentColor" stroke-width="1.5" vector-effect="non-scaling-stroke"/>`;
+}
+
+// --- history and submit ----------------------------------------------------------------------
+async function refreshHistory() {
+  const entries = await request("/history");
+  const list = document.getElementById("history");
+  list.replaceChildren(...entries.map((entry, index) => {
+    const canvas = entry.rollout_id
+      ? el("canvas", { width: "150", height: "100", class: "thumb", role: "img",
+        "aria-label": `Map of the test drive after training ${index + 1}` })
+      : el("div", { class: "thumb none", text: "no replay" });
+    if (entry.rollout_id) canvas.dataset.rollout = String(entry.rollout_id);
+    const label = `Trial ${index + 1}: average speed ${fmt(entry.nominal_eas)}`;
+    const body = el("div", { class: "thumb-wrap" }, canvas,
+      el("span", { class: "caption" }, el("strong", { text: `Trial ${index + 1}` }), ` · avg speed ${fmt(entry.nominal_eas)}`));
+    const content = entry.rollout_id
+      ? el("a", { href: `/watch?rollout=${entry.rollout_id}`, title: `${label}: watch this test drive` }, body)
+      : body;
+    return el("li", { "aria-label": label, class: entry.policy_id === me.current_policy_id ? "current" : null }, content);
+  }));
+  document.getElementById("history-empty").hidden = entries.length > 0;
+  list.scrollLeft = list.scrollWidth;
+  lineChart(document.getElementById("history-chart"), entries.map((e) => e.nominal_eas),
+    { xLabel: "trial", yLabel: "average speed" });
+  drawAllThumbnails();
+}
+
+function updateSubmit() {
+  const button = document.getElementById("submit");
+  const reason = document.getElementById("submit-reason");
+  if (me.submitted_policy_id !== null && me.submitted_policy_id !== undefined) {
+    button.disabled = true;
+    button.textContent = "Submitted";
+    reason.textContent = `You submitted agent ${me.submitted_policy_id}. Thank you!`;
+    return;
+  }
+  const missing = Math.max(0, me.min_tests - me.tested_count);
+  if (me.current_policy_id === null) {
+    button.disabled = true;
+    reason.textContent = `Train and test the agent first. Please test it at least ${me.min_tests} times before submitting.`;
+  } else if (missing > 0) {
+    button.disabled = true;
+    reason.textContent = `Please test the agent at least ${me.min_tests} times and evaluate it thoroughly before ` +
+      `submitting: ${me.tested_count} so far, ${missing} to go. Each train-and-test and each drive on “Watch the agent” counts.`;
+  } else {
+    button.disabled = false;
+    reason.textContent = `Tested ${me.tested_count} times. Submitting hands in the current agent as your final one.`;
+  }
+}
+
+async function submit() {
+  if (!confirm("Submit the current agent as your final one? You cannot change it afterwards.")) return;
+  try {
+    await request("/submit", { method: "POST", json: {} });
+    me = await request("/me");
+    updateSubmit();
+    say(status, "Submitted. Thank you!", "ok");
+  } catch (error) {
+    say(status, `Could not submit: ${error.message}`, "error");
+  }
+}
+
+main().catch(showFatal);

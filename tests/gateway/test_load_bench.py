@@ -1,0 +1,28 @@
+"""The load bench runs against a real gateway, bounded, and refuses non-loopback addresses."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from interpretrt.bench.load import LoadOptions, check_loopback, run_load
+from tests.gateway.conftest import EXPERIMENTER_KEY, System
+
+
+def test_refuses_addresses_off_loopback() -> None:
+    with pytest.raises(SystemExit, match="loopback"):
+        check_loopback("http://example.org:8000")
+    check_loopback("http://127.0.0.1:8000")
+
+
+def test_reads_are_measured_per_endpoint(system: System) -> None:
+    options = LoadOptions(url=system.gateway_url, experimenter_key=EXPERIMENTER_KEY,
+                          participants=4, read_rounds=2, think_s=0.0, wave=-1,
+                          max_seconds=60)
+    report = asyncio.run(run_load(system.gateway_url, options))
+    assert report.failures == []
+    assert len(report.latencies_ms["/me"]) == 4 * 2
+    assert len(report.latencies_ms["/instructions"]) == 2 * 2  # interpret participants only
+    assert len(report.latencies_ms["baseline /health"]) == 4 * 2
+    assert all(value > 0 for values in report.latencies_ms.values() for value in values)
