@@ -1,0 +1,84 @@
+"""`interpret restructure`: turn instructions into a policy structure and show its verdict.
+
+Prints the four sections, the instructions that mapped to nothing, and whether the code passed the
+validator and the sandboxed checks; exits with 1 when the structure was refused.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated, Any
+
+import typer
+
+
+def register(app: typer.Typer, bench: typer.Typer) -> None:
+    app.command("restructure")(restructure_command)
+
+
+def restructure_command(
+    instructions: Annotated[list[str] | None, typer.Argument(
+        help="Instructions, each in quotes, e.g. \"slow down before turns\".")] = None,
+    provider: Annotated[str | None, typer.Option(
+        help="offline (built in, the default) or openai (INTERPRET_LLM_* settings).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    no_cache: Annotated[bool, typer.Option("--no-cache", help="Ask again even if cached.")
+                        ] = False,
+) -> None:
+    """Restructure the policy from instructions (none: the fixed structure)."""
+    from rich.console import Console
+
+    from interpretrt.restructurer.errors import RestructureFailed
+    from interpretrt.restructurer.pipeline import restructure
+
+    if provider not in (None, "offline", "openai"):
+        raise typer.BadParameter("use 'offline' or 'openai'", param_hint="--provider")
+    console = Console(stderr=as_json)
+    texts = list(instructions or [])
+    try:
+        with console.status("restructuring...") as status:
+            result = restructure(texts, provider, use_cache=False if no_cache else None,
+                                 progress=lambda n: status.update(f"receiving reply: {n} chars"))
+    except RestructureFailed as exc:
+        if as_json:
+            typer.echo(json.dumps({"ok": False, "error": str(exc), "attempts": exc.attempts}))
+        else:
+            console.print(f"[bold red]Refused:[/] {exc}")
+        raise typer.Exit(1) from exc
+    structure, report = result.structure, result.report
+    if as_json:
+        typer.echo(json.dumps({
+            "ok": bool(report.ok), "error": report.error, "warnings": list(report.warnings),
+            "cached": result.cached, "attempts": result.attempts,
+            "structure": structure.to_dict(),
+        }))
+    else:
+        _print(console, structure, report, result.cached)
+    if not report.ok:
+        raise typer.Exit(1)
+
+
+def _print(console: Any, structure: Any, report: Any, cached: bool) -> None:
+    """The four sections as panels, then the notes, the unmapped instructions and the verdict."""
+    from rich.panel import Panel
+    from rich.syntax import Syntax
+
+    for title, text in (("Variables", structure.variables),
+                        ("Structure Description", structure.description),
+                        ("Connections", structure.connections)):
+        console.print(Panel(text or "(empty)", title=f"[{title}]", title_align="left"))
+    console.print(Panel(Syntax(structure.code, "python"), title="[Code]", title_align="left"))
+    for note in structure.notes:
+        console.print(f"[dim]- {note}[/]")
+    if structure.unmapped:
+        console.print("[bold yellow]Not mapped to any driving concept:[/]")
+        for text in structure.unmapped:
+            console.print(f"  - {text}")
+    origin = f"{structure.provider}/{structure.model}" + (" (cached)" if cached else "")
+    if report.ok:
+        console.print(f"[bold green]Valid:[/] the code passed the validator and the dry run "
+                      f"({origin}).")
+    else:
+        console.print(f"[bold red]Refused:[/] {report.error}")
+    for warning in report.warnings:
+        console.print(f"[yellow]warning:[/] {warning}")
