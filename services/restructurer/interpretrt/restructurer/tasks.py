@@ -8,12 +8,17 @@ the structure it already set (the agent records the job id) and does not set it 
 
 from __future__ import annotations
 
+import logging
 from typing import Any
+
+from celery.signals import worker_ready
 
 from interpretrt.jobs import queues
 from interpretrt.jobs.app import celery_app
 from interpretrt.jobs.context import worker_context
 from interpretrt.jobs.stages import StageFailed, StageRun, run_stage
+
+log = logging.getLogger(__name__)
 
 STRUCTURE_FIELDS = ("variables", "description", "connections", "code", "provider", "model",
                     "instructions", "unmapped", "notes")
@@ -53,3 +58,22 @@ def _field(structure: Any, name: str) -> Any:
 def restructure(job_id: str) -> dict[str, Any] | None:
     """Restructure the agent of a train-and-test (or of a standalone restructure job)."""
     return run_stage(worker_context(celery_app), job_id, restructure_stage)
+
+
+@worker_ready.connect
+def warm_up_restructure_worker(sender: Any = None, **_: Any) -> None:
+    """Load the sentence encoder and start the sandbox's fork server when the worker starts.
+
+    Cold, they cost the first participant 10-15 s; warm, an offline restructure takes well
+    under a second. Workers of the other queues skip this.
+    """
+    amqp = getattr(getattr(sender, "app", None), "amqp", None)
+    consumed = set(getattr(getattr(amqp, "queues", None), "consume_from", None) or ())
+    if queues.RESTRUCTURE not in consumed:
+        return
+    from interpretrt.policy.sandbox import warm_up
+    from interpretrt.restructurer import embedding
+
+    embedding.model()
+    seconds = warm_up()
+    log.info("restructure worker warm: sentence encoder loaded, sandbox ready in %.2f s", seconds)
