@@ -1,0 +1,128 @@
+"""`interpret bench learn`: the structure against the MLP on the same imperfect demonstrations.
+
+Prints one JSON object with `--json` (see `interpretrt.bench.learn` and docs/benchmarks.md), a
+rich table otherwise. Heavy imports happen inside the command so `interpret --help` stays fast.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Annotated, Any
+
+import typer
+
+EXIT_ERROR = 1
+
+
+def register(app: typer.Typer, bench: typer.Typer) -> None:
+    bench.command("learn")(bench_learn_command)
+
+
+def bench_learn_command(
+    train_seed: Annotated[int, typer.Option(help="Seed of the training track.")] = 0,
+    seed: Annotated[int, typer.Option(help="Seeds the demonstration curriculum and the "
+                                           "training.")] = 0,
+    profile: Annotated[str, typer.Option(help="Suite profile: quick, paper, or micro (one "
+                                              "short run per condition, for tests).")] = "quick",
+    instructions: Annotated[list[str] | None, typer.Option(
+        "--instructions", help="An instruction for the restructurer (repeatable); default: the "
+                               "three of the issue.")] = None,
+    sizes: Annotated[str, typer.Option(
+        help="Comma-separated curriculum sizes (numbers of demonstrations; 0 = untrained) to "
+             "train at.")] = "0,1,2,3,4,6,8,12",
+    n_batches: Annotated[int, typer.Option(help="Behaviour-cloning batches (the paper: "
+                                                "800).")] = 800,
+    step_scale: Annotated[str, typer.Option(help="none (the paper's Adam) or init (each "
+                                                 "parameter's step scaled by its initial "
+                                                 "size).")] = "none",
+    keep_best: Annotated[bool, typer.Option(help="Keep the weights with the lowest loss on a "
+                                                 "fixed sample.")] = False,
+    stop_on_eas: Annotated[bool, typer.Option(help="Stop on driving score: train for 1/4, 1/2 "
+                                                   "and all of the batches, keep the best "
+                                                   "nominal EAS.")] = False,
+    variant: Annotated[str, typer.Option(help="offline (the restructurer's structure) or a "
+                                              "prototype of interpretrt.bench.learn_structures."
+                                         )] = "offline",
+    demo_max_steps: Annotated[int, typer.Option(help="Cut every demonstration at this many "
+                                                     "steps.")] = 1000,
+    processes: Annotated[int, typer.Option(help="Worker processes (cores).")] = 2,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Train a structure and the MLP on scripted layperson demonstrations and compare their EAS."""
+    from rich.console import Console
+
+    from interpretrt.bench.learn import DEFAULT_INSTRUCTIONS, LearnConfig, run_learn
+
+    err = Console(stderr=True)
+    try:
+        size_list = tuple(int(part) for part in sizes.split(",") if part.strip())
+        config = LearnConfig(
+            train_seed=train_seed, seed=seed, profile=profile,
+            instructions=tuple(instructions or DEFAULT_INSTRUCTIONS), sizes=size_list,
+            n_batches=n_batches, step_scale=step_scale, keep_best=keep_best,
+            stop_on_eas=stop_on_eas, variant=variant, demo_max_steps=demo_max_steps,
+            processes=processes,
+        )
+    except ValueError as exc:
+        err.print(f"[red]Bad option: {exc}[/red]")
+        raise typer.Exit(EXIT_ERROR) from None
+    log = None if as_json else (lambda line: err.print(f"[dim]{line}[/dim]"))
+    try:
+        report = run_learn(config, log=log)
+    except (ValueError, KeyError) as exc:
+        err.print(f"[red]The benchmark could not run: {exc}[/red]")
+        raise typer.Exit(EXIT_ERROR) from None
+    if as_json:
+        sys.stdout.write(json.dumps(report) + "\n")
+    else:
+        _print_report(Console(), report)
+
+
+def _fmt(value: float | None, digits: int = 1) -> str:
+    return "—" if value is None else f"{value:.{digits}f}"
+
+
+def _steps(value: int | None) -> str:
+    return "never (within the curriculum)" if value is None else f"{value:,}"
+
+
+def _print_report(console: Any, report: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    bar = report["bar"]
+    table = Table(title="EAS per condition (the structure against the MLP, same demonstrations)")
+    for column in ("condition", "structured", "mlp", "difference", "bar (≥ 8)"):
+        table.add_column(column, justify="left" if column == "condition" else "right")
+    diffs = bar["differences"]
+    for name, pair in report["conditions"].items():
+        difference = pair["structured"] - pair["mlp"]
+        verdict = ""
+        if name in ("unseen", "edge"):
+            verdict = "met" if bar["robust"][name] else "not met"
+        table.add_row(name, _fmt(pair["structured"]), _fmt(pair["mlp"]), f"{difference:+.1f}",
+                      verdict)
+    table.add_row("noise (mean of both)", "", "", f"{diffs['noise']:+.1f}",
+                  "met" if bar["robust"]["noise"] else "not met")
+    console.print(table)
+    steps = report["demo_steps_to_45"]
+    ratio = bar["steps_ratio"]
+    console.print(
+        f"Demonstration steps to a nominal EAS of 45: structured {_steps(steps['structured'])}, "
+        f"mlp {_steps(steps['mlp'])}" + (f" (ratio {ratio:.2f})" if ratio is not None else "")
+        + (" — fewer: met" if bar["fewer_demonstrations"] else " — fewer: not met"))
+    trained = report["demo_steps_to_45_trained"]
+    console.print(f"  counting trained models only: structured "
+                  f"{_steps(trained['structured'])}, mlp {_steps(trained['mlp'])}")
+    curve = Table(title="Learning curve (nominal EAS; 0 demonstrations = untrained)")
+    for column in ("demos", "steps", "structured", "mlp"):
+        curve.add_column(column, justify="right")
+    for row in report["curve"]:
+        curve.add_row(str(row["demos"]), str(row["steps"]), _fmt(row["structured"]),
+                      _fmt(row["mlp"]))
+    console.print(curve)
+    flips = report["structure"]["sign_flips"]
+    if flips:
+        console.print(f"[yellow]Learned sign flips in the structure: {', '.join(flips)}[/yellow]")
+    verdict = "[bold green]met[/bold green]" if bar["met"] else "[bold red]not met[/bold red]"
+    console.print(f"The paper's bar: {verdict}. Took {report['timings']['total_s']:.0f} s.")

@@ -1,0 +1,146 @@
+"""`interpret bench learn`: the curriculum, the bar's arithmetic, and the command end to end."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import pytest
+
+from interpretrt.bench.learn import (
+    LearnConfig,
+    bar_verdict,
+    build_structure,
+    steps_to_target,
+)
+from interpretrt.bench.learn_curriculum import PROFILE_ORDER, curriculum
+from interpretrt.bench.learn_structures import PROTOTYPES, prototype_code
+from interpretrt.carracing.start import NOMINAL_START
+from interpretrt.carracing.suite_conditions import CONDITIONS
+from interpretrt.policy.validation import validate_code
+
+
+def test_curriculum_is_seeded_starts_nominal_and_uses_no_expert() -> None:
+    first = curriculum(train_seed=3, seed=1)
+    assert first == curriculum(train_seed=3, seed=1)
+    assert first != curriculum(train_seed=3, seed=2)
+    assert len(first) == len(PROFILE_ORDER)
+    assert first[0].start == NOMINAL_START and first[0].teacher == "delayed"
+    assert "expert" not in {spec.teacher for spec in first}
+    assert len({spec.start for spec in first}) == len(first)
+
+
+def test_curriculum_starts_match_what_they_say() -> None:
+    specs = curriculum(train_seed=0, seed=0)
+    by_why = {spec.why: spec for spec in specs}
+    assert by_why["a cautious lap from a standstill"].start.speed == 0.0
+    assert abs(by_why["a short stretch, starting near the edge of the road"]
+               .start.lateral_offset) >= 0.12
+    assert abs(by_why["a stretch starting turned away from the road"].start.heading_offset) >= 0.4
+    assert by_why["a late-reacting lap from a fast start"].start.speed >= 70
+
+
+def test_curriculum_refuses_an_empty_budget() -> None:
+    with pytest.raises(ValueError, match="at least one demonstration"):
+        curriculum(0, 0, count=0)
+
+
+def _rows(*pairs: tuple[int, float, float]) -> list[dict]:
+    def run(eas: float) -> dict:
+        return {"nominal": SimpleNamespace(eas=eas)}
+
+    return [{"steps": steps, "structured": run(s), "mlp": run(m)} for steps, s, m in pairs]
+
+
+def test_steps_to_target_takes_the_first_size_that_reaches_it() -> None:
+    rows = _rows((500, 30.0, 10.0), (1100, 46.0, 20.0), (2000, 44.0, 50.0))
+    assert steps_to_target(rows, "structured") == 1100
+    assert steps_to_target(rows, "mlp") == 2000
+    assert steps_to_target(rows, "mlp", target=60.0) is None
+
+
+def _conditions(structured: float, mlp: float) -> dict:
+    return {name: {"structured": structured, "mlp": mlp} for name in CONDITIONS}
+
+
+def test_bar_needs_every_margin_and_fewer_demonstrations() -> None:
+    assert bar_verdict(_conditions(60, 50), {"structured": 1000, "mlp": 2000})["met"]
+    short = bar_verdict(_conditions(57, 50), {"structured": 1000, "mlp": 2000})
+    assert not short["met"] and not any(short["robust"].values())
+    assert short["differences"]["noise"] == pytest.approx(7.0)
+    slow = bar_verdict(_conditions(60, 50), {"structured": 1500, "mlp": 2000})
+    assert slow["robust"]["unseen"] and not slow["fewer_demonstrations"]
+    never = bar_verdict(_conditions(60, 50), {"structured": 1500, "mlp": None})
+    assert never["fewer_demonstrations"] and never["steps_ratio"] is None
+    assert not bar_verdict(_conditions(60, 50), {"structured": None, "mlp": None})["met"]
+
+
+@pytest.mark.parametrize("name", sorted(PROTOTYPES))
+def test_prototypes_pass_the_validator(name: str) -> None:
+    validate_code(prototype_code(name))
+
+
+@pytest.mark.slow
+def test_prototypes_dry_run_and_every_parameter_learns() -> None:
+    from interpretrt.policy.checks import check_structure
+
+    for name, code in PROTOTYPES.items():
+        report = check_structure(code)
+        assert report.ok, (name, report.error)
+        assert report.params_without_grad == [], (name, report.params_without_grad)
+
+
+def test_unknown_variant_names_the_choices() -> None:
+    with pytest.raises(ValueError, match="choose offline or one of"):
+        build_structure(LearnConfig(variant="nope"))
+
+
+def test_config_refuses_bad_sizes() -> None:
+    with pytest.raises(ValueError, match="sizes must be"):
+        LearnConfig(sizes=(-1, 2))
+
+
+def _cli(*args: str, timeout: float) -> subprocess.CompletedProcess[str]:
+    command = [sys.executable, "-c", "from interpretrt.cli.main import main; main()",
+               "bench", "learn", *args]
+    return subprocess.run(command, capture_output=True, text=True, timeout=timeout)
+
+
+def test_cli_reports_a_bad_option_plainly() -> None:
+    done = _cli("--sizes", "0", "--json", timeout=60)
+    assert done.returncode == 1
+    assert "sizes must be demonstration counts" in done.stderr
+
+
+@pytest.mark.slow
+def test_cli_json_has_the_issue_shape() -> None:
+    done = _cli("--json", "--profile", "micro", "--sizes", "0,1,2", "--n-batches", "20",
+                "--demo-max-steps", "120", "--processes", "1", "--train-seed", "4",
+                timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    report = json.loads(done.stdout)
+    assert set(report["conditions"]) == set(CONDITIONS)
+    for pair in report["conditions"].values():
+        assert set(pair) == {"structured", "mlp"}
+        assert all(isinstance(value, float) and value >= 0 for value in pair.values())
+    steps = report["demo_steps_to_45"]
+    assert set(steps) == {"structured", "mlp"}
+    assert all(value is None or isinstance(value, int) for value in steps.values())
+    assert set(report["demo_steps_to_45_trained"]) == {"structured", "mlp"}
+    assert [row["demos"] for row in report["curve"]] == [0, 1, 2]
+    assert report["curve"][0]["steps"] == 0
+    assert report["curve"][1]["steps"] == report["demonstrations"][0]["steps"] <= 120
+    assert report["config"]["train_seed"] == 4
+    assert isinstance(report["bar"]["met"], bool)
+
+
+def test_sign_flips_ignore_terms_that_only_shrank_to_zero() -> None:
+    from interpretrt.bench.learn import _sign_flips
+
+    result = SimpleNamespace(
+        initial_params={"w_damp": 0.3, "w_offset": 0.1, "v": 0.5, "w": [1.0, 2.0]},
+        learned_params={"w_damp": -0.2, "w_offset": -0.00001, "v": 0.7, "w": [-1.0, 2.0]},
+    )
+    assert _sign_flips(result) == ["w_damp"]
