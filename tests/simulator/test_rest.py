@@ -13,9 +13,11 @@ EXPERT = {"teacher": "expert"}
 
 
 def _field(response: httpx.Response) -> list[str]:
-    """The `loc` of the first validation error."""
+    """The `loc` of the first validation error (the one error envelope of every service)."""
     assert response.status_code == 422, response.text
-    return [str(part) for part in response.json()["detail"][0]["loc"]]
+    error = response.json()["error"]
+    assert error["code"] == "invalid_request" and error["message"]
+    return [str(part) for part in error["details"][0]["loc"]]
 
 
 def test_health(simulator: RunningSimulator) -> None:
@@ -61,7 +63,7 @@ def test_bad_rollout_requests_name_the_field(
     body = {"policy": EXPERT, "track_seed": 5, "max_steps": 10, **change}
     response = httpx.post(f"{simulator.base_url}/v1/rollouts", json=body, timeout=30)
     assert _field(response)[: len(field)] == field
-    assert response.json()["detail"][0]["msg"]
+    assert response.json()["error"]["details"][0]["msg"]
 
 
 def test_unknown_demonstration_is_404(simulator: RunningSimulator) -> None:

@@ -13,12 +13,14 @@ import time
 from typing import Annotated, Any
 
 from fastapi import Depends, FastAPI, HTTPException, Path, Request, WebSocket
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
 
 from interpretrt.carracing.rollout import PolicyOutputError, rollout
 from interpretrt.carracing.start import StartConfig
 from interpretrt.carracing.suite import evaluate, evaluate_artifact, results_table, summarise
 from interpretrt.carracing.suite_conditions import TRACK_SEED_LIMIT, suite_runs
+from interpretrt.http_errors import install_error_handlers
 from interpretrt.simulator.live import drive
 from interpretrt.simulator.policies import (
     UnknownTeacher,
@@ -34,11 +36,9 @@ from interpretrt.simulator.sinks import DemonstrationSink, DirectorySink, Unknow
 from interpretrt.simulator.tracks import track_geometry_of
 
 
-def unprocessable(field: tuple[str, ...], message: str) -> HTTPException:
-    """A 422 in the shape of FastAPI's validation errors, naming `field`."""
-    return HTTPException(
-        status_code=422, detail=[{"loc": list(field), "msg": message, "type": "value_error"}]
-    )
+def unprocessable(field: tuple[str, ...], message: str) -> RequestValidationError:
+    """A 422 like FastAPI's own validation errors, naming `field`."""
+    return RequestValidationError([{"loc": list(field), "msg": message, "type": "value_error"}])
 
 
 def _settings(request: Request) -> SimulatorSettings:
@@ -63,6 +63,7 @@ def create_app(
     app.state.settings = settings
     app.state.sink = sink or DirectorySink(settings.demonstrations_dir)
     app.state.sessions = SessionRegistry()
+    install_error_handlers(app, service="simulator", docs_path="/docs")
 
     @app.get("/health")
     def health() -> dict[str, Any]:
