@@ -276,3 +276,29 @@ def test_racing_creates_with_one_id_make_one_job(client: StoreClient, server: St
             "evaluate", id=job_id, payload={"suite": "paper"}), contenders=4)
         assert all(not isinstance(o, StoreError) for o in outcomes), outcomes
         assert {(o.id, o.created_at) for o in outcomes} == {(job_id, outcomes[0].created_at)}
+
+
+@pytest.mark.slow
+def test_one_train_and_test_in_flight_per_participant(client: StoreClient, server: StoreServer,
+                                                      second_server: StoreServer,
+                                                      token: str) -> None:
+    study = client.create_study(f"one-active-{uuid.uuid4().hex[:8]}")
+    participant = client.create_participant(study.id)
+    urls = [server.url, second_server.url]
+    outcomes = _race(urls, token, lambda own, i: own.create_job(
+        "train_and_test", id=f"tt-{uuid.uuid4().hex}", participant_id=participant.id),
+        contenders=4)
+    winners = [o for o in outcomes if not isinstance(o, StoreError)]
+    losers = [o for o in outcomes if isinstance(o, StoreError)]
+    assert len(winners) == 1, outcomes
+    assert all(isinstance(o, Conflict) and o.code == "job_active" for o in losers), losers
+    assert all(o.details == {"job_id": winners[0].id} for o in losers)
+    # Other kinds, and other participants, are not held back by it.
+    client.create_job("train", participant_id=participant.id)
+    other = client.create_participant(study.id)
+    client.create_job("train_and_test", participant_id=other.id)
+    # Once the chain has finished, the participant can train again.
+    client.claim_job(winners[0].id, "worker")
+    client.complete_job(winners[0].id, {"policy_id": 1})
+    again = client.create_job("train_and_test", participant_id=participant.id)
+    assert again.state == "queued"

@@ -91,10 +91,17 @@ def submit_train_and_test(context: JobContext, participant_id: int, *,
         "track_seed": track_seed,
         "max_steps": max_steps or context.settings.rollout_max_steps,
     }
-    parent = context.store.create_job(
-        queues.KIND_TRAIN_AND_TEST, id=job_id or new_job_id(), participant_id=participant_id,
-        payload=payload, lease_seconds=context.settings.visibility_timeout_s,
-        max_attempts=context.settings.max_attempts)
+    try:
+        parent = context.store.create_job(
+            queues.KIND_TRAIN_AND_TEST, id=job_id or new_job_id(), participant_id=participant_id,
+            payload=payload, lease_seconds=context.settings.visibility_timeout_s,
+            max_attempts=context.settings.max_attempts)
+    except Conflict as exc:
+        if exc.code != "job_active":
+            raise
+        # Another submit got in between the check above and this create: the store's index
+        # lets exactly one of them through.
+        raise JobAlreadyActive(exc.message, details=exc.details) from None
     chain.advance(context, parent.id)
     return context.store.get_job(parent.id)
 

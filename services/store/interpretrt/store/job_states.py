@@ -99,12 +99,26 @@ def create(session: Session, body: s.JobCreate, now: datetime) -> tuple[JobRow, 
     try:
         with session.begin_nested():
             session.add(row)
-    except IntegrityError:  # a concurrent create with the same id got there first
-        existing = session.get(JobRow, body.id)
-        if existing is None:
+    except IntegrityError:
+        existing = session.get(JobRow, body.id) if body.id is not None else None
+        if existing is not None:  # a concurrent create with the same id got there first
+            return _same_job(existing, body), False
+        active = _active_train_and_test(session, body)
+        if active is None:
             raise
-        return _same_job(existing, body), False
+        raise Conflict(f"participant {body.participant_id} already has train-and-test "
+                       f"{active.id} ({active.state}); wait for it to finish before starting "
+                       "another", code="job_active", details={"job_id": active.id}) from None
     return row, True
+
+
+def _active_train_and_test(session: Session, body: s.JobCreate) -> JobRow | None:
+    """The job that `uq_jobs_one_active_train_and_test` says blocks this create, if any."""
+    if body.kind != "train_and_test" or body.participant_id is None:
+        return None
+    return session.scalars(select(JobRow).where(
+        JobRow.participant_id == body.participant_id, JobRow.kind == "train_and_test",
+        JobRow.state.in_(("queued", "running")))).first()
 
 
 def _same_job(existing: JobRow, body: s.JobCreate) -> JobRow:

@@ -28,6 +28,7 @@ from sqlalchemy import (
     String,
     Text,
     TypeDecorator,
+    text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, deferred, mapped_column
 
@@ -143,11 +144,19 @@ class DemonstrationRow(Base):
     updated_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
 
 
+#: The rows `uq_jobs_one_active_train_and_test` covers.
+ACTIVE_TRAIN_AND_TEST = text("kind = 'train_and_test' AND state IN ('queued', 'running')")
+
+
 class JobRow(Base):
     __tablename__ = "jobs"
     __table_args__ = (
         Index("ix_jobs_state_deadline", "state", "deadline"),
         Index("ix_jobs_state_queued_at", "state", "queued_at"),
+        # One train-and-test in flight per participant, enforced by the database so that two
+        # submits at the same instant cannot both get through.
+        Index("uq_jobs_one_active_train_and_test", "participant_id", unique=True,
+              sqlite_where=ACTIVE_TRAIN_AND_TEST, postgresql_where=ACTIVE_TRAIN_AND_TEST),
     )
 
     #: Also the Celery task id and the idempotency key of the create.
