@@ -26,6 +26,7 @@ from interpretrt.gateway.routes import (
 )
 from interpretrt.gateway.settings import GatewaySettings
 from interpretrt.gateway.state import GatewayState
+from interpretrt.gateway.web import mount_web
 
 API_PREFIX = "/api/v1"
 
@@ -74,4 +75,5 @@ def create_app(settings: GatewaySettings | None = None) -> FastAPI:
     app.include_router(health.router)
     for module in (experimenter, participant, instructions, demonstrations, jobs, policy, drive):
         app.include_router(module.router, prefix=API_PREFIX)
+    mount_web(app)  # the participant and experimenter pages, on the same origin as the API
     return app

@@ -105,13 +105,14 @@ export class Controls {
 // The controls legend, shared by the driving and practice pages.
 export const LEGEND = [
   ["Steer", "left stick", "← → or A D"],
-  ["Gas", "right trigger (RT)", "↑ or W"],
-  ["Brake", "left trigger (LT)", "↓, S or Space"],
-  ["Reset to the start", "A button", "R"],
-  ["Stop and save", "B button", "Enter or Q"],
+  ["Gas", "right trigger", "↑ or W"],
+  ["Brake", "left trigger", "↓ S or Space"],
+  ["Reset", "A", "R"],
+  ["Stop and save", "B", "Enter or Q"],
 ];
 
-export function renderLegend(table) {
+// `renames` changes what a row does on a page, e.g. {"Stop and save": "Give up"} in practice.
+export function renderLegend(table, renames = {}) {
   table.innerHTML = "<caption>Controls</caption><thead><tr><th scope=\"col\">To</th>" +
     "<th scope=\"col\">Gamepad</th><th scope=\"col\">Keyboard</th></tr></thead>";
   const body = document.createElement("tbody");
@@ -119,7 +120,7 @@ export function renderLegend(table) {
     const row = body.insertRow();
     const th = document.createElement("th");
     th.scope = "row";
-    th.textContent = what;
+    th.textContent = renames[what] || what;
     row.append(th);
     row.insertCell().textContent = pad;
     row.insertCell().textContent = keys;

@@ -31,7 +31,7 @@ export class DriveView {
   }
 
   setTrack(track) {
-    this.track = track;
+    if (track) this.track = track;
   }
 
   // A new state: `pose` {x, y, angle, speed}, `values` the readouts.

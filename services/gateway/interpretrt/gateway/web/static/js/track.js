@@ -20,8 +20,10 @@ const STUDY_TRACK_KEY = "interpret.track.study-seed";
 // The track with seed `seed` (null: the study's own track). The gateway hands geometry out only
 // on the drive socket's `ready`, so this opens a session, reads the track and stops it at once
 // (nothing is recorded, so nothing is stored). Cached per seed in localStorage.
+// The study's seed is remembered for this tab only (a redeployed gateway may use another track);
+// a seed's geometry never changes, so that is kept across sessions.
 export async function loadTrack(seed = null) {
-  const known = seed === null ? localStorage.getItem(STUDY_TRACK_KEY) : String(seed);
+  const known = seed === null ? sessionStorage.getItem(STUDY_TRACK_KEY) : String(seed);
   if (known !== null) {
     const cached = localStorage.getItem(trackCacheKey(known));
     if (cached) return JSON.parse(cached);
@@ -30,7 +32,7 @@ export async function loadTrack(seed = null) {
   const track = ready.track;
   try {
     localStorage.setItem(trackCacheKey(ready.track_seed), JSON.stringify(track));
-    if (seed === null) localStorage.setItem(STUDY_TRACK_KEY, String(ready.track_seed));
+    if (seed === null) sessionStorage.setItem(STUDY_TRACK_KEY, String(ready.track_seed));
   } catch {
     /* storage full: the next page asks again */
   }

@@ -8,7 +8,7 @@ import { Controls, renderLegend } from "../controls.js";
 import { DriveView, readoutElements } from "../drive-view.js";
 import { readNpz } from "../npz.js";
 import { START_PICKER_HTML, StartPicker } from "../start-picker.js";
-import { loadTrack } from "../track.js";
+import { loadTrack, poseOfStart } from "../track.js";
 
 const STEP_MS = 40; // the simulator's decision step: 25 actions a second
 const WATCH = location.pathname.startsWith("/watch");
@@ -29,7 +29,10 @@ async function main() {
   say(status, "Loading the track…");
   const track = await loadTrack();
   view.setTrack(track);
-  const picker = new StartPicker(document.getElementById("picker"), track, () => {});
+  // Until a drive starts, the view shows the car where it would start.
+  const picker = new StartPicker(document.getElementById("picker"), track, (start) => {
+    view.ghost = poseOfStart(track, start);
+  });
   renderLegend(document.getElementById("legend"));
   if (WATCH) await setUpWatching(track, picker, me);
   else setUpDriving(picker);
@@ -44,6 +47,7 @@ function setUpDriving(picker) {
   const stop = document.getElementById("stop");
   let drive = null;
   say(status, "Choose where to start, then press “Start driving”. Your drive is saved as a demonstration when you stop.");
+  start.disabled = false; // only now does the button have something to do
   start.addEventListener("click", () => {
     drive = new LiveDrive(picker.value(), controls);
     start.disabled = true;
@@ -130,17 +134,21 @@ class LiveDrive {
   tick() {
     const { action, commands } = this.controls.read();
     for (const command of commands) this.command(command);
-    if (this.waiting || this.done || this.socket.readyState !== WebSocket.OPEN) return;
+    // Nothing may follow a stop: the session is closing and its reply is on the way.
+    if (this.stopping || this.waiting || this.done || this.socket.readyState !== WebSocket.OPEN) return;
     this.waiting = true; // one action in flight: the simulator paces the drive
     this.send({ type: "action", action });
   }
 
   command(name) {
+    if (this.stopping) return;
     if (name === "reset" || name === "discard") {
       this.waiting = false;
       this.send({ type: "reset", discard: name === "discard" });
       say(status, name === "discard" ? "Restarting without keeping that drive…" : "Saving and restarting…");
     } else if (name === "stop") {
+      if (this.stopping) return;
+      this.stopping = true;
       this.controls.enabled = false;
       this.send({ type: "stop" });
       say(status, "Saving your drive…");
@@ -148,6 +156,8 @@ class LiveDrive {
   }
 
   finish() {
+    if (this.finished) return;
+    this.finished = true;
     clearInterval(this.timer);
     this.timer = null;
     this.controls.enabled = false;
@@ -155,9 +165,14 @@ class LiveDrive {
   }
 
   closed() {
-    if (this.timer) {
-      this.finish();
-      if (!this.saved.length) say(status, "The connection closed. Anything you drove was kept as a demonstration.", "error");
+    if (this.finished) return;
+    const driving = this.timer !== null;
+    this.finish();
+    if (!driving) {
+      // Closed before the simulator was ready: the refusal (if any) is already on screen.
+      if (status.dataset.kind !== "error") say(status, "Could not reach the simulator. Try again in a moment.", "error");
+    } else if (!this.saved.length) {
+      say(status, "The connection closed. Anything you drove was kept as a demonstration.", "error");
     }
   }
 }
@@ -168,13 +183,15 @@ async function setUpWatching(track, picker, me) {
   const replay = new Replay();
   go.textContent = "Let the agent drive from here";
   go.title = "The agent drives from this start; this counts as one test";
-  for (const id of ["reset", "discard", "stop"]) document.getElementById(id).hidden = true;
+  for (const id of ["reset", "discard", "stop", "legend"]) document.getElementById(id).hidden = true;
+  document.getElementById("watch-hint").hidden = false;
   document.getElementById("replay-controls").hidden = false;
   if (me.current_policy_id === null) {
     go.disabled = true;
     say(status, "The agent has not been trained yet: train and test it on the home page first.", "error");
   } else {
     say(status, "Choose a start, then let the agent drive. Each drive counts as one test.");
+    go.disabled = false;
   }
   go.addEventListener("click", async () => {
     go.disabled = true;

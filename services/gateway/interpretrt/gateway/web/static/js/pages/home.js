@@ -112,13 +112,21 @@ async function refreshDemonstrations() {
   drawAllThumbnails();
 }
 
-async function demoPath(demo) {
+async function demoPath(demo, own) {
   const key = `demo:${demo.id}`;
   if (!paths.has(key)) {
     paths.set(key, request(`/demonstrations/${demo.id}/npz`, { as: "bytes" }).then(readNpz).then((arrays) =>
-      pathOfDemonstration(track, demo.start, arrays.indicators.data, arrays.indicators.shape[0])));
+      pathOfDemonstration(own, demo.start, arrays.indicators.data, arrays.indicators.shape[0])));
   }
   return paths.get(key);
+}
+
+// Demonstrations uploaded through the API may be on another track than the study's.
+const otherTracks = new Map();
+function trackOf(seed) {
+  if (seed === track.track_seed) return Promise.resolve(track);
+  if (!otherTracks.has(seed)) otherTracks.set(seed, loadTrack(seed));
+  return otherTracks.get(seed);
 }
 
 function drawAllThumbnails() {
@@ -126,9 +134,10 @@ function drawAllThumbnails() {
   for (const canvas of document.querySelectorAll("canvas[data-demo]")) {
     const demo = demonstrations.find((d) => d.id === Number(canvas.dataset.demo));
     if (!demo) continue;
-    drawThumbnail(canvas, track, { pose: poseOfStart(track, demo.start) });
-    demoPath(demo).then((path) => drawThumbnail(canvas, track, { path, pose: poseOfStart(track, demo.start) }))
-      .catch(() => {});
+    trackOf(demo.track_seed).then((own) => {
+      drawThumbnail(canvas, own, { pose: poseOfStart(own, demo.start) });
+      return demoPath(demo, own).then((path) => drawThumbnail(canvas, own, { path, pose: poseOfStart(own, demo.start) }));
+    }).catch(() => {});
   }
   for (const canvas of document.querySelectorAll("canvas[data-rollout]")) {
     const id = canvas.dataset.rollout;
@@ -314,6 +323,7 @@ async function refreshHistory() {
     return el("li", { "aria-label": label, class: entry.policy_id === me.current_policy_id ? "current" : null }, content);
   }));
   document.getElementById("history-empty").hidden = entries.length > 0;
+  list.hidden = entries.length === 0;
   list.scrollLeft = list.scrollWidth;
   lineChart(document.getElementById("history-chart"), entries.map((e) => e.nominal_eas),
     { xLabel: "trial", yLabel: "average speed" });

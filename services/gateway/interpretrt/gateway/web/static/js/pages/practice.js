@@ -64,8 +64,11 @@ class Attempt {
   }
 
   receive(message) {
+    if (this.over) return; // the discarding reset's `ready` must not start a new run
     if (message.type === "ready") {
       view.setTrack(message.track);
+      document.getElementById("overlay").hidden = true;
+      document.getElementById("minimap").hidden = false;
       view.dt = message.dt || 0.04;
       view.clearPath();
       view.push(message.state.car, message.state.readouts);
@@ -123,8 +126,9 @@ async function main() {
   if (!me) return;
   tally = loadTally(me.participant_id);
   showTally();
-  renderLegend(document.getElementById("legend"));
+  renderLegend(document.getElementById("legend"), { Reset: "Give up", "Stop and save": "Give up" });
   const go = document.getElementById("go");
+  go.disabled = false;
   go.addEventListener("click", () => {
     go.disabled = true;
     document.getElementById("giveup").disabled = false;

@@ -1,0 +1,70 @@
+"""The real system for the browser tests, started the way `interpret up` starts it.
+
+The launcher (`interpretrt.launcher.stack.start_stack`) starts the store, the simulator, one
+Celery worker per queue and the reconciler on free ports with a SQLite store in a temporary
+folder, and the gateway, which serves the pages. Jobs use the machine's Redis under a key prefix
+of their own, and train with a small budget so a test stays short.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+from interpretrt.launcher import stack as launcher
+from interpretrt.launcher.settings import LauncherSettings
+
+EXPERIMENTER_KEY = "web-test-experimenter-key-0123"
+#: A small training budget and a short test drive: the pages are under test, not the learning.
+FAST_JOBS = {
+    "INTERPRET_JOBS_TRAIN_BATCHES": "30",
+    "INTERPRET_JOBS_ROLLOUT_MAX_STEPS": "250",
+    "INTERPRET_SIMULATOR_EVALUATION_PROCESSES": "1",
+}
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+@dataclass
+class WebSystem:
+    stack: launcher.Stack
+    url: str
+    log_dir: Path
+    saved_environ: dict[str, str | None]
+
+    def stop(self) -> None:
+        self.stack.stop(lambda _line: None)
+        _restore(self.saved_environ)
+
+
+def start_system(data_dir: Path) -> WebSystem:
+    extra = {**FAST_JOBS, "INTERPRET_JOBS_KEY_PREFIX": f"web-{uuid.uuid4().hex[:8]}:",
+             "INTERPRET_GATEWAY_EXPERIMENTER_KEY": EXPERIMENTER_KEY,
+             "INTERPRET_GATEWAY_LOG_LEVEL": "warning"}
+    # The launcher's children inherit this process's environment (plus their own variables).
+    saved = {key: os.environ.get(key) for key in extra}
+    os.environ.update(extra)
+    settings = LauncherSettings(data_dir=data_dir, gateway_port=free_port(),
+                                store_port=free_port(), simulator_port=free_port(),
+                                start_timeout_s=180)
+    try:
+        stack = launcher.start_stack(settings, lambda _line: None)
+    except BaseException:
+        _restore(saved)
+        raise
+    return WebSystem(stack, f"http://127.0.0.1:{settings.gateway_port}", data_dir / "logs", saved)
+
+
+def _restore(saved: dict[str, str | None]) -> None:
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
