@@ -48,6 +48,29 @@ def test_drive_and_stop_stores_the_demonstration(system: System, simulator: str,
     assert [d["id"] for d in client.get("/demonstrations").json()] == [stored["id"]]
 
 
+def test_messages_after_stop_do_not_swallow_the_stopped_reply(
+        system: System, simulator: str, participants: ParticipantFactory) -> None:
+    client = participants("interpret")
+    with connect(_ws_url(system, client.token)) as ws:  # type: ignore[attr-defined]
+        _drive(ws, 10)
+        ws.send(json.dumps({"type": "stop"}))
+        for _ in range(10):  # a page still sending its 25 Hz actions for a moment
+            time.sleep(0.04)
+            try:
+                ws.send(json.dumps({"type": "action", "action": [0.0, 0.3, 0.0]}))
+            except ConnectionClosed:
+                break
+        replies = []
+        try:
+            while True:
+                replies.append(json.loads(ws.recv(timeout=30)))
+        except ConnectionClosed:
+            pass
+    stopped = [reply for reply in replies if reply["type"] == "stopped"]
+    assert len(stopped) == 1, replies
+    assert stopped[0]["stored_demonstration"]["length"] == 10
+
+
 def test_a_dropped_client_keeps_its_drive(system: System, simulator: str,
                                           participants: ParticipantFactory) -> None:
     client = participants("baseline")

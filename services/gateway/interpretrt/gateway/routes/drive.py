@@ -98,6 +98,10 @@ async def drive(websocket: WebSocket) -> None:
         await upstream.close()
 
 
+#: How long the relay waits for the simulator's last replies once the simulator closed its side.
+DRAIN_SECONDS = 15.0
+
+
 class _Relay:
     """One proxied drive: client → simulator and simulator → client, storing demonstrations."""
 
@@ -115,6 +119,12 @@ class _Relay:
         to_client = asyncio.create_task(self._simulator_to_client())
         done, pending = await asyncio.wait({to_sim, to_client},
                                            return_when=asyncio.FIRST_COMPLETED)
+        if to_sim in done and not self.client_gone:
+            # The simulator closed its side (after `stopped`) while the client still talks: let
+            # the other relay deliver the replies it has, or the client never sees `stopped`.
+            await asyncio.wait({to_client}, timeout=DRAIN_SECONDS)
+            done, pending = {t for t in (to_sim, to_client) if t.done()}, \
+                {t for t in (to_sim, to_client) if not t.done()}
         for task in pending:
             task.cancel()
         # Only one coroutine may read the simulator's socket: let the cancelled relay finish.
