@@ -39,7 +39,10 @@ def test_offline_pipeline_gives_a_checked_structure(tmp_path: Path) -> None:
                                           ["Desired speed is 70.", "never faster than 80"],
                                           ["never go faster than 50", "slow down at corners"],
                                           ["look further ahead", "recover from the grass",
-                                           "go as fast as you can"]])
+                                           "go as fast as you can"],
+                                          ["stay in the middle of the road",
+                                           "slow down before sharp corners",
+                                           "go fast on the straights"]])
 def test_each_component_passes_the_structure_check(instructions: list[str],
                                                    tmp_path: Path) -> None:
     result = restructure(instructions, "offline", settings=LLMSettings(cache_dir=tmp_path),

@@ -4,17 +4,28 @@ A `Block` holds one concept's share of the four sections: its `[Variables]` line
 for `[Structure Description]` (with ``{{param}}`` placeholders for learned constants), its
 `[Connections]` entries, its parameters with their initial values, and its lines of `forward`.
 The blocks are sound controllers on their own: with the initial values below the car already
-drives, so behaviour cloning only tunes them.
+drives like the scripted expert of `interpretrt.carracing.teachers` (pure pursuit on the tile
+centres, a cornering-speed plan), so behaviour cloning only tunes them.
 
-Initial values are chosen so that Adam (lr 1e-3, 800 steps: at most ~0.8 of travel) reaches the
-useful range: speeds are stored as speed/100, so a target of 70 is 0.70; gains are in the units of
-the observation (track units for offsets, the normalised heading for angles).
+Units are chosen so that every parameter's natural value is O(0.1-1) and Adam (lr 1e-3, 800
+steps: at most ~0.8 of travel) covers its useful range, with no scaling constant hidden in a
+formula: speeds are speed/100 (a target of 70 is 0.70), distances are track units (the road is
+0.4 wide), the steering gain is per radian of bearing per track unit of distance.
 
-Observation semantics (docs/architecture.md): ``tiles[:, i, 0]`` x, positive when the car is LEFT
-of tile i's centre; ``tiles[:, i, 4]`` theta, positive when the road turns left;
-``tiles[:, i, 6]`` border, 1 on a sharp corner; ``indicators[:, 0]`` speed/100. Steer +1 is right.
-So a car left of the centre steers right (positive weight on x) and a road turning left asks for a
-left turn (negative weight on theta).
+Observation semantics (docs/architecture.md): ``tiles[:, i, 0]`` x, positive when tile i's centre
+lies to the car's RIGHT (the car is left of it); ``tiles[:, i, 1]`` y, positive ahead;
+``tiles[:, i, 3]`` curvature and ``tiles[:, i, 4]`` theta, positive when the road turns left;
+``tiles[:, i, 5]`` distance; ``tiles[:, i, 6]`` border, 1 on a sharp corner; ``indicators[:, 0]``
+speed/100, ``[:, 2]`` yaw rate (positive: turning left), ``[:, 5]`` share of wheels on the grass,
+``[:, 6]`` the turn beyond the observed tiles. Steer +1 is right. So an aim point to the right
+(positive x, positive bearing) asks for a right turn, a road turning left (positive theta) for a
+left one (negative weight), and damping a left turn (positive yaw rate) for steering right
+(positive weight).
+
+Weights whose sign is the intent (`w_offset`, `w_heading`, `w_damp`, `w_reach`, ...) enter the
+code as magnitudes (``torch.abs``): the demonstrations can shrink them to nothing but never turn
+them into their opposite (the paper's damping weight that turned positive and made the car
+wobble).
 """
 
 from __future__ import annotations
@@ -52,23 +63,35 @@ class Block:
     steer_term: str = ""
 
 
-# Initial values of the controller (see the module docstring for the units).
-W_OFFSET = 2.0  # steer per track unit of offset at the nearest tile (edge of road: 0.4)
-W_HEADING = -4.0  # steer per unit of normalised road heading a few tiles ahead
-W_LOOKAHEAD = 2.5  # steer per (speed/100 x track units) of offset of the far tiles
-W_GRASS = 4.0  # extra steer per track unit beyond the edge of the road
-V_GRASS = 0.25  # speed target on grass
-W_DAMP = 0.3  # steer per unit of normalised yaw rate (5 rad/s)
+# Initial values of the controller (see the module docstring for the units). The steering and
+# speed laws are those of the scripted expert (interpretrt.carracing.teachers): pure pursuit on the
+# tile centres and a cornering-speed plan, so the untrained structure already drives like it.
+W_OFFSET = 0.1  # steer per track unit of offset at the nearest tile, on top of the aim point
+#: steer per (radian of bearing / track unit of distance) to the aim point: the bicycle model's
+#: 2 x wheelbase (0.097 track units) / full lock (0.4 rad), times the expert's gain 0.8 -> 0.39
+W_AIM = 0.4
+LOOK_BASE = 0.3  # distance of the aim point at standstill, track units (about tile 3)
+LOOK_PER_SPEED = 0.3  # extra look-ahead per unit of speed/100, track units
+LOOK_WIDTH = 0.05  # how sharply the aim point picks the tiles near the look-ahead (track units)
+W_HEADING = -0.1  # steer per unit of normalised heading of the nearest tile
+W_DAMP = 0.05  # steer per unit of normalised yaw rate (5 rad/s), against the turning
+W_DAMP_SMOOTH = 0.3  # the same, when asked to steer smoothly
+W_LOOKAHEAD = 0.5  # steer per (speed/100 x track units) of offset of the far tiles
+W_GRASS = 1.0  # extra steer per track unit of offset, times the share of wheels on the grass
+V_GRASS = 0.3  # speed while recovering (on the grass or turned away); the floor of every target
+TURN_TOL = 0.3  # heading error (normalised: 0.3 = 0.94 rad) beyond which it slows to recover
 STEER_LIMIT = 0.8  # largest steering command when steering smoothly
-V_STRAIGHT = 0.70  # target speed away from corners
-V_STRAIGHT_FAST = 0.85  # target speed away from corners when asked to go fast
-V_CORNER = 0.50  # target speed near a sharp corner
-V_TARGET = 0.60  # single target speed when no corners are mentioned
-W_BEND = 0.3  # share of the target taken off per unit of curvature ahead
-K_GAS = 10.0  # throttle push per unit of speed deficit (half the limit at 10 below target)
-W_TRACTION = 1.0  # throttle cut per unit of |steer|
-GAS_LIMIT = 0.8  # most throttle (full throttle spins the rear wheels at low speed)
-K_BRAKE = 2.0  # brake per unit of speed excess
+V_STRAIGHT = 0.80  # target speed on the straight
+V_STRAIGHT_FAST = 1.00  # target speed on the straight when asked to go fast
+V_CORNER = 0.45  # target speed in the sharpest bend (|curvature| = 1 in the observation)
+V_TARGET = 0.70  # single target speed when no corners are mentioned
+#: squared speed (speed/100 units) that braking sheds per track unit of distance: the expert's
+#: 3 track units/s^2, i.e. 2 x 3 x (33.3 / 100)^2 = 0.67
+W_REACH = 0.67
+GAS_GAP = 0.1  # speed deficit at which the throttle is full
+W_TRACTION = 0.8  # throttle cut per unit of |steer|
+BRAKE_GAP = 0.2  # speed excess at which the brake reaches its limit
+BRAKE_LIMIT = 0.8  # most brake (0.9 and above locks the wheels)
 W_CORNER_BRAKE = 1.5  # extra brake per unit of speed over the corner speed, near a corner
 V_CAP = 0.60  # speed cap when none is stated
 
@@ -83,42 +106,99 @@ def centre_line() -> Block:
         stage="steer",
         params=[Param("w_offset", W_OFFSET, "steer per unit of offset from the centre line",
                       "positively")],
-        variables=[" * near_x (float32, shape=(B,)): lateral offset from the nearest tile's "
-                   "centre (positive: the car is left of the centre line)"],
-        description="It steers back towards the centre line in proportion ({{w_offset}}) to how "
-                    "far the car is from it at the nearest tile.",
+        description="On top of that it steers back towards the centre line in proportion "
+                    "({{w_offset}}) to how far the car is from it at the nearest tile.",
         connections=[" * centre_term (float32, shape=(B,))\n"
                      "    - depends on near_x (positively correlated: left of centre -> steer "
                      "right)\n"
-                     "    - computed as w_offset * near_x, no bias (on the centre line nothing "
-                     "is needed)\n"
+                     "    - computed as |w_offset| * near_x, no bias (on the centre line nothing "
+                     "is needed); the magnitude keeps the gain pulling towards the centre\n"
                      f"    - w_offset initialised {_fmt(W_OFFSET)}"],
-        lines=["near_x = x[:, 0]",
-               "centre_term = self.w_offset * near_x"],
+        lines=["centre_term = torch.abs(self.w_offset) * near_x"],
         steer_term="centre_term",
     )
 
 
-def align_heading() -> Block:
+def align_heading(w_damp: float = W_DAMP) -> Block:
+    """Pure pursuit: steer towards a point on the road one look-ahead away, as drivers do."""
     return Block(
         concept="align_heading",
         stage="steer",
-        params=[Param("w_heading", W_HEADING, "steer per unit of road heading ahead",
-                      "negatively")],
-        variables=[" * ahead_theta (float32, shape=(B,)): mean relative heading of tiles 1-3 "
-                   "(positive: the road turns left)"],
-        description="It turns the car to line up with the direction of the road a few tiles "
-                    "ahead ({{w_heading}} per unit of heading), which keeps it straight on "
-                    "straights and turns it into corners.",
-        connections=[" * heading_term (float32, shape=(B,))\n"
-                     "    - depends on ahead_theta (negatively correlated: road turning left -> "
-                     "steer left)\n"
-                     "    - computed as w_heading * ahead_theta, no bias (aligned with the road "
-                     "means no steering)\n"
-                     f"    - w_heading initialised {_fmt(W_HEADING)}"],
-        lines=["ahead_theta = theta[:, 1:4].mean(dim=1)",
-               "heading_term = self.w_heading * ahead_theta"],
-        steer_term="heading_term",
+        params=[Param("w_aim", W_AIM, "steer per radian of bearing to the aim point, per track "
+                      "unit of its distance", "positively"),
+                Param("look_base", LOOK_BASE, "distance of the aim point at standstill (track "
+                      "units)"),
+                Param("look_per_speed", LOOK_PER_SPEED, "extra look-ahead distance per unit of "
+                      "speed", "positively"),
+                Param("look_width", LOOK_WIDTH, "how far from the look-ahead a tile still counts "
+                      "towards the aim point (track units)"),
+                Param("w_heading", W_HEADING, "steer per unit of heading of the nearest tile",
+                      "negatively"),
+                Param("w_damp", w_damp, "steer against the car's yaw rate", "positively")],
+        variables=[" * look (float32, shape=(B,)): the look-ahead distance, growing with speed",
+                   " * aim_weight (float32, shape=(B, 8)): how much each tile counts towards the "
+                   "aim point (the tiles nearest to the look-ahead distance)",
+                   " * aim_x, aim_y (float32, shape=(B,)): the aim point on the centre line, in "
+                   "the car's frame (x positive: to the car's right)",
+                   " * bearing (float32, shape=(B,)): angle from the car's nose to the aim point "
+                   "(positive: to the right; up to +-pi when the road lies behind)",
+                   " * yaw_rate (float32, shape=(B,)): the car's angular velocity (positive: "
+                   "turning left)"],
+        description="It steers towards a point on the centre line ahead, as a driver looks "
+                    "where the road goes: the point lies {{look_base}} track units ahead when "
+                    "standing and {{look_per_speed}} further per unit of speed, and the "
+                    "steering is {{w_aim}} times the angle to that point divided by its "
+                    "distance (pure pursuit). When the road lies behind the car the angle is "
+                    "large and it steers hard towards it. It also turns towards where the nearest "
+                    "tile points ({{w_heading}} per unit of its heading) and damps its own "
+                    "turning ({{w_damp}} per unit of yaw rate).",
+        connections=[" * look (float32, shape=(B,))\n"
+                     "    - depends on speed (positively correlated: look further when fast)\n"
+                     "    - computed as look_base + look_per_speed * speed\n"
+                     f"    - look_base initialised {_fmt(LOOK_BASE)}, look_per_speed "
+                     f"{_fmt(LOOK_PER_SPEED)}\n"
+                     " * aim_weight (float32, shape=(B, 8))\n"
+                     "    - depends on dist of tiles 0-7 and look\n"
+                     "    - computed as softmax over the tiles of -|dist - look| / |look_width|: "
+                     "a soft choice of the tile one look-ahead away, so that the look-ahead "
+                     "learns\n"
+                     f"    - look_width initialised {_fmt(LOOK_WIDTH)}\n"
+                     " * aim_term (float32, shape=(B,))\n"
+                     "    - depends on bearing (positively correlated: aim point to the right -> "
+                     "steer right) and on the aim point's distance (negatively correlated: a "
+                     "near point needs more steering)\n"
+                     "    - computed as w_aim * atan2(aim_x, aim_y) / aim_dist, aim_dist at least "
+                     "|look_width|, no bias\n"
+                     f"    - w_aim initialised {_fmt(W_AIM)}\n"
+                     " * heading_term (float32, shape=(B,))\n"
+                     "    - depends on the nearest tile's theta (negatively correlated: road "
+                     "turning left -> steer left)\n"
+                     "    - computed as -|w_heading| * theta[:, 0], no bias; the magnitude keeps "
+                     "the sign that was meant\n"
+                     f"    - w_heading initialised {_fmt(W_HEADING)}\n"
+                     " * damping_term (float32, shape=(B,))\n"
+                     "    - depends on yaw_rate (positively correlated: turning left -> steer "
+                     "right to calm it)\n"
+                     "    - computed as |w_damp| * yaw_rate, no bias; the magnitude keeps the "
+                     "damping from turning into its opposite, which makes the car wobble\n"
+                     f"    - w_damp initialised {_fmt(w_damp)}"],
+        lines=["look = self.look_base + self.look_per_speed * speed",
+               # A soft choice of the tile one look-ahead away (the expert takes the nearest
+               # one): every constant of the look-ahead gets a gradient.
+               "closeness = -torch.abs(dist - look.unsqueeze(1)) / torch.abs(self.look_width)",
+               "aim_weight = torch.softmax(closeness, dim=1)",
+               "aim_x = (aim_weight * x).sum(dim=1)",
+               "aim_y = (aim_weight * y).sum(dim=1)",
+               "aim_dist = torch.clamp(torch.sqrt(aim_x * aim_x + aim_y * aim_y), "
+               "min=torch.abs(self.look_width))",
+               # atan2 stays right when the aim point is beside or behind the car (a start
+               # turned away from the road): the bearing grows to +-pi and the steering
+               # saturates towards the road.
+               "bearing = torch.atan2(aim_x, aim_y)",
+               "aim_term = self.w_aim * bearing / aim_dist",
+               "heading_term = -torch.abs(self.w_heading) * theta[:, 0]",
+               "damping_term = torch.abs(self.w_damp) * yaw_rate"],
+        steer_term="aim_term + heading_term + damping_term",
     )
 
 
@@ -130,8 +210,9 @@ def look_ahead() -> Block:
                       "steer per unit of far-tile offset, scaled by speed", "positively")],
         variables=[" * far_x (float32, shape=(B,)): mean lateral offset of tiles 4-7 (where the "
                    "road goes further ahead)"],
-        description="The faster it goes, the more it steers towards where the road lies further "
-                    "ahead ({{w_lookahead}} times speed times the offset of the far tiles).",
+        description="The faster it goes, the more it also steers towards where the road lies "
+                    "further ahead ({{w_lookahead}} times speed times the offset of the far "
+                    "tiles).",
         connections=[" * lookahead_term (float32, shape=(B,))\n"
                      "    - depends on far_x (positively correlated) and speed (positively "
                      "correlated: the look-ahead grows with speed)\n"
@@ -150,118 +231,127 @@ def grass_recovery() -> Block:
         stage="steer",
         params=[Param("w_grass", W_GRASS, "extra steer towards the road per unit of offset, "
                       "while wheels are on the grass", "positively"),
-                Param("v_grass", V_GRASS, "target speed while on the grass")],
-        variables=[" * off_road (float32, shape=(B,)): share of the wheels on the grass (0 on "
-                   "the road)"],
+                Param("v_grass", V_GRASS, "speed while recovering, and the lowest target"),
+                # A safety rule that training keeps: demonstrations hardly ever show a car
+                # turned this far, and the slowdowns they do show in ordinary bends would pull
+                # the tolerance down until the car crawled through every bend.
+                Param("turn_tol", TURN_TOL, "heading error (normalised) beyond which it slows "
+                      "down to recover (a safety rule; training does not change it)",
+                      fixed=True)],
+        variables=[" * astray (float32, shape=(B,)): 0 on the road and facing along it, 1 on "
+                   "the grass or turned well away from the road"],
         description="When wheels leave the road it steers back harder ({{w_grass}} times the "
-                    "offset, times the share of wheels on the grass) and aims for a low speed "
-                    "of {{v_grass|speed}} until it is back.",
+                    "offset, times the share of wheels on the grass). On the grass, or turned "
+                    "away from the road by more than {{turn_tol}} of a half turn, it slows "
+                    "to {{v_grass|speed}} until it is back; it never aims below that speed, so "
+                    "it never stands still.",
         connections=[" * recovery_term (float32, shape=(B,))\n"
                      "    - depends on off_road and near_x (positively correlated: on the grass "
                      "left of the road -> steer right)\n"
                      "    - computed as w_grass * off_road * near_x (a product: it only acts "
                      "off the road), no bias\n"
                      f"    - w_grass initialised {_fmt(W_GRASS)}\n"
+                     " * astray (float32, shape=(B,))\n"
+                     "    - depends on off_road (positively correlated) and the nearest tile's "
+                     "|theta| beyond turn_tol (positively correlated)\n"
+                     "    - computed as clamp(off_road + relu(|theta0| - |turn_tol|) / "
+                     "|turn_tol|, 0, 1): fully astray at twice the tolerance\n"
+                     f"    - turn_tol initialised {_fmt(TURN_TOL)}, a parameter without gradient: "
+                     "the demonstrations' slowdowns in ordinary bends must not move it\n"
                      " * goal_speed (float32, shape=(B,))\n"
-                     "    - torch.where(off_road > 0, v_grass, the speed target)\n"
+                     "    - depends on the speed target (positively correlated) and astray "
+                     "(negatively correlated)\n"
+                     "    - computed as |v_grass| + (1 - astray) * relu(target - |v_grass|): "
+                     "v_grass while astray, and a floor under every target\n"
                      f"    - v_grass initialised {_fmt(V_GRASS)}"],
-        lines=["off_road = indicators[:, 5]",
-               "recovery_term = self.w_grass * off_road * near_x"],
+        lines=["recovery_term = self.w_grass * off_road * near_x"],
         steer_term="recovery_term",
     )
+
+
+def recovery_target(current: str) -> list[str]:
+    """Lines that slow the car while it is astray and floor the target at v_grass."""
+    return ["heading_error = torch.abs(theta[:, 0])",
+            "turn_tol = torch.abs(self.turn_tol)",
+            "turned = torch.relu(heading_error - turn_tol) / turn_tol",
+            "astray = torch.clamp(off_road + turned, 0.0, 1.0)",
+            "floor_speed = torch.abs(self.v_grass)",
+            f"goal_speed = floor_speed + (1.0 - astray) * torch.relu({current} - floor_speed)"]
 
 
 def smooth_steering() -> Block:
     return Block(
         concept="smooth_steering",
         stage="steer",
-        params=[Param("w_damp", W_DAMP, "steer against the car's yaw rate", "positively"),
-                Param("steer_limit", STEER_LIMIT, "largest steering command")],
-        variables=[" * yaw_rate (float32, shape=(B,)): the car's angular velocity (positive: "
-                   "turning left)"],
-        description="It steers smoothly: it damps the car's turning ({{w_damp}} per unit of yaw "
-                    "rate) and never steers beyond {{steer_limit}} either way.",
-        connections=[" * damping_term (float32, shape=(B,))\n"
-                     "    - depends on yaw_rate (positively correlated: turning left -> steer "
-                     "right to calm it)\n"
-                     "    - computed as |w_damp| * yaw_rate, no bias; the magnitude keeps the "
-                     "damping from turning into its opposite, which makes the car wobble\n"
-                     f"    - w_damp initialised {_fmt(W_DAMP)}\n"
-                     " * steer (float32, shape=(B,))\n"
+        params=[Param("steer_limit", STEER_LIMIT, "largest steering command")],
+        description="It steers smoothly: its damping starts firmer and it never steers beyond "
+                    "{{steer_limit}} either way.",
+        connections=[" * steer (float32, shape=(B,))\n"
                      "    - depends on raw_steer (positively correlated)\n"
                      "    - limited to [-steer_limit, steer_limit] with torch.minimum / "
                      "torch.maximum so the limit itself is learned\n"
-                     f"    - steer_limit initialised {_fmt(STEER_LIMIT)}"],
-        lines=["yaw_rate = indicators[:, 2]",
-               "damping_term = torch.abs(self.w_damp) * yaw_rate"],
-        steer_term="damping_term",
+                     f"    - steer_limit initialised {_fmt(STEER_LIMIT)}, w_damp "
+                     f"{_fmt(W_DAMP_SMOOTH)}"],
+    )
+
+
+def _plan(straight: str, straight_init: float, v_corner: float, straight_meaning: str,
+          concept: str, description: str) -> Block:
+    """The cornering-speed plan, with the straight-line speed named `straight`."""
+    return Block(
+        concept=concept,
+        stage="target",
+        params=[Param(straight, straight_init, straight_meaning),
+                Param("v_corner", v_corner, "target speed in the sharpest bend"),
+                Param("w_reach", W_REACH, "squared speed braking sheds per track unit before a "
+                      "bend", "positively")],
+        variables=[" * corner_sq (float32, shape=(B, 8)): the squared speed allowed at each tile "
+                   "ahead: its bend's speed plus what braking sheds on the way there",
+                   " * target_speed (float32, shape=(B,)): the speed the car aims for"],
+        description=description,
+        connections=[" * corner_sq (float32, shape=(B, 8))\n"
+                     "    - depends on |kappa| of tiles 0-7 (negatively correlated: the sharper "
+                     "the bend, the slower) and on their dist (positively correlated: a far "
+                     "bend leaves room to brake)\n"
+                     f"    - computed as 1 / (|kappa| / v_corner^2 + 1 / {straight}^2)"
+                     " + |w_reach| * dist: {straight} on a straight, v_corner in "
+                     "the sharpest bend\n"
+                     " * beyond_sq (float32, shape=(B,))\n"
+                     "    - the same for the bend beyond the tiles (|turn_ahead|) at the last "
+                     "tile's distance\n"
+                     " * target_speed (float32, shape=(B,))\n"
+                     "    - depends on corner_sq and beyond_sq (positively correlated)\n"
+                     "    - computed as the square root of their minimum: the speed that lets "
+                     "the car take every bend it can see\n"
+                     f"    - {straight} initialised {_fmt(straight_init)}, v_corner "
+                     f"{_fmt(v_corner)}, w_reach {_fmt(W_REACH)}"],
+        lines=[f"inv_straight = 1.0 / (self.{straight} * self.{straight})",
+               "inv_corner = 1.0 / (self.v_corner * self.v_corner)",
+               "reach = torch.abs(self.w_reach)",
+               # relu: a distance is never negative, so the squared speeds stay positive
+               "room = torch.relu(dist)",
+               "corner_sq = 1.0 / (torch.abs(kappa) * inv_corner + inv_straight) + reach * room",
+               "beyond_sq = 1.0 / (torch.abs(turn_ahead) * inv_corner + inv_straight) + reach * "
+               "room[:, 7]",
+               "target_speed = torch.sqrt(torch.minimum(corner_sq.amin(dim=1), beyond_sq))"],
     )
 
 
 def corner_speed(v_straight: float, v_corner: float) -> Block:
-    return Block(
-        concept="corner_speed",
-        stage="target",
-        params=[Param("v_straight", v_straight, "target speed away from sharp corners"),
-                Param("v_corner", v_corner, "target speed near a sharp corner"),
-                Param("w_bend", W_BEND, "share of the target taken off per unit of curvature ahead",
-                      "negatively")],
-        variables=[" * corner_share (float32, shape=(B,)): share of the 8 tiles ahead that are "
-                   "on a sharp corner (border)",
-                   " * bend (float32, shape=(B,)): largest |curvature| of the tiles ahead, or the "
-                   "turn beyond them (turn_ahead) if larger",
-                   " * target_speed (float32, shape=(B,)): the speed the car aims for"],
-        description="It aims for a desired speed of {{v_straight|speed}} on the straight, "
-                    "falling towards {{v_corner|speed}} as more of the tiles ahead belong to a "
-                    "sharp corner (border = 1), "
-                    "easing off further in bends ({{w_bend}} of the target per unit of "
-                    "curvature ahead).",
-        connections=[" * corner_share (float32, shape=(B,))\n"
-                     "    - depends on border of tiles 0-7 (positively correlated)\n"
-                     "    - computed as the mean of border over the tiles\n"
-                     " * bend (float32, shape=(B,))\n"
-                     "    - depends on |kappa| of tiles 0-7 and |turn_ahead| (positively "
-                     "correlated)\n"
-                     "    - computed as the maximum of those\n"
-                     " * target_speed (float32, shape=(B,))\n"
-                     "    - depends on corner_share (negatively correlated), bend (negatively "
-                     "correlated)\n"
-                     "    - computed as v_straight + (v_corner - v_straight) * corner_share "
-                     "times relu(1 - |w_bend| * bend): a bend lowers the target in proportion and "
-                     "never raises it\n"
-                     f"    - v_straight initialised {_fmt(v_straight)}, v_corner "
-                     f"{_fmt(v_corner)}, w_bend {_fmt(W_BEND)}"],
-        lines=["corner_share = border.mean(dim=1)",
-               "bend = torch.maximum(torch.abs(kappa).amax(dim=1), torch.abs(turn_ahead))",
-               # Blend rather than switch on the share of corner tiles: the target falls as the
-               # corner comes closer, and both speeds always get a gradient.
-               "base_speed = self.v_straight + (self.v_corner - self.v_straight) * "
-               "corner_share",
-               "target_speed = base_speed * torch.relu(1.0 - torch.abs(self.w_bend) * bend)"],
-    )
+    return _plan("v_straight", v_straight, v_corner, "target speed on the straight",
+                 "corner_speed",
+                 "It aims for {{v_straight|speed}} on the straight and slows down before "
+                 "bends: in the sharpest bend to {{v_corner|speed}}, in gentler ones less, and "
+                 "it starts braking as soon as a bend is nearer than braking needs "
+                 "({{w_reach}} of squared speed shed per track unit).")
 
 
 def target_speed(v_target: float) -> Block:
-    return Block(
-        concept="target_speed",
-        stage="target",
-        params=[Param("v_target", v_target, "the desired speed"),
-                Param("w_bend", W_BEND, "share of the target taken off per unit of curvature ahead",
-                      "negatively")],
-        variables=[" * bend (float32, shape=(B,)): largest |curvature| of the tiles ahead, or the "
-                   "turn beyond them (turn_ahead) if larger",
-                   " * target_speed (float32, shape=(B,)): the speed the car aims for"],
-        description="It aims for a desired speed of {{v_target|speed}}, easing off in bends "
-                    "({{w_bend}} of the target per unit of curvature ahead).",
-        connections=[" * target_speed (float32, shape=(B,))\n"
-                     "    - depends on bend (negatively correlated)\n"
-                     "    - computed as v_target * relu(1 - |w_bend| * bend); v_target is the "
-                     "bias: the "
-                     "car must move when the road is straight\n"
-                     f"    - v_target initialised {_fmt(v_target)}, w_bend {_fmt(W_BEND)}"],
-        lines=["bend = torch.maximum(torch.abs(kappa).amax(dim=1), torch.abs(turn_ahead))",
-               "target_speed = self.v_target * torch.relu(1.0 - torch.abs(self.w_bend) * bend)"],
-    )
+    return _plan("v_target", v_target, min(V_CORNER, v_target), "the desired speed",
+                 "target_speed",
+                 "It aims for a desired speed of {{v_target|speed}}, slowing in bends (to "
+                 "{{v_corner|speed}} in the sharpest) early enough to brake for them "
+                 "({{w_reach}} of squared speed shed per track unit).")
 
 
 def speed_cap(v_cap: float) -> Block:
@@ -291,25 +381,25 @@ def go_fast() -> Block:
     )
 
 
-def throttle(with_corner_brake: bool, gas_limit: float) -> Block:
-    params = [Param("k_gas", K_GAS, "throttle per unit of speed below the target", "positively"),
-              Param("gas_limit", gas_limit, "the most throttle it uses on a straight"),
+def throttle(with_corner_brake: bool) -> Block:
+    params = [Param("gas_gap", GAS_GAP, "speed deficit at which the throttle is full"),
               Param("w_traction", W_TRACTION, "how much steering cuts the throttle",
                     "negatively"),
-              Param("k_brake", K_BRAKE, "brake per unit of speed above the target",
-                    "positively")]
+              Param("brake_gap", BRAKE_GAP, "speed excess at which the brake reaches its limit"),
+              Param("brake_limit", BRAKE_LIMIT, "the most brake it uses")]
     lines = ["speed_error = goal_speed - speed",
-             "push = self.k_gas * torch.relu(speed_error)",
-             # push / (1 + push) levels off smoothly (no hard limit), so the gradient reaches
-             # the target speeds even far below them; steering cuts the throttle because a
-             # rear-wheel-drive car that spins its wheels in a bend loses side grip.
+             # A rear-wheel-drive car that spins its wheels in a bend loses side grip: steering
+             # cuts the throttle.
              "grip = torch.relu(1.0 - self.w_traction * torch.abs(steer))",
-             "gas_raw = self.gas_limit * grip * push / (1.0 + push)",
-             "brake_raw = self.k_brake * torch.relu(-speed_error)"]
-    description = ("It presses the gas harder the further it is below the target speed (gain "
-                   "{{k_gas}}), levelling off at {{gas_limit}} on a straight and easing off while "
-                   "it steers ({{w_traction}} per unit of steering), and brakes in proportion "
-                   "({{k_brake}}) to how much faster than the target it is.")
+             "push = torch.clamp(speed_error / torch.abs(self.gas_gap), 0.0, 1.0)",
+             "gas_raw = grip * push",
+             "brake_raw = torch.minimum(torch.relu(-speed_error) / torch.abs(self.brake_gap), "
+             "self.brake_limit)"]
+    description = ("It opens the throttle in proportion to how far it is below the target speed, "
+                   "fully from {{gas_gap|speed}} below, easing off while it "
+                   "steers ({{w_traction}} per unit of steering), and brakes in proportion to "
+                   "how much faster than the target it is, up to {{brake_limit}} from "
+                   "{{brake_gap|speed}} above.")
     connections = [" * speed_error (float32, shape=(B,))\n"
                    "    - depends on the target speed (positively correlated), speed "
                    "(negatively correlated)\n"
@@ -320,24 +410,26 @@ def throttle(with_corner_brake: bool, gas_limit: float) -> Block:
                    " * gas (float32, shape=(B,))\n"
                    "    - depends on speed_error (positively correlated), grip (positively "
                    "correlated)\n"
-                   "    - computed as gas_limit * grip * p / (1 + p) with p = k_gas * "
-                   "relu(speed_error), no bias (at the target no throttle is needed)\n"
-                   f"    - k_gas initialised {_fmt(K_GAS)}, gas_limit {_fmt(gas_limit)}, "
-                   f"w_traction {_fmt(W_TRACTION)}\n"
+                   "    - computed as grip * clamp(speed_error / |gas_gap|, 0, 1), "
+                   "no bias (at the target no throttle is needed)\n"
+                   f"    - gas_gap initialised {_fmt(GAS_GAP)}, w_traction {_fmt(W_TRACTION)}\n"
                    " * brake (float32, shape=(B,))\n"
                    "    - depends on speed_error (negatively correlated)\n"
-                   "    - computed as k_brake * relu(-speed_error), no bias\n"
-                   f"    - k_brake initialised {_fmt(K_BRAKE)}"]
+                   "    - computed as min(relu(-speed_error) / |brake_gap|, brake_limit), no "
+                   "bias\n"
+                   f"    - brake_gap initialised {_fmt(BRAKE_GAP)}, brake_limit "
+                   f"{_fmt(BRAKE_LIMIT)}"]
     if with_corner_brake:
         params.append(Param("w_corner_brake", W_CORNER_BRAKE,
                             "extra brake per unit of speed above the corner speed, near a corner",
                             "positively"))
-        lines[-1:] = ["corner_ahead = border.amax(dim=1)",
+        lines.extend(["corner_ahead = border.amax(dim=1)",
                       "corner_brake = self.w_corner_brake * corner_ahead * torch.relu(speed - "
                       "self.v_corner)",
-                      "brake_raw = self.k_brake * torch.relu(-speed_error) + corner_brake"]
-        description += (" Before a sharp corner it also brakes in proportion "
-                        "({{w_corner_brake}}) to how much faster than the corner speed it is.")
+                      "brake_raw = brake_raw + corner_brake"])
+        description += (" Before a sharp corner (a red-and-white kerb ahead) it also brakes in "
+                        "proportion ({{w_corner_brake}}) to how much faster than the corner "
+                        "speed it is.")
         connections.append(
             " * corner_brake (float32, shape=(B,))\n"
             "    - depends on corner_ahead (positively correlated) and on speed above v_corner "

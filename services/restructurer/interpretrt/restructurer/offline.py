@@ -24,7 +24,7 @@ PROVIDER = "offline"
 MODEL = "concept-library-1"
 #: The concepts of the fixed structure, used when there are no instructions.
 FIXED_CONCEPTS = ("centre_line", "align_heading", "grass_recovery", "corner_speed")
-_STEER_ORDER = ("centre_line", "align_heading", "look_ahead", "grass_recovery")
+_STEER_ORDER = ("align_heading", "centre_line", "look_ahead", "grass_recovery")
 _INDENT = " " * 8
 
 
@@ -85,8 +85,14 @@ def build_blocks(p: Plan) -> list[comp.Block]:
     """The blocks of a plan, steering first, then the speed target, then the pedals."""
     keys = set(p.concepts)
     fast = "go_fast" in keys
-    blocks = [getattr(comp, key)() for key in _STEER_ORDER if key in keys]
-    if "smooth_steering" in keys:
+    smooth = "smooth_steering" in keys
+    blocks = []
+    for key in _STEER_ORDER:
+        if key == "align_heading" and key in keys:
+            blocks.append(comp.align_heading(comp.W_DAMP_SMOOTH if smooth else comp.W_DAMP))
+        elif key in keys:
+            blocks.append(getattr(comp, key)())
+    if smooth:
         blocks.append(comp.smooth_steering())
     default_straight = comp.V_STRAIGHT_FAST if fast else comp.V_STRAIGHT
     cap = p.numbers.get("v_cap", comp.V_CAP) if "speed_cap" in keys else 1.0
@@ -104,9 +110,13 @@ def build_blocks(p: Plan) -> list[comp.Block]:
         blocks.append(comp.go_fast())
     if "speed_cap" in keys:
         blocks.append(comp.speed_cap(p.numbers.get("v_cap", comp.V_CAP)))
-    gas_limit = 1.0 if fast else comp.GAS_LIMIT
-    blocks.append(comp.throttle("brake_before_corners" in keys, gas_limit))
+    blocks.append(comp.throttle("brake_before_corners" in keys))
     return blocks
+
+
+def _uses_border(blocks: Sequence[comp.Block]) -> bool:
+    """Whether any block reads the tiles' corner flags (only the braking before corners does)."""
+    return any("border" in line for block in blocks for line in block.lines)
 
 
 def compose_code(blocks: Sequence[comp.Block]) -> str:
@@ -120,11 +130,12 @@ def compose_code(blocks: Sequence[comp.Block]) -> str:
             grad = ", requires_grad=False" if param.fixed else ""
             init.append(f"{_INDENT}self.{param.name} = "
                         f"nn.Parameter(torch.tensor({param.init!r}){grad})")
-    body = ["x = tiles[:, :, 0]", "kappa = tiles[:, :, 3]", "theta = tiles[:, :, 4]"]
-    if "corner_speed" in keys:
+    body = ["x = tiles[:, :, 0]", "y = tiles[:, :, 1]", "kappa = tiles[:, :, 3]",
+            "theta = tiles[:, :, 4]", "dist = tiles[:, :, 5]"]
+    if _uses_border(blocks):
         body.append("border = tiles[:, :, 6]")
-    body.append("speed = indicators[:, 0]")
-    body.append("turn_ahead = indicators[:, 6]")
+    body += ["speed = indicators[:, 0]", "yaw_rate = indicators[:, 2]",
+             "off_road = indicators[:, 5]", "turn_ahead = indicators[:, 6]", "near_x = x[:, 0]"]
     body.append("")
     body.append("# steering")
     steer_terms = []
@@ -149,7 +160,7 @@ def compose_code(blocks: Sequence[comp.Block]) -> str:
     if "speed_cap" in keys:
         current = "capped_speed"
     if "grass_recovery" in keys:
-        body.append(f"goal_speed = torch.where(off_road > 0.0, self.v_grass, {current})")
+        body.extend(comp.recovery_target(current))
     else:
         body.append(f"goal_speed = {current}")
     for block in blocks:
@@ -176,16 +187,21 @@ def compose_code(blocks: Sequence[comp.Block]) -> str:
 
 def compose_sections(blocks: Sequence[comp.Block]) -> dict[str, str]:
     """The four sections for a list of blocks."""
-    keys = {b.concept for b in blocks}
     variables = [" * tiles (float32, shape=(B, 8, 7)): input, the 8 tiles ahead",
                  " * indicators (float32, shape=(B, 7)): input, the car's own state",
-                 " * x, kappa, theta (float32, shape=(B, 8)): lateral offset, road curvature and "
-                 "relative heading of each tile"]
-    if "corner_speed" in keys:
+                 " * x, y, kappa, theta, dist (float32, shape=(B, 8)): each tile centre's "
+                 "position in the car's frame (x positive: to the right; y positive: ahead), "
+                 "road curvature, relative heading and distance"]
+    if _uses_border(blocks):
         variables.append(" * border (float32, shape=(B, 8)): 1 where a tile is a sharp corner")
-    variables.append(" * speed (float32, shape=(B,)): speed / 100")
-    variables.append(" * turn_ahead (float32, shape=(B,)): heading change of the road beyond "
-                     "the 8 tiles (positive: left)")
+    variables += [" * speed (float32, shape=(B,)): speed / 100",
+                  " * yaw_rate (float32, shape=(B,)): the car's angular velocity (positive: "
+                  "turning left)",
+                  " * off_road (float32, shape=(B,)): share of the wheels on the grass",
+                  " * turn_ahead (float32, shape=(B,)): heading change of the road beyond "
+                  "the 8 tiles (positive: left)",
+                  " * near_x (float32, shape=(B,)): lateral offset from the nearest tile's "
+                  "centre (positive: the car is left of the centre line)"]
     for block in blocks:
         variables.extend(block.variables)
     variables += [" * raw_steer (float32, shape=(B,)): the sum of the steering terms",
@@ -194,12 +210,12 @@ def compose_sections(blocks: Sequence[comp.Block]) -> dict[str, str]:
     steer = [b.description for b in blocks if b.stage == "steer" and b.description]
     speed = [b.description for b in blocks if b.stage != "steer" and b.description]
     description = "\n".join([
-        "The policy reads the lateral offset, heading and corner flags of the tiles ahead and the "
-        "car's speed.",
+        "The policy reads where the tiles ahead lie, how they bend and the car's speed and "
+        "turning.",
         *steer,
         *speed,
     ])
-    steer_terms = [b.steer_term for b in blocks if b.steer_term]
+    steer_terms = [t for b in blocks if b.steer_term for t in b.steer_term.split(" + ")]
     connections = [c for b in blocks if b.stage == "steer" for c in b.connections]
     connections.append(" * raw_steer (float32, shape=(B,))\n"
                        f"    - depends on {', '.join(steer_terms)} (all positively correlated)\n"
