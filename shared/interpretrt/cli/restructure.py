@@ -2,6 +2,8 @@
 
 Prints the four sections, the instructions that mapped to nothing, and whether the code passed the
 validator and the sandboxed checks; exits with 1 when the structure was refused.
+`--variant feature_layer` asks for only a feature layer (`RacecarFeatures`, the feature-MLP
+variant), checked with `kind="feature_mlp"`.
 """
 
 from __future__ import annotations
@@ -24,6 +26,9 @@ def restructure_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     no_cache: Annotated[bool, typer.Option("--no-cache", help="Ask again even if cached.")
                         ] = False,
+    variant: Annotated[str, typer.Option(
+        help="structure (a whole policy) or feature_layer (only a feature layer for the "
+             "feature-engineered MLP).")] = "structure",
 ) -> None:
     """Restructure the policy from instructions (none: the fixed structure)."""
     from rich.console import Console
@@ -33,12 +38,15 @@ def restructure_command(
 
     if provider not in (None, "offline", "openai"):
         raise typer.BadParameter("use 'offline' or 'openai'", param_hint="--provider")
+    if variant not in ("structure", "feature_layer"):
+        raise typer.BadParameter("use 'structure' or 'feature_layer'", param_hint="--variant")
     console = Console(stderr=as_json)
     texts = list(instructions or [])
     try:
         with console.status("restructuring...") as status:
             result = restructure(texts, provider, use_cache=False if no_cache else None,
-                                 progress=lambda n: status.update(f"receiving reply: {n} chars"))
+                                 progress=lambda n: status.update(f"receiving reply: {n} chars"),
+                                 variant=variant)
     except RestructureFailed as exc:
         if as_json:
             typer.echo(json.dumps({"ok": False, "error": str(exc), "attempts": exc.attempts}))
@@ -49,16 +57,18 @@ def restructure_command(
     if as_json:
         typer.echo(json.dumps({
             "ok": bool(report.ok), "error": report.error, "warnings": list(report.warnings),
-            "cached": result.cached, "attempts": result.attempts,
+            "cached": result.cached, "attempts": result.attempts, "variant": variant,
+            "output_shape": list(getattr(report, "output_shape", None) or []),
             "structure": structure.to_dict(),
         }))
     else:
-        _print(console, structure, report, result.cached)
+        _print(console, structure, report, result.cached, variant)
     if not report.ok:
         raise typer.Exit(1)
 
 
-def _print(console: Any, structure: Any, report: Any, cached: bool) -> None:
+def _print(console: Any, structure: Any, report: Any, cached: bool,
+           variant: str = "structure") -> None:
     """The four sections as panels, then the notes, the unmapped instructions and the verdict."""
     from rich.panel import Panel
     from rich.syntax import Syntax
@@ -75,7 +85,12 @@ def _print(console: Any, structure: Any, report: Any, cached: bool) -> None:
         for text in structure.unmapped:
             console.print(f"  - {text}")
     origin = f"{structure.provider}/{structure.model}" + (" (cached)" if cached else "")
-    if report.ok:
+    if report.ok and variant == "feature_layer":
+        width = (list(getattr(report, "output_shape", None) or []) + [0, 0])[1]
+        console.print(f"[bold green]Valid:[/] the feature layer passed the validator and the "
+                      f"dry run; it gives {width} features to an MLP ({width} -> 80 -> 3) "
+                      f"({origin}).")
+    elif report.ok:
         console.print(f"[bold green]Valid:[/] the code passed the validator and the dry run "
                       f"({origin}).")
     else:

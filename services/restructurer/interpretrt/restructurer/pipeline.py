@@ -8,6 +8,11 @@
 With the `openai` provider a reply that fails any step is sent back with the problem appended as a
 user turn, at most `max_repairs` times; then `RestructureFailed` carries one sentence an
 experimenter can read. The `offline` provider is deterministic, so it is never re-asked.
+
+`variant="feature_layer"` asks for the paper's third variant instead of a whole policy: only a
+feature layer `RacecarFeatures` for the feature-engineered MLP. The openai provider gets the
+feature-layer addendum, the offline provider dispatches to `features.OfflineFeatureLayer`, and
+the check is `check_structure(code, kind="feature_mlp")` plus `features.feature_layer_problem`.
 """
 
 from __future__ import annotations
@@ -15,16 +20,22 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, is_dataclass
+from functools import partial
 from typing import Any
 
 from interpretrt.policy.errors import PolicyError
 from interpretrt.policy.structure import Structure, parse_reply
-from interpretrt.policy.validation import validate_code
+from interpretrt.policy.validation import FEATURES_CLASS, POLICY_CLASS, validate_code
 from interpretrt.restructurer.cache import ResultCache, cache_key
 from interpretrt.restructurer.errors import ProviderError, RestructureFailed
+from interpretrt.restructurer.features import (
+    OfflineFeatureLayer,
+    feature_layer_problem,
+    feature_library_version,
+)
 from interpretrt.restructurer.offline import OfflineRestructurer, library_version
 from interpretrt.restructurer.openai_provider import OpenAIChatProvider, Progress
-from interpretrt.restructurer.prompts import build_messages, render_repair
+from interpretrt.restructurer.prompts import build_messages, check_variant, render_repair
 from interpretrt.restructurer.settings import LLMSettings
 
 Checker = Callable[[str], Any]
@@ -41,44 +52,54 @@ class RestructureResult:
     audit: list[dict[str, Any]] = field(default_factory=list)
 
 
-def default_checker() -> Checker:
-    """`interpretrt.policy.checks.check_structure` (validation, sandboxed dry run, probes)."""
+def default_checker(variant: str = "structure") -> Checker:
+    """`interpretrt.policy.checks.check_structure` (validation, sandboxed dry run, probes), with
+    ``kind="feature_mlp"`` for the feature-layer variant."""
     from interpretrt.policy.checks import check_structure
 
+    if variant == "feature_layer":
+        return partial(check_structure, kind="feature_mlp")
     return check_structure
 
 
 def restructure(instructions: Sequence[str], provider: str | object | None = None, *,
                 settings: LLMSettings | None = None, progress: Progress | None = None,
-                checker: Checker | None = None, use_cache: bool | None = None
-                ) -> RestructureResult:
+                checker: Checker | None = None, use_cache: bool | None = None,
+                variant: str = "structure") -> RestructureResult:
     """Turn instructions into a checked structure; raise `RestructureFailed` if none is found.
 
     ``provider`` is ``"offline"``, ``"openai"``, a provider object, or None for the settings'
-    choice (``offline`` by default).
+    choice (``offline`` by default). ``variant`` is ``"structure"`` (a whole policy,
+    `RacecarPolicy`) or ``"feature_layer"`` (only `RacecarFeatures`, for the feature-MLP).
     """
+    check_variant(variant)
     settings = settings or LLMSettings()
     texts = [" ".join(t.split()) for t in instructions if t and t.strip()]
     chosen = _provider(provider, settings)
-    check = checker or default_checker()
+    check = checker or default_checker(variant)
     cache = ResultCache(settings.cache_dir) if (
         settings.cache_enabled if use_cache is None else use_cache) else None
     if isinstance(chosen, OfflineRestructurer):
-        key_prompt: Any = {"instructions": texts, "library": library_version()}
+        key_prompt: Any = {"instructions": texts, "library": library_version()
+                           if variant == "structure" else feature_library_version()}
         model = chosen.model
     else:
-        key_prompt = build_messages(texts, settings.prompts_dir)
+        key_prompt = build_messages(texts, settings.prompts_dir, variant)
         model = chosen.model
+    # The whole-policy keys stay as they were; another variant is keyed apart from them.
     key = cache_key(chosen.provider if isinstance(chosen, OfflineRestructurer) else chosen.name,
-                    model, key_prompt)
+                    model, key_prompt if variant == "structure"
+                    else {"variant": variant, "prompt": key_prompt})
     if cache is not None:
         hit = _from_cache(cache.get(key))
         if hit is not None:
             return hit
     if isinstance(chosen, OfflineRestructurer):
-        result = _offline(chosen, texts, check)
+        generator = (OfflineFeatureLayer(chosen.use_embedding) if variant == "feature_layer"
+                     else chosen)
+        result = _offline(generator, texts, check, variant)
     else:
-        result = _ask(chosen, texts, key_prompt, check, settings.max_repairs, progress)
+        result = _ask(chosen, texts, key_prompt, check, settings.max_repairs, progress, variant)
     if cache is not None and _report_ok(result.report):
         cache.put(key, result.structure.provider, model, _to_cache(result))
     return result
@@ -96,11 +117,11 @@ def _provider(provider: str | object | None, settings: LLMSettings) -> Any:
     return provider
 
 
-def _offline(restructurer: OfflineRestructurer, texts: list[str], check: Checker
-             ) -> RestructureResult:
+def _offline(restructurer: OfflineRestructurer | OfflineFeatureLayer, texts: list[str],
+             check: Checker, variant: str = "structure") -> RestructureResult:
     started = time.time()
     structure = restructurer.restructure(texts)
-    error = _verdict(structure, check)
+    error = _verdict(structure, check, variant)
     report = error[1]
     audit = [{"attempt": 1, "provider": "offline", "instructions": texts,
               "seconds": round(time.time() - started, 3), "error": error[0]}]
@@ -112,7 +133,8 @@ def _offline(restructurer: OfflineRestructurer, texts: list[str], check: Checker
 
 
 def _ask(chat: OpenAIChatProvider, texts: list[str], messages: list[dict[str, str]],
-         check: Checker, max_repairs: int, progress: Progress | None) -> RestructureResult:
+         check: Checker, max_repairs: int, progress: Progress | None,
+         variant: str = "structure") -> RestructureResult:
     conversation = list(messages)
     audit: list[dict[str, Any]] = []
     problem = ""
@@ -134,7 +156,7 @@ def _ask(chat: OpenAIChatProvider, texts: list[str], messages: list[dict[str, st
         else:
             structure.provider, structure.model = chat.name, reply.model
             structure.instructions = list(texts)
-            error, report = _verdict(structure, check)
+            error, report = _verdict(structure, check, variant)
             if error is None:
                 return RestructureResult(structure=structure, report=report, attempts=attempt,
                                          audit=audit)
@@ -147,15 +169,21 @@ def _ask(chat: OpenAIChatProvider, texts: list[str], messages: list[dict[str, st
         f"the last problem was: {_clause(problem)}", max_repairs + 1, audit)
 
 
-def _verdict(structure: Structure, check: Checker) -> tuple[str | None, Any]:
+def _verdict(structure: Structure, check: Checker, variant: str = "structure"
+             ) -> tuple[str | None, Any]:
     """(None, report) when the structure passes validation and the checks, else (error, report)."""
+    features = variant == "feature_layer"
     try:
-        validate_code(structure.code)
+        validate_code(structure.code, class_name=FEATURES_CLASS if features else POLICY_CLASS)
     except PolicyError as exc:
         return str(exc), None
     report = check(structure.code)
     if not _report_ok(report):
         return str(getattr(report, "error", None) or "the structure failed its checks"), report
+    if features:
+        problem = feature_layer_problem(structure, report)
+        if problem is not None:
+            return problem, report
     return None, report
 
 

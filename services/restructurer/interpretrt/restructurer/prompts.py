@@ -3,8 +3,10 @@
 The prompt is a chat: the system prompt, then a worked example from another task (Lunar Lander)
 as one user and one assistant turn, then the racecar task with the person's instructions. The
 ``[Features]`` section is rendered from the simulator's observation table
-(``interpretrt.carracing.observation``) so the description is never typed twice. This module only
-renders text; it does not talk to any LLM.
+(``interpretrt.carracing.observation``) so the description is never typed twice. The
+``feature_layer`` variant appends ``feature_layer.md`` to the task turn (only a feature layer for
+the feature-engineered MLP is asked for). This module only renders text; it does not talk to any
+LLM.
 """
 
 from __future__ import annotations
@@ -17,7 +19,12 @@ from pathlib import Path
 from typing import Any
 
 TEMPLATE_FILES = ("system.md", "example_lander_task.md", "example_lander_model.md",
-                  "racecar_task.md", "repair.md")
+                  "racecar_task.md", "repair.md", "feature_layer.md")
+#: What the LLM is asked to write: the whole policy (`structure`) or only a feature layer for the
+#: feature-engineered MLP (`feature_layer`, the paper's third variant).
+VARIANTS = ("structure", "feature_layer")
+#: The addendum appended to the task for each variant that has one.
+VARIANT_ADDENDA = {"feature_layer": "feature_layer.md"}
 NO_INSTRUCTIONS = "* (none given: design a sensible driving policy on your own)"
 
 Message = dict[str, str]
@@ -94,16 +101,40 @@ def render_task(instructions: Sequence[str], folder: Path | None = None) -> str:
     return template.substitute(instructions=render_instructions(instructions), **feature_values())
 
 
+def render_addendum(variant: str, folder: Path | None = None) -> str:
+    """The variant's addendum to the task ("" for the whole-policy `structure` variant)."""
+    check_variant(variant)
+    name = VARIANT_ADDENDA.get(variant)
+    if name is None:
+        return ""
+    return string.Template(load_template(name, folder)).substitute(**feature_values())
+
+
+def check_variant(variant: str) -> None:
+    """Raise ValueError naming the allowed variants when ``variant`` is not one of them."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}; use one of {', '.join(VARIANTS)}")
+
+
 def render_repair(error: str, folder: Path | None = None) -> str:
     """The user turn that asks the LLM to fix its previous reply."""
     return string.Template(load_template("repair.md", folder)).substitute(error=error.strip())
 
 
-def build_messages(instructions: Sequence[str], folder: Path | None = None) -> list[Message]:
-    """The whole chat for one restructure request, ready for a chat-completions endpoint."""
+def build_messages(instructions: Sequence[str], folder: Path | None = None,
+                   variant: str = "structure") -> list[Message]:
+    """The whole chat for one restructure request, ready for a chat-completions endpoint.
+
+    ``variant="feature_layer"`` appends the feature-layer addendum to the task turn; the system
+    prompt and the worked example stay the same.
+    """
+    task = render_task(instructions, folder)
+    addendum = render_addendum(variant, folder)
+    if addendum:
+        task = task.rstrip("\n") + "\n\n" + addendum
     return [
         {"role": "system", "content": load_template("system.md", folder)},
         {"role": "user", "content": load_template("example_lander_task.md", folder)},
         {"role": "assistant", "content": load_template("example_lander_model.md", folder)},
-        {"role": "user", "content": render_task(instructions, folder)},
+        {"role": "user", "content": task},
     ]
