@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -19,7 +21,9 @@ from tests.deploy.compose_file import (
 
 
 def test_the_compose_file_validates_against_the_compose_specification() -> None:
-    binary = shutil.which("check-jsonschema")
+    # The venv's bin/ is not on PATH when pytest runs as .venv/bin/pytest (make test).
+    beside_python = Path(sys.executable).with_name("check-jsonschema")
+    binary = str(beside_python) if beside_python.exists() else shutil.which("check-jsonschema")
     assert binary, "check-jsonschema is a dev dependency: pip install -e '.[dev]'"
     result = subprocess.run([binary, "--builtin-schema", "vendor.compose-spec", str(COMPOSE)],
                             capture_output=True, text=True, timeout=60)

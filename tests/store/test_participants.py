@@ -8,12 +8,13 @@ import uuid
 
 import httpx
 import pytest
+from sqlalchemy import select
+
 from interpretrt.store.client import TOKEN_HEADER, StoreClient
 from interpretrt.store.database import make_engine
 from interpretrt.store.errors import Conflict, InvalidInput, NotFound, Unauthorized
+from interpretrt.store.migrate import head_revision
 from interpretrt.store.models import ParticipantRow
-from sqlalchemy import select
-
 from tests.store import payloads
 from tests.store.servers import StoreServer
 
@@ -24,7 +25,7 @@ def _name(prefix: str) -> str:
 
 def test_health_is_open_and_names_the_revision(server: StoreServer, backend: str) -> None:
     body = httpx.get(f"{server.url}/health").json()
-    assert body["status"] == "ok" and body["revision"] == "0001"
+    assert body["status"] == "ok" and body["revision"] == head_revision()
     assert body["database"] == ("sqlite" if backend == "sqlite" else "postgresql")
 
 
