@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
 from interpretrt.carracing.start import StartConfig
 
 FORMAT_NAME = "interpretrt.demonstration"

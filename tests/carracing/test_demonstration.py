@@ -10,6 +10,7 @@ import zipfile
 
 import numpy as np
 import pytest
+
 from interpretrt.carracing.start import NOMINAL_START, StartConfig
 from interpretrt.demonstration import (
     MAX_DEMONSTRATION_STEPS,

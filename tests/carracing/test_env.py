@@ -6,14 +6,14 @@ import subprocess
 import sys
 
 import gymnasium
-import interpretrt.carracing
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+
+import interpretrt.carracing
 from interpretrt.carracing.env import StructuredCarRacing
 from interpretrt.carracing.metric import CUTOFF_S
 from interpretrt.carracing.start import StartConfig
-
 from tests.carracing.conftest import TRACK_SEED
 
 COAST = np.array([0.0, 0.0, 0.0], dtype=np.float32)

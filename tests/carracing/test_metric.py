@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from interpretrt.carracing.metric import (
     CUTOFF_S,
     MAX_ADVANCE_PER_STEP,

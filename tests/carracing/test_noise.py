@@ -5,9 +5,10 @@ from __future__ import annotations
 import doctest
 
 import gymnasium
-import interpretrt.carracing.noise as noise_module
 import numpy as np
 import pytest
+
+import interpretrt.carracing.noise as noise_module
 from interpretrt.carracing.env import StructuredCarRacing
 from interpretrt.carracing.noise import NOISE_LEVELS, ActionNoise
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from interpretrt.carracing.env import StructuredCarRacing
 from interpretrt.carracing.observation import (
     INDICATOR_SLOTS,
@@ -18,7 +19,6 @@ from interpretrt.carracing.observation import (
     synthetic_observation,
 )
 from interpretrt.carracing.start import StartConfig
-
 from tests.carracing.conftest import TRACK_SEED
 
 DOCS_PAGE = Path(__file__).resolve().parents[2] / "docs" / "environment.md"

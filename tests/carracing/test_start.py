@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+
 from interpretrt.carracing.start import NOMINAL_START, StartConfig
 
 

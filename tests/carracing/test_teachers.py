@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from interpretrt.carracing.start import StartConfig
 from interpretrt.carracing.teachers import (
     TEACHERS,

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+
 from interpretrt.carracing.env import StructuredCarRacing
 from interpretrt.carracing.track import (
     TILE_SPACING,

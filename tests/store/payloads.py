@@ -9,9 +9,10 @@ import struct
 import zlib
 
 import numpy as np
+from safetensors.numpy import save
+
 from interpretrt.carracing.start import StartConfig
 from interpretrt.demonstration import FORMAT_NAME, FORMAT_VERSION, Demonstration
-from safetensors.numpy import save
 
 
 def demonstration(steps: int = 40, track_seed: int = 7, source: str = "human",

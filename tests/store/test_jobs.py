@@ -14,9 +14,9 @@ from typing import Any
 
 import httpx
 import pytest
+
 from interpretrt.store.client import TOKEN_HEADER, StoreClient
 from interpretrt.store.errors import Conflict, InvalidInput, NotFound, StoreError
-
 from tests.store.servers import StoreServer
 
 

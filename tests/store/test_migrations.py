@@ -10,11 +10,12 @@ import pytest
 from alembic import command
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
+from sqlalchemy import Engine, inspect, select
+from sqlalchemy.orm import Session
+
 from interpretrt.store.database import make_engine
 from interpretrt.store.migrate import alembic_config, current_revision, head_revision, upgrade
 from interpretrt.store.models import Base, JobRow, StudyRow
-from sqlalchemy import Engine, inspect, select
-from sqlalchemy.orm import Session
 
 
 @pytest.fixture(scope="module")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from interpretrt.store import errors
 from interpretrt.store.assignment import condition_for
 from interpretrt.store.join_codes import (

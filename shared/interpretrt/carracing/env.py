@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
+
 from interpretrt.carracing.metric import (
     CUTOFF_STEPS,
     DECISION_HZ,

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from interpretrt.carracing.track import (
     TILE_SPACING,
     TRACK_DETAIL_STEP_WORLD,

@@ -25,6 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
+
 from interpretrt.carracing.observation import SPEED_SCALE, TILE_SPACING, WHEEL_ANGLE_LIMIT
 from interpretrt.carracing.start import NOMINAL_START, StartConfig
 from interpretrt.carracing.track import TRACK_TURN_RATE, WORLD_PER_TRACK_UNIT

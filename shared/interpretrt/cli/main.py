@@ -1,8 +1,9 @@
 """Entry point of the `interpret` command.
 
-Each topic module (``simulation``, ``restructure``, ``policy``, ``system``, ``gateway``, ``learning``) owns its commands and
-adds them with ``register(app, bench)``; ``bench`` is the ``interpret bench ...`` group. Topic
-modules import heavy libraries (torch, gymnasium) inside their commands so that ``--help`` is fast.
+Each topic module (``simulation``, ``restructure``, ``policy``, ``system``, ``gateway``,
+``learning``) owns its commands and adds them with ``register(app, bench)``; ``bench`` is the
+``interpret bench ...`` group. Topic modules import heavy libraries (torch, gymnasium) inside
+their commands so that ``--help`` is fast.
 """
 
 from __future__ import annotations
@@ -11,7 +12,9 @@ import importlib
 
 import typer
 
-TOPIC_MODULES = ("simulation", "restructure", "policy", "system", "gateway", "learning")
+TOPIC_MODULES = (
+    "simulation", "restructure", "policy", "system", "gateway", "learning",
+)
 
 app = typer.Typer(
     name="interpret",
@@ -19,8 +22,10 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
 )
-bench = typer.Typer(help="Benchmarks: each prints its figures against a baseline from the same run.",
-                    no_args_is_help=True)
+bench = typer.Typer(
+    help="Benchmarks: each prints its figures against a baseline from the same run.",
+    no_args_is_help=True,
+)
 app.add_typer(bench, name="bench")
 
 
