@@ -65,3 +65,19 @@ def test_without_intent_the_starting_sign_is_the_intent() -> None:
 def test_summary_carries_the_flips() -> None:
     summary = summarize("Steers.", {"w_x": -0.2}, CONNECTIONS)
     assert [flip.name for flip in summary.sign_flips] == ["w_x"]
+
+
+def test_a_feature_mlp_summary_speaks_of_its_feature_layer_only() -> None:
+    from types import SimpleNamespace
+
+    from interpretrt.policy.summary import summarize_artifact
+
+    artifact = SimpleNamespace(
+        kind="feature_mlp",
+        sections={"description": "Corners start {{corner_distance}} ahead.", "connections": ""},
+        learned_params={"features.corner_distance": 0.42, "mlp.0.weight": [[0.1, 0.2]]},
+        initial_params={"features.corner_distance": 0.3, "mlp.0.weight": [[0.0, 0.0]]},
+    )
+    summary = summarize_artifact(artifact)
+    assert summary.text == "Corners start 0.42 ahead."
+    assert set(summary.constants) == {"corner_distance"}

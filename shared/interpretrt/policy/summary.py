@@ -191,5 +191,14 @@ def summarize_artifact(artifact: Any) -> StrategySummary:
             constants={},
         )
     sections = artifact.sections or {}
-    return summarize(sections.get("description", ""), artifact.learned_params,
-                     sections.get("connections", ""), artifact.initial_params)
+    learned, initial = artifact.learned_params, artifact.initial_params
+    if artifact.kind == "feature_mlp":
+        # The description speaks of the feature layer's constants, not the MLP's weights.
+        learned, initial = _feature_layer_params(learned), _feature_layer_params(initial)
+    return summarize(sections.get("description", ""), learned,
+                     sections.get("connections", ""), initial)
+
+
+def _feature_layer_params(params: dict[str, Any] | None) -> dict[str, Any]:
+    return {name.removeprefix("features."): value for name, value in (params or {}).items()
+            if name.startswith("features.")}
