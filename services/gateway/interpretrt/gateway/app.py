@@ -23,6 +23,7 @@ from interpretrt.gateway.routes import (
     jobs,
     participant,
     policy,
+    study_admin,
 )
 from interpretrt.gateway.settings import GatewaySettings
 from interpretrt.gateway.state import GatewayState
@@ -73,7 +74,8 @@ def create_app(settings: GatewaySettings | None = None) -> FastAPI:
     install_error_handlers(app)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     app.include_router(health.router)
-    for module in (experimenter, participant, instructions, demonstrations, jobs, policy, drive):
+    for module in (experimenter, study_admin, participant, instructions, demonstrations, jobs,
+                   policy, drive):
         app.include_router(module.router, prefix=API_PREFIX)
     mount_web(app)  # the participant and experimenter pages, on the same origin as the API
     return app

@@ -1,9 +1,10 @@
 // The experimenter page: sign in with the deployment's key, create a study, enrol participants
-// and print their join codes, watch every participant's state (refreshed every 5 s), start
-// evaluations and follow those jobs, export the table as CSV.
+// and print their join codes, watch every participant's live state and the job queue (both
+// refreshed every 5 s), start evaluations and follow those jobs, export the study's tables as
+// CSV and its demonstrations as a Minari dataset.
 
 import { asExperimenter, experimenterKey, forgetExperimenterKey, saveExperimenterKey } from "../api.js";
-import { el, say, showFatal } from "../chrome.js";
+import { el, fmt, say, showFatal } from "../chrome.js";
 
 const status = document.getElementById("status");
 const REFRESH_MS = 5000;
@@ -60,12 +61,43 @@ function study() {
   return studies.find((s) => s.id === Number(document.getElementById("study").value));
 }
 
-function stageOf(p, s) {
-  if (p.submitted_policy_id !== null) return "submitted";
-  if (!p.joined_at) return "not joined yet";
-  if (p.tested_count >= s.min_tests) return "ready to submit";
-  if (p.tested_count > 0) return "teaching (tested)";
-  return "teaching";
+const STAGES = { enrolled: "not joined yet", joined: "joined", teaching: "teaching", trained: "trained",
+  submitted: "submitted" };
+
+function when(stamp) {
+  return stamp ? new Date(stamp).toLocaleTimeString() : "–";
+}
+
+function jobText(job) {
+  if (!job) return "–";
+  return `${job.kind.replace(/_/g, " ")} ${job.state}` + (job.stage ? ` · ${job.stage}` : "") +
+    ` · ${Math.round((job.progress || 0) * 100)}%`;
+}
+
+function countText(used, total, steps) {
+  if (used === null || used === undefined) return "–";
+  return `${used} / ${total}` + (steps === undefined ? "" : ` (${steps} steps)`);
+}
+
+function participantRow(p) {
+  const evaluate = el("button", { type: "button", class: "small",
+    title: `Run the quick evaluation suite on ${p.label || `participant ${p.id}`}'s submitted (or current) agent`,
+    "aria-label": `Evaluate ${p.label || `participant ${p.id}`}`,
+    onclick: () => evaluateParticipant(p), text: "Evaluate", disabled: p.tests_done === 0 });
+  return el("tr", { dataset: { participant: String(p.id), stage: p.stage } },
+    el("th", { scope: "row", text: p.label || `#${p.id}` }),
+    el("td", { class: "code", text: p.join_code }),
+    el("td", { text: p.condition === "interpret" ? "InterPReT" : "baseline" }),
+    el("td", { text: STAGES[p.stage] || p.stage }),
+    el("td", { dataset: { col: "demonstrations" },
+      text: countText(p.demonstrations_used, p.demonstrations_total, p.demonstration_steps_used) }),
+    el("td", { dataset: { col: "instructions" }, text: countText(p.instructions_used, p.instructions_total) }),
+    el("td", { dataset: { col: "tests" }, text: `${p.tests_done} / ${p.min_tests}` }),
+    el("td", { dataset: { col: "speed" }, text: fmt(p.last_nominal_eas) }),
+    el("td", { text: when(p.last_activity_at), title: p.last_activity_at || "no activity yet" }),
+    el("td", { dataset: { col: "job" }, text: jobText(p.current_job) }),
+    el("td", { text: p.submitted_policy_id !== null ? `agent ${p.submitted_policy_id}` : "–" }),
+    el("td", { class: "evaluation" }, evaluate, el("span", { class: "hint", dataset: { summary: String(p.id) } })));
 }
 
 async function refresh() {
@@ -73,30 +105,19 @@ async function refresh() {
   const s = study();
   if (!s) return;
   try {
-    participants = await asExperimenter(`/studies/${s.id}/participants`);
+    const overview = await asExperimenter(`/admin/studies/${s.id}/overview`);
+    participants = overview.participants;
   } catch (error) {
     say(status, `Could not read the participants: ${error.message}`, "error");
     timer = setTimeout(refresh, REFRESH_MS);
     return;
   }
   document.getElementById("participants-panel").hidden = false;
+  document.getElementById("queue-panel").hidden = false;
   const counts = Object.entries(s.participants_per_condition || {}).map(([k, v]) => `${k} ${v}`).join(", ");
   document.getElementById("study-meta").textContent =
     `— ${s.name}: ${participants.length} enrolled${counts ? ` (${counts})` : ""}, ${s.min_tests} tests before submitting, ${s.assignment} assignment`;
-  const body = document.querySelector("#participants tbody");
-  body.replaceChildren(...participants.map((p) => {
-    const evaluate = el("button", { type: "button", class: "small",
-      title: `Run the quick evaluation suite on ${p.label || `participant ${p.id}`}'s submitted (or current) agent`,
-      onclick: () => evaluateParticipant(p), text: "Evaluate", disabled: p.tested_count === 0 });
-    return el("tr", { dataset: { participant: String(p.id) } },
-      el("th", { scope: "row", text: p.label || `#${p.id}` }),
-      el("td", { class: "code", text: p.join_code }),
-      el("td", { text: p.condition === "interpret" ? "InterPReT" : "baseline" }),
-      el("td", { text: stageOf(p, s) }),
-      el("td", { text: `${p.tested_count} / ${s.min_tests}` }),
-      el("td", { text: p.submitted_policy_id !== null ? `agent ${p.submitted_policy_id}` : "–" }),
-      el("td", { class: "evaluation" }, evaluate, el("span", { class: "hint", dataset: { summary: String(p.id) } })));
-  }));
+  document.querySelector("#participants tbody").replaceChildren(...participants.map(participantRow));
   for (const p of participants) {
     const policy = p.submitted_policy_id;
     if (policy === null) continue;
@@ -107,7 +128,34 @@ async function refresh() {
   }
   document.getElementById("refreshed").textContent = `Updated ${new Date().toLocaleTimeString()}`;
   renderCards(s);
+  await refreshQueue();
   timer = setTimeout(refresh, REFRESH_MS);
+}
+
+async function refreshQueue() {
+  const state = document.getElementById("queue-state").value;
+  const query = new URLSearchParams({ limit: "30" });
+  if (state) query.set("state", state);
+  let queue;
+  try {
+    queue = await asExperimenter(`/admin/jobs?${query}`);
+  } catch (error) {
+    say(status, `Could not read the job queue: ${error.message}`, "error");
+    return;
+  }
+  const labels = new Map(participants.map((p) => [p.id, p.label || `#${p.id}`]));
+  document.querySelector("#queue tbody").replaceChildren(...queue.map((job) => el("tr", { dataset: { job: job.id } },
+    el("td", { class: "code", text: job.id.slice(0, 8), title: job.id }),
+    el("td", { text: job.kind.replace(/_/g, " ") + (job.parent_id ? " (step)" : "") }),
+    el("td", { text: job.state }),
+    el("td", { text: job.participant_id === null ? "–"
+      : labels.get(job.participant_id) || `#${job.participant_id} (other study)` }),
+    el("td", { text: `${job.stage || "–"} · ${Math.round((job.progress || 0) * 100)}%` }),
+    el("td", { text: when(job.created_at) }),
+    el("td", { text: `${fmt(job.wait_seconds)} s` }),
+    el("td", { text: job.run_seconds === null ? "–" : `${fmt(job.run_seconds)} s` }),
+    el("td", { text: job.error || "" }))));
+  document.getElementById("queue-empty").hidden = queue.length > 0;
 }
 
 function renderCards(s) {
@@ -187,12 +235,18 @@ async function exportEvaluations() {
     : "No submitted agent has been evaluated yet: the file has only its header.", rows.length > 1 ? "ok" : "info");
 }
 
-function exportCsv() {
+// The study's tables and its demonstrations come from the gateway's export routes; the key
+// travels as a header, so the file is fetched and then handed to the browser as a download.
+async function exportFile(name) {
   const s = study();
-  const columns = ["id", "label", "join_code", "condition", "enrolment_index", "tested_count", "submitted_policy_id",
-    "submitted_at", "joined_at", "created_at"];
-  const rows = [["study_id", "study_name", ...columns], ...participants.map((p) => [s.id, s.name, ...columns.map((c) => p[c])])];
-  download(`study-${s.id}-participants.csv`, rows);
+  const path = `/admin/studies/${s.id}/export/${name}`;
+  say(status, `Preparing ${name}…`, "info");
+  const bytes = await asExperimenter(path, { as: "bytes" });
+  const link = el("a", { href: URL.createObjectURL(new Blob([bytes])), download: `study-${s.id}-${name}` });
+  document.body.append(link);
+  link.click();
+  link.remove();
+  say(status, `Downloaded study-${s.id}-${name} (${bytes.length} bytes).`, "ok");
 }
 
 function setUp() {
@@ -238,7 +292,11 @@ function setUp() {
     }
   });
   document.getElementById("print").addEventListener("click", () => window.print());
-  document.getElementById("export").addEventListener("click", exportCsv);
+  for (const button of document.querySelectorAll("[data-export]")) {
+    button.addEventListener("click", () => exportFile(button.dataset.export)
+      .catch((error) => say(status, `Could not export ${button.dataset.export}: ${error.message}`, "error")));
+  }
+  document.getElementById("queue-state").addEventListener("change", () => refreshQueue());
   document.getElementById("export-evaluations").addEventListener("click", () => exportEvaluations()
     .catch((error) => say(status, `Could not export the evaluations: ${error.message}`, "error")));
   const key = experimenterKey();
