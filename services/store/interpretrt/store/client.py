@@ -15,6 +15,7 @@ only, never the server (SQLAlchemy, FastAPI).
 from __future__ import annotations
 
 import json
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -94,11 +95,12 @@ def _clean(params: dict[str, Any]) -> dict[str, Any]:
     return {key: value for key, value in params.items() if value is not None}
 
 
-class _Endpoints:
+class _Endpoints(ABC):
     """The endpoint methods; `_call(method, path, parse, **request_kwargs)` does the I/O."""
 
+    @abstractmethod
     def _call(self, method: str, path: str, parse: Parse, **kwargs: Any) -> Any:
-        raise NotImplementedError  # each client class provides its own transport
+        """Send one request and parse the reply (the sync and async clients each have one)."""
 
     # --- health -------------------------------------------------------------------------------
 
