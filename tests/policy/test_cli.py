@@ -54,3 +54,19 @@ def test_json_report_with_warnings(files: dict[str, Path]) -> None:
     assert result.returncode == 0 and report["ok"] is True
     assert report["params_without_grad"] == ["unused"]
     assert any("never move off the start line" in w for w in report["warnings"])
+
+
+def test_train_without_a_structure_trains_the_fixed_one(tmp_path: Path) -> None:
+    out = tmp_path / "fixed.safetensors"
+    result = run_cli("train", "--demos", "1", "--batches", "20", "--no-rollout",
+                     "--out", str(out))
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "training the fixed structure" in result.stdout
+    assert "Trained in" in result.stdout and out.stat().st_size > 0
+
+
+def test_train_a_feature_mlp_from_instructions() -> None:
+    result = run_cli("train", "--model", "feature_mlp", "--instructions",
+                     "slow down before turns", "--demos", "1", "--batches", "20", "--no-rollout")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "Trained in" in result.stdout

@@ -106,7 +106,8 @@ def _demonstrations(teacher: str, n: int, track_seed: int) -> list[Any]:
     return [drive_demonstration(teacher, track_seed, seed=i) for i in range(n)]
 
 
-def _structure_from(structure_file: Path | None, instructions: list[str] | None) -> Any:
+def _structure_from(structure_file: Path | None, instructions: list[str] | None,
+                    model: str) -> Any:
     from interpretrt.policy.structure import parse_source
 
     if structure_file is not None:
@@ -116,7 +117,9 @@ def _structure_from(structure_file: Path | None, instructions: list[str] | None)
     except ImportError:
         raise typer.BadParameter("the restructurer is not installed; pass --structure FILE",
                                  param_hint="--instructions") from None
-    return restructure(list(instructions or [])).structure
+    # A feature MLP needs only the feature layer (the paper's third variant), not a policy.
+    variant = "feature_layer" if model == "feature_mlp" else "structure"
+    return restructure(list(instructions or []), variant=variant).structure
 
 
 def nominal_eas(artifact: bytes, track_seed: int) -> dict[str, Any]:
@@ -160,9 +163,9 @@ def train_command(
     code, sections = None, None
     if model != "mlp":
         if structure is None and not instructions:
-            raise typer.BadParameter("give --structure FILE or --instructions, or --model mlp",
-                                     param_hint="--structure")
-        parsed = _structure_from(structure, instructions)
+            console.print("No --structure or --instructions: training the fixed structure "
+                          "(the offline restructurer with no instructions).")
+        parsed = _structure_from(structure, instructions, model)
         code, sections = parsed.code, parsed.to_dict()
     with console.status(f"Driving {demos} demonstration(s) with the {teacher} teacher..."):
         demonstrations = _demonstrations(teacher, demos, track_seed)
