@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import time
 
 import pytest
 from typer.testing import CliRunner
@@ -31,6 +32,7 @@ def test_reconcile_sends_a_lost_job_again(system: System, context: JobContext,
     participant = enrol(context, study.id, "baseline", 7)
     parent = dispatch.submit_train_and_test(context, participant.id)
     context.redis.flushdb()
+    time.sleep(0.3)  # the reconciler leaves jobs queued for less than the grace period alone
     result = CliRunner().invoke(app, ["reconcile"])
     assert result.exit_code == 0, result.output
     child_id = chain.child_id(parent.id, "train")
