@@ -151,10 +151,9 @@ def _simulator_message(response: httpx.Response) -> str:
         body = response.json()
     except ValueError:
         return response.text[:300]
+    # The simulator answers every error in the shared envelope (interpretrt.http_errors).
     if isinstance(body, dict) and isinstance(body.get("error"), dict):
         return str(body["error"].get("message", body["error"]))
-    if isinstance(body, dict) and "detail" in body:
-        return str(body["detail"])
     return str(body)[:300]
 
 
