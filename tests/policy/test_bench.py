@@ -10,9 +10,11 @@ pytestmark = pytest.mark.slow  # four full 800-batch trainings
 
 
 def test_bench_reports_its_figures(warm_sandbox: float) -> None:
-    figures = run_train_bench(naive_batches=1, samples=2000, include_offline=False)
+    figures = run_train_bench(naive_batches=1, samples=2000, include_offline=False, repeats=1)
     for key in ("structured_s", "mlp_s", "naive_s", "speedup"):
         assert figures[key] > 0, key
     assert figures["offline_restructure_s"] is None
     assert figures["speedup"] == pytest.approx(figures["naive_s"] / figures["structured_s"])
     assert figures["naive_s"] == pytest.approx(figures["naive_measured_s"] * 800)
+    assert figures["repeats"] == 1
+    assert figures["structured_runs_s"] == [pytest.approx(figures["structured_s"], abs=1e-4)]

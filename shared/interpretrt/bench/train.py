@@ -4,6 +4,9 @@ In one run, each inside one sandbox child (one torch thread, as in production). 
 figures are CPU seconds of that child ("on one core", and robust to other processes competing
 for the machine); `*_wall_s` are the wall-clock times of the same runs.
 
+Each model's 800 batches run `repeats` times, interleaved, and the figures are the fastest run
+(`*_runs_s` lists them all): on a shared machine the slower runs measure the neighbours.
+
 * `structured_s`: 800 batches of 512 for a structured policy (the offline restructurer's
   structure for two common instructions when that part is installed, else a built-in sample);
 * `mlp_s`: the same for the MLP baseline (58 -> 80 -> 3);
@@ -27,6 +30,8 @@ import numpy as np
 BENCH_INSTRUCTIONS = ["slow down before sharp corners", "stay in the middle of the road"]
 N_SAMPLES = 20_000
 NAIVE_BATCHES = 4
+#: Each model's 800 batches are timed this many times, interleaved; the figure is the fastest.
+REPEATS = 3
 
 # Used when the offline restructurer is not installed: a typical LLM-written structure.
 BUILTIN_STRUCTURE = '''
@@ -83,22 +88,28 @@ def bench_structure() -> tuple[str, str]:
         return BUILTIN_STRUCTURE, "built-in sample (the offline restructurer failed)"
 
 
-def _time_in_child(code: str, arrays: tuple[np.ndarray, ...], naive_batches: int
-                   ) -> dict[str, float]:
-    """Inside a sandbox child: time fit() for both models and the naive loop."""
+def _time_in_child(code: str, arrays: tuple[np.ndarray, ...], naive_batches: int,
+                   repeats: int) -> dict[str, Any]:
+    """Inside a sandbox child: time fit() for both models (interleaved) and the naive loop."""
     import torch
 
     from interpretrt.policy.runtime import PolicyModel, load_structure
     from interpretrt.policy.training import BCConfig, build_model, fit
 
     config = BCConfig()
-    figures: dict[str, float] = {}
-    for kind in ("structured", "mlp"):
-        model, _, _ = build_model(kind, config, code if kind == "structured" else None)
-        wall, cpu = time.perf_counter(), time.process_time()
-        fit(model, arrays, config)  # type: ignore[arg-type]
-        figures[f"{kind}_s"] = time.process_time() - cpu
-        figures[f"{kind}_wall_s"] = time.perf_counter() - wall
+    runs: dict[str, list[tuple[float, float]]] = {"structured": [], "mlp": []}
+    for _ in range(repeats):
+        for kind in runs:
+            model, _, _ = build_model(kind, config, code if kind == "structured" else None)
+            wall, cpu = time.perf_counter(), time.process_time()
+            fit(model, arrays, config)  # type: ignore[arg-type]
+            runs[kind].append((time.process_time() - cpu, time.perf_counter() - wall))
+    figures: dict[str, Any] = {}
+    for kind, timings in runs.items():
+        # the fastest run: what the code costs, with the least of the other tenants' noise
+        figures[f"{kind}_s"] = min(cpu for cpu, _ in timings)
+        figures[f"{kind}_wall_s"] = min(wall for _, wall in timings)
+        figures[f"{kind}_runs_s"] = [round(cpu, 4) for cpu, _ in timings]
     core = load_structure(code)
     policy = PolicyModel(core)
     tiles, indicators, actions = (torch.from_numpy(a) for a in arrays)
@@ -134,7 +145,7 @@ def _offline_latency() -> float | None:
 
 
 def run_train_bench(naive_batches: int = NAIVE_BATCHES, samples: int = N_SAMPLES,
-                    include_offline: bool = True) -> dict[str, Any]:
+                    include_offline: bool = True, repeats: int = REPEATS) -> dict[str, Any]:
     """Every figure of the bench, measured in this run (see the module docstring)."""
     from interpretrt.policy.sandbox import SandboxLimits, run_sandboxed, warm_up
     from interpretrt.policy.training import BCConfig, train
@@ -146,7 +157,8 @@ def run_train_bench(naive_batches: int = NAIVE_BATCHES, samples: int = N_SAMPLES
     code, source = bench_structure()
     arrays = bench_arrays(samples)
     limits = SandboxLimits(cpu_seconds=600, wall_seconds=1200)
-    figures = run_sandboxed(_time_in_child, code, arrays, naive_batches, limits=limits)
+    figures = run_sandboxed(_time_in_child, code, arrays, naive_batches, max(1, repeats),
+                            limits=limits)
     n_batches = BCConfig().n_batches
     naive_s = figures["naive_measured_s"] * n_batches / naive_batches
     ends = {}
@@ -163,6 +175,9 @@ def run_train_bench(naive_batches: int = NAIVE_BATCHES, samples: int = N_SAMPLES
         "naive_measured_s": figures["naive_measured_s"],
         "structured_wall_s": figures["structured_wall_s"],
         "mlp_wall_s": figures["mlp_wall_s"],
+        "structured_runs_s": figures["structured_runs_s"],
+        "mlp_runs_s": figures["mlp_runs_s"],
+        "repeats": max(1, repeats),
         "naive_wall_s": figures["naive_measured_wall_s"] * n_batches / naive_batches,
         "naive_batches": naive_batches,
         "batches": n_batches,

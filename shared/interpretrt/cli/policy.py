@@ -205,11 +205,13 @@ def train_command(
 
 def bench_train_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print the figures as JSON.")] = False,
+    repeats: Annotated[int, typer.Option(min=1, help="Time each model's 800 batches this many "
+                                         "times (interleaved); report the fastest.")] = 3,
 ) -> None:
     """800 batches: structure vs MLP vs a per-sample Python loop, and the offline restructurer."""
     from interpretrt.bench.train import run_train_bench
 
-    figures = run_train_bench()
+    figures = run_train_bench(repeats=repeats)
     if as_json:
         typer.echo(json.dumps(figures, indent=2))
         return

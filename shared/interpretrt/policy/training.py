@@ -36,6 +36,7 @@ from torch import nn
 
 from interpretrt.policy.artifact import PolicyArtifact, save_artifact
 from interpretrt.policy.errors import TrainingError
+from interpretrt.policy.optim import LeanAdam
 from interpretrt.policy.sandbox import SandboxLimits, report_progress, run_sandboxed
 from interpretrt.policy.validation import FEATURES_CLASS, POLICY_CLASS, validate_code
 
@@ -144,15 +145,16 @@ def named_params(model: nn.Module) -> dict[str, Any]:
     return out
 
 
-def _optimizer(model: nn.Module, config: BCConfig) -> torch.optim.Optimizer:
-    # The fused CPU kernel updates every parameter in one call: for a structure's handful of
-    # scalars that is most of the per-batch optimizer cost gone (measured 2.6x on the loop).
+def _optimizer(model: nn.Module, config: BCConfig) -> LeanAdam:
+    # torch's fused Adam kernel without torch.optim's per-step Python (see policy/optim.py).
     params = [p for p in model.parameters() if p.requires_grad]
     if config.step_scale == "init":
-        groups = [{"params": [p],
-                   "lr": config.lr * max(1.0, float(p.detach().abs().mean()))} for p in params]
-        return torch.optim.Adam(groups, lr=config.lr, fused=True)
-    return torch.optim.Adam(params, lr=config.lr, fused=True)
+        by_lr: dict[float, list[nn.Parameter]] = {}
+        for p in params:
+            lr = config.lr * max(1.0, float(p.detach().abs().mean()))
+            by_lr.setdefault(lr, []).append(p)
+        return LeanAdam([(group, lr) for lr, group in by_lr.items()])
+    return LeanAdam([(params, config.lr)])
 
 
 def fit(
@@ -160,8 +162,12 @@ def fit(
     arrays: tuple[np.ndarray, np.ndarray, np.ndarray],
     config: BCConfig,
     progress: ProgressFn | None = None,
+    progress_every: int = 1,
 ) -> tuple[list[float], int | None]:
-    """Train `model` in place; returns the per-batch loss curve and the kept batch (keep_best)."""
+    """Train `model` in place; returns the per-batch loss curve and the kept batch (keep_best).
+
+    `progress(batch, loss)` is called after every `progress_every` batches and after the last.
+    """
     tiles, indicators, actions = (torch.from_numpy(a) for a in arrays)
     n = tiles.shape[0]
     generator = torch.Generator().manual_seed(config.seed)
@@ -178,11 +184,12 @@ def fit(
         index = batches[step]
         out = model(tiles.index_select(0, index), indicators.index_select(0, index))
         loss = mse(out, actions.index_select(0, index))
-        optimizer.zero_grad(set_to_none=True)
+        optimizer.zero_grad()
         loss.backward()
         optimizer.step()
         losses[step] = loss.detach()
-        if progress is not None:
+        if progress is not None and ((step + 1) % progress_every == 0
+                                     or step + 1 == config.n_batches):
             progress(step + 1, float(losses[step]))
         if eval_set is not None and ((step + 1) % config.eval_every == 0
                                      or step + 1 == config.n_batches):
@@ -254,13 +261,13 @@ def build_model(kind: str, config: BCConfig, code: str | None = None,
 
 def _run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.ndarray],
          config_dict: dict[str, Any], sections: dict[str, Any] | None,
-         progress: ProgressFn | None) -> dict[str, Any]:
+         progress: ProgressFn | None, progress_every: int = 1) -> dict[str, Any]:
     """Build, fit and package one model; the body of both the local and the sandboxed run."""
     start = time.perf_counter()
     config = BCConfig.from_dict(config_dict)
     model, mode, options = build_model(kind, config, code)
     initial = named_params(model)
-    curve, best_batch = fit(model, arrays, config, progress)
+    curve, best_batch = fit(model, arrays, config, progress, progress_every)
     learned = named_params(model)
     artifact = PolicyArtifact(
         kind=kind, weights=dict(model.state_dict()), code=code or "",
@@ -278,11 +285,12 @@ def _run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.n
 def _sandboxed_run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.ndarray],
                    config_dict: dict[str, Any], sections: dict[str, Any] | None,
                    every: int) -> dict[str, Any]:
-    def send(batch: int, loss: float) -> None:
-        if batch % every == 0 or batch == config_dict["n_batches"]:
-            report_progress((batch, loss))
+    """The sandbox child's body; `every` 0 means nobody listens to progress."""
 
-    return _run(kind, code, arrays, config_dict, sections, send)
+    def send(batch: int, loss: float) -> None:
+        report_progress((batch, loss))
+
+    return _run(kind, code, arrays, config_dict, sections, send if every else None, max(1, every))
 
 
 def train(
@@ -319,7 +327,8 @@ def train(
     # shared two-core machine made it 20x slower) and the same code path as a structure.
     raw = run_sandboxed(
         _sandboxed_run, kind, code if kind != "mlp" else None, arrays, config.to_dict(),
-        sections, max(1, progress_every), limits=limits, progress=forward_progress,
+        sections, max(1, progress_every) if progress is not None else 0, limits=limits,
+        progress=forward_progress,
     )
     notes = []
     if raw["call_mode"] == "loop":

@@ -75,7 +75,8 @@ def train_stage(run: StageRun) -> dict[str, Any]:
     try:
         result = train(kind, demos, config, code=structure.get("code"),
                        progress=_progress_callback(run, int(config.n_batches)),
-                       sections=sections)
+                       # a hundred updates are a smooth bar; 800 pipe messages cost the loop
+                       progress_every=max(1, int(config.n_batches) // 100), sections=sections)
     except PolicyError as exc:
         if isinstance(exc, SandboxCrashed):
             raise  # the child was killed from outside (out of memory?): worth another attempt
