@@ -81,3 +81,28 @@ def test_a_feature_mlp_summary_speaks_of_its_feature_layer_only() -> None:
     summary = summarize_artifact(artifact)
     assert summary.text == "Corners start 0.42 ahead."
     assert set(summary.constants) == {"corner_distance"}
+
+
+def test_a_weight_trained_to_nothing_is_named_with_its_sentence() -> None:
+    description = ("It keeps to the road. On top of that it steers back to the centre line "
+                   "({{w_offset}} per unit of offset). It looks ahead ({{w_aim}}).")
+    summary = summarize(description, {"w_offset": 0.0004, "w_aim": 0.39, "tiny": 0.0},
+                        "", {"w_offset": 0.1, "w_aim": 0.4, "tiny": 0.01})
+    assert len(summary.notes) == 1
+    note = summary.notes[0]
+    assert note.startswith("`w_offset` shrank from 0.10 to 0.00 in training")
+    assert "“On top of that it steers back to the centre line (0.00 per unit of offset).”" in note
+    assert "It looks ahead" not in note  # only the sentence that weight belongs to
+
+
+def test_a_flipped_weight_is_not_also_called_faded() -> None:
+    summary = summarize("Damps ({{w_damp}}).", {"w_damp": 0.005}, CONNECTIONS, {"w_damp": -0.3})
+    assert [flip.name for flip in summary.sign_flips] == ["w_damp"] and summary.notes == []
+
+
+def test_a_target_above_the_speed_reading_reads_full_speed() -> None:
+    summary = summarize("It aims for {{v_straight|speed}} on the straight, {{v_corner|speed}} "
+                        "in bends.", {"v_straight": 1.28, "v_corner": 0.52})
+    assert summary.text == ("It aims for full speed (target 128; the speed reading stops at 100) "
+                            "on the straight, 52 in bends.")
+    assert summarize("{{w}}", {"w": -0.001}).text == "0.00"

@@ -4,6 +4,11 @@
   rounded: speeds are stored as speed / 100) in the description are filled with the learned value
   of parameter `self.name`. A description without placeholders gets a short "Learned constants"
   list appended instead.
+* A speed target above 100 reads "flat out": the speed reading stops at 100 (observations are
+  clipped), so such a target only says "full throttle".
+* A weight that training shrank to (almost) nothing is named with the sentence it belongs to:
+  the demonstrations switched that part of the strategy off, and the person should know that an
+  instruction is no longer acted on.
 * `[Connections]` states the structure's intent: "w_x initialized positive", "depends on
   mean_x (positively correlated)" together with "w_x * mean_x". A weight whose learned sign
   contradicts its intent is reported in plain words (the paper saw a damping weight flip positive
@@ -23,6 +28,11 @@ _SIGN_WORD = re.compile(r"\b(positiv\w*|negativ\w*)", re.I)
 _CORRELATED = re.compile(r"([A-Za-z_]\w*)\s*\(\s*(positively|negatively)\s+correlated", re.I)
 SIGN_TOLERANCE = 1e-3
 SPEED_HINTS = ("speed", "velocity", "v_")
+#: A weight is "faded" when training left less than this share of its starting size...
+FADED_SHARE = 0.1
+#: ... and it started at least this big (smaller starts are too small to call switched off).
+FADED_MIN_START = 0.02
+_SENTENCE = re.compile(r"[^.!?]*\{\{\s*%s\s*(?:\|[^}]*)?\}\}[^.!?]*[.!?]?")
 
 
 @dataclass
@@ -61,8 +71,10 @@ def _render(value: Any, how: str) -> str:
         return "[" + ", ".join(_render(item, how) for item in flat[:8]) + (
             ", ..." if len(flat) > 8 else "") + "]"
     if how == "speed":
+        if number > 1.0:
+            return f"full speed (target {round(number * 100):d}; the speed reading stops at 100)"
         return f"{round(number * 100):d}"
-    return f"{number:.2f}"
+    return f"{0.0 if abs(number) < 0.005 else number:.2f}"  # never "-0.00"
 
 
 def _flatten(value: Any) -> list[float]:
@@ -168,6 +180,27 @@ def find_sign_flips(learned: dict[str, Any], connections: str = "",
     return flips
 
 
+def find_faded(learned: dict[str, Any], initial: dict[str, Any] | None,
+               description: str = "") -> list[str]:
+    """Messages for scalar weights that training shrank to almost nothing."""
+    messages = []
+    for name, value in learned.items():
+        after, before = _scalar(value), _scalar((initial or {}).get(name))
+        if after is None or before is None or abs(before) < FADED_MIN_START:
+            continue
+        if abs(after) >= FADED_SHARE * abs(before):
+            continue
+        match = re.search(_SENTENCE.pattern % re.escape(name), description or "")
+        what = (f": “{fill_placeholders(match.group(0).strip(), learned)[0]}”"
+                if match else ".")
+        messages.append(
+            f"`{name}` shrank from {_render(before, 'raw')} to {_render(after, 'raw')} in "
+            f"training, so the demonstrations switched off this part of the strategy{what} If "
+            "you want it, show it in a demonstration or say it again in an instruction."
+        )
+    return messages
+
+
 def summarize(description: str, learned_params: dict[str, Any], connections: str = "",
               initial_params: dict[str, Any] | None = None) -> StrategySummary:
     """Fill the description with the learned constants and report sign flips."""
@@ -176,10 +209,12 @@ def summarize(description: str, learned_params: dict[str, Any], connections: str
         text = (text.rstrip() + "\n\n" if text.strip() else "") + _constants_list(learned_params)
     constants = {name: (_scalar(v) if _scalar(v) is not None else v)
                  for name, v in learned_params.items()}
-    return StrategySummary(
-        text=text, constants=constants,
-        sign_flips=find_sign_flips(learned_params, connections, initial_params), notes=notes,
-    )
+    flips = find_sign_flips(learned_params, connections, initial_params)
+    flipped = {flip.name for flip in flips}
+    faded = find_faded({name: value for name, value in learned_params.items()
+                        if name not in flipped}, initial_params, description)
+    return StrategySummary(text=text, constants=constants, sign_flips=flips,
+                           notes=notes + faded)
 
 
 def summarize_artifact(artifact: Any) -> StrategySummary:
