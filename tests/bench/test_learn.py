@@ -134,6 +134,9 @@ def test_cli_json_has_the_issue_shape() -> None:
     assert report["curve"][1]["steps"] == report["demonstrations"][0]["steps"] <= 120
     assert report["config"]["train_seed"] == 4
     assert isinstance(report["bar"]["met"], bool)
+    # micro: one run per condition, no spread to measure
+    assert report["bar"]["ci95"] == {"unseen": None, "edge": None, "noise": None}
+    assert report["bar"]["settled"] == {"unseen": False, "edge": False, "noise": False}
 
 
 def test_sign_flips_ignore_terms_that_only_shrank_to_zero() -> None:
@@ -144,3 +147,22 @@ def test_sign_flips_ignore_terms_that_only_shrank_to_zero() -> None:
         learned_params={"w_damp": -0.2, "w_offset": -0.00001, "v": 0.7, "w": [-1.0, 2.0]},
     )
     assert _sign_flips(result) == ["w_damp"]
+
+
+def test_intervals_settle_only_when_the_runs_agree() -> None:
+    from interpretrt.bench.learn_stats import bar_intervals
+
+    def runs(structured: list[float], mlp: list[float]) -> dict:
+        return {"structured": {c: structured for c in CONDITIONS},
+                "mlp": {c: mlp for c in CONDITIONS}}
+
+    clear = bar_intervals(runs([70.0, 70.5, 69.5, 70.2], [50.0, 50.4, 49.8, 50.1]), 8.0)
+    low, high = clear["ci95"]["unseen"]
+    assert 19.0 < low < 20.2 < high < 21.0 and all(clear["settled"].values())
+    clearly_short = bar_intervals(runs([55.0, 55.2, 54.8], [50.0, 50.1, 49.9]), 8.0)
+    assert clearly_short["ci95"]["edge"][1] < 8.0 and clearly_short["settled"]["edge"]
+    spread = bar_intervals(runs([80.0, 60.0, 75.0, 55.0], [62.0, 58.0, 61.0, 60.0]), 8.0)
+    low, high = spread["ci95"]["noise"]
+    assert low < 8.0 < high and not any(spread["settled"].values())
+    single = bar_intervals(runs([70.0], [50.0]), 8.0)
+    assert single["ci95"]["unseen"] is None and not single["settled"]["unseen"]

@@ -17,7 +17,9 @@ against the paper's bar (`bar_verdict`). The steps, all on one training track:
 
 The bar is the paper's result: the structure ahead of the MLP by at least 8 EAS on unseen tracks,
 edge-case starts and noise (the two noise levels averaged, as the paper reports one noisy
-condition), with at most about half the demonstration steps to reach a nominal 45.
+condition), with at most about half the demonstration steps to reach a nominal 45. Next to each
+difference, `bar.ci95` gives a 95% bootstrap interval over the runs and `bar.settled` whether the
+runs decide the margin either way (`learn_stats`): the quick profile's few runs often do not.
 
 Both models are always evaluated through `evaluate_artifact`, the same sandboxed path, so neither
 gets a faster or different runtime. This module trains and measures; it never edits a structure.
@@ -32,6 +34,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from interpretrt.bench.learn_curriculum import DEFAULT_SIZES, curriculum, drive_curriculum
+from interpretrt.bench.learn_stats import bar_intervals
 
 DEFAULT_INSTRUCTIONS = (
     "stay in the middle of the road",
@@ -241,20 +244,24 @@ def _condition_stats(results: Sequence[Any]) -> dict[str, dict[str, float]]:
             for row in summarise(results)}
 
 
-def evaluate_pair(artifacts: dict[str, bytes], config: LearnConfig,
-                  log: Log | None = None) -> dict[str, dict[str, dict[str, float]]]:
-    """Both models over the suite's conditions: model -> condition -> stats."""
+def evaluate_pair(artifacts: dict[str, bytes], config: LearnConfig, log: Log | None = None
+                  ) -> tuple[dict[str, dict[str, dict[str, float]]], dict[str, dict[str, list]]]:
+    """Both models over the suite's conditions: (model -> condition -> stats, model ->
+    condition -> every run's EAS)."""
     from interpretrt.carracing.suite import evaluate_artifact, suite_runs
 
     runs = suite_runs(config.train_seed, resolve_profile(config.profile))
-    stats = {}
+    stats, per_run = {}, {}
     for kind in MODELS:
         started = time.perf_counter()
         results = evaluate_artifact(artifacts[kind], runs, processes=config.processes)
         stats[kind] = _condition_stats(results)
+        per_run[kind] = {}
+        for result in results:
+            per_run[kind].setdefault(result.spec.condition, []).append(result.eas)
         if log is not None:
             log(f"suite ({len(runs)} runs) for {kind}: {time.perf_counter() - started:.1f} s")
-    return stats
+    return stats, per_run
 
 
 def _noise_mean(stats: dict[str, dict[str, float]]) -> float:
@@ -310,7 +317,8 @@ def run_learn(config: LearnConfig, log: Log | None = None) -> dict[str, Any]:
     timings["learning_curve_s"] = time.perf_counter() - mark
     full = rows[-1]
     mark = time.perf_counter()
-    stats = evaluate_pair({kind: full[kind]["result"].artifact for kind in MODELS}, config, log)
+    stats, per_run = evaluate_pair({kind: full[kind]["result"].artifact for kind in MODELS},
+                                   config, log)
     timings["suite_s"] = time.perf_counter() - mark
     conditions = {name: {kind: stats[kind][name]["eas"] for kind in MODELS}
                   for name in stats["mlp"]}
@@ -324,7 +332,7 @@ def run_learn(config: LearnConfig, log: Log | None = None) -> dict[str, Any]:
         "conditions": conditions,
         "demo_steps_to_45": steps,
         "demo_steps_to_45_trained": steps_trained,
-        "bar": bar_verdict(conditions, steps),
+        "bar": {**bar_verdict(conditions, steps), **bar_intervals(per_run, MARGIN)},
         "details": stats,
         "curve": [{"demos": row["demos"], "steps": row["steps"],
                    **{kind: row[kind]["nominal"].eas for kind in MODELS},

@@ -87,24 +87,37 @@ def _steps(value: int | None) -> str:
     return "never (within the curriculum)" if value is None else f"{value:,}"
 
 
+def _interval(bar: dict[str, Any], name: str) -> str:
+    interval = bar["ci95"][name]
+    return "too few runs" if interval is None else f"{interval[0]:+.1f} .. {interval[1]:+.1f}"
+
+
+def _verdict(bar: dict[str, Any], name: str) -> str:
+    verdict = "met" if bar["robust"][name] else "not met"
+    return verdict if bar["settled"][name] else f"{verdict} (unsettled)"
+
+
 def _print_report(console: Any, report: dict[str, Any]) -> None:
     from rich.table import Table
 
     bar = report["bar"]
     table = Table(title="EAS per condition (the structure against the MLP, same demonstrations)")
-    for column in ("condition", "structured", "mlp", "difference", "bar (≥ 8)"):
+    for column in ("condition", "structured", "mlp", "difference", "95% interval", "bar (≥ 8)"):
         table.add_column(column, justify="left" if column == "condition" else "right")
     diffs = bar["differences"]
     for name, pair in report["conditions"].items():
         difference = pair["structured"] - pair["mlp"]
-        verdict = ""
+        interval, verdict = "", ""
         if name in ("unseen", "edge"):
-            verdict = "met" if bar["robust"][name] else "not met"
+            interval, verdict = _interval(bar, name), _verdict(bar, name)
         table.add_row(name, _fmt(pair["structured"]), _fmt(pair["mlp"]), f"{difference:+.1f}",
-                      verdict)
+                      interval, verdict)
     table.add_row("noise (mean of both)", "", "", f"{diffs['noise']:+.1f}",
-                  "met" if bar["robust"]["noise"] else "not met")
+                  _interval(bar, "noise"), _verdict(bar, "noise"))
     console.print(table)
+    if not all(bar["settled"].values()):
+        console.print("[dim]Unsettled: the interval straddles the bar (or there are too few "
+                      "runs to measure a spread); --profile paper has 470 unseen runs.[/dim]")
     steps = report["demo_steps_to_45"]
     ratio = bar["steps_ratio"]
     console.print(
