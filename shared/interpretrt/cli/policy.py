@@ -194,6 +194,8 @@ def train_command(
     console.print(summary.text)
     for flip in summary.sign_flips:
         console.print(f"[yellow]sign flip:[/yellow] {flip.message}")
+    for note in summary.notes:
+        console.print(f"[yellow]note:[/yellow] {note}")
     if rollout:
         with console.status("Rolling out on the nominal start (in the sandbox)..."):
             metrics = run_sandboxed(nominal_eas, result.artifact, track_seed,
