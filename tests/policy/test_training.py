@@ -104,3 +104,26 @@ def test_bad_inputs_are_refused_with_reasons() -> None:
         train("mlp", (tiles, indicators, actions))
     with pytest.raises(TrainingError, match="lr"):
         BCConfig(lr=0)
+
+
+def test_the_mlp_fast_path_trains_exactly_like_its_forward() -> None:
+    import torch
+
+    from interpretrt.policy.models import MLPPolicy
+    from interpretrt.policy.training import fit
+
+    class PlainForward(torch.nn.Module):  # the same MLP without the prepared-inputs path
+        def __init__(self, mlp: MLPPolicy) -> None:
+            super().__init__()
+            self.mlp = mlp
+
+        def forward(self, tiles: torch.Tensor, indicators: torch.Tensor) -> torch.Tensor:
+            return self.mlp(tiles, indicators)
+
+    data = synthetic_arrays()
+    fast, plain = MLPPolicy(seed=3), PlainForward(MLPPolicy(seed=3))
+    fast_curve, _ = fit(fast, data, SMALL)
+    plain_curve, _ = fit(plain, data, SMALL)
+    assert fast_curve == plain_curve
+    for a, b in zip(fast.parameters(), plain.parameters(), strict=True):
+        assert torch.equal(a, b)

@@ -47,6 +47,15 @@ class MLPPolicy(nn.Module):
     def forward(self, tiles: torch.Tensor, indicators: torch.Tensor) -> torch.Tensor:
         return self.net(flatten_observation(tiles, indicators, self.inputs))
 
+    # Training's fast path (see `training.fit`): flatten the whole dataset once, then each batch
+    # is one gather and the two layers; the same values as `forward` on the gathered rows.
+    def prepare_inputs(self, tiles: torch.Tensor, indicators: torch.Tensor
+                       ) -> tuple[torch.Tensor, ...]:
+        return (flatten_observation(tiles, indicators, self.inputs),)
+
+    def forward_prepared(self, flat: torch.Tensor) -> torch.Tensor:
+        return self.net(flat)
+
 
 class FeatureMLPPolicy(nn.Module):
     """An LLM-written feature layer (`RacecarFeatures`) followed by an MLP F -> 80 -> 3."""

@@ -179,10 +179,11 @@ def fit(
     best: tuple[float, int, dict[str, torch.Tensor]] | None = None
     eval_set = _eval_set(tiles, indicators, actions, config) if config.keep_best else None
     mse = nn.functional.mse_loss
+    inputs, forward = _prepared(model, tiles, indicators)
     model.train()
     for step in range(config.n_batches):
         index = batches[step]
-        out = model(tiles.index_select(0, index), indicators.index_select(0, index))
+        out = forward(*(tensor.index_select(0, index) for tensor in inputs))
         loss = mse(out, actions.index_select(0, index))
         optimizer.zero_grad()
         loss.backward()
@@ -203,6 +204,20 @@ def fit(
         model.load_state_dict(best[2])
         return curve, best[1]
     return curve, None
+
+
+def _prepared(model: nn.Module, tiles: torch.Tensor, indicators: torch.Tensor
+              ) -> tuple[tuple[torch.Tensor, ...], Callable[..., torch.Tensor]]:
+    """The per-sample input tensors a batch gathers from, and the forward that takes them.
+
+    A model with `prepare_inputs` / `forward_prepared` (the MLP) turns the whole dataset into its
+    own inputs once, so a batch skips that work; anything else (structure code) gets the raw
+    (tiles, indicators) batch through its ordinary forward.
+    """
+    prepare = getattr(model, "prepare_inputs", None)
+    if callable(prepare):
+        return tuple(prepare(tiles, indicators)), model.forward_prepared
+    return (tiles, indicators), model
 
 
 def _frozen_curve(model: nn.Module, tiles: torch.Tensor, indicators: torch.Tensor,
