@@ -21,7 +21,8 @@ def free_port() -> int:
 class StoreServer:
     """Starts the store (migrations, then uvicorn) and stops it; `url` is where it listens."""
 
-    def __init__(self, database_url: str, token: str, log_path: Path) -> None:
+    def __init__(self, database_url: str, token: str, log_path: Path,
+                 extra_env: dict[str, str] | None = None) -> None:
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.log_path = log_path
@@ -29,6 +30,7 @@ class StoreServer:
                if not key.startswith("INTERPRET_") and key != "DATABASE_URL"}
         env.update(INTERPRET_DATABASE_URL=database_url, INTERPRET_STORE_TOKEN=token,
                    INTERPRET_STORE_PORT=str(self.port), INTERPRET_STORE_LOG_LEVEL="warning")
+        env.update(extra_env or {})
         self._log = log_path.open("wb")
         self.process = subprocess.Popen([sys.executable, "-m", "interpretrt.store"], env=env,
                                         stdout=self._log, stderr=subprocess.STDOUT)

@@ -25,7 +25,7 @@ def main() -> None:
                   file=sys.stderr)
         raise SystemExit(2) from None
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
-                log_level=settings.log_level)
+                log_level=settings.log_level, access_log=settings.access_log)
 
 
 if __name__ == "__main__":

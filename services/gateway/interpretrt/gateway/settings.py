@@ -31,6 +31,8 @@ class GatewaySettings(BaseSettings):
     port: int = Field(8000, ge=0, le=65535)
     #: uvicorn's log level.
     log_level: str = "info"
+    #: uvicorn's access log, one line per request (errors are logged either way).
+    access_log: bool = False
     #: The experimenter's secret (`Authorization: Bearer <key>` or `X-API-Key`).
     experimenter_key: str = Field(DEFAULT_EXPERIMENTER_KEY, min_length=8)
     #: The simulator service (rollouts from a start, the live-driving WebSocket).
@@ -43,6 +45,10 @@ class GatewaySettings(BaseSettings):
     store_token: str | None = None
     #: Redis for job progress, when the gateway's differs from `INTERPRET_JOBS_REDIS_URL`.
     redis_url: str | None = None
+    #: Connections the gateway keeps open to the store. The store answers a few requests at a
+    #: time (one process, one database); more requests wait here, and a larger pool only costs
+    #: the gateway time in bookkeeping on every request.
+    store_connections: int = Field(16, ge=1, le=256)
     #: The track participants drive and test on (the study used one seen track).
     track_seed: int = Field(0, ge=0, le=2**31 - 1)
     #: Largest request body accepted, in bytes: the demonstration format's own cap (8 MiB).

@@ -18,7 +18,6 @@ from interpretrt.gateway.strategy_text import StrategyText
 from interpretrt.gateway.token_cache import TokenCache
 from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.settings import JobsSettings
-from interpretrt.store import schemas as store_schemas
 from interpretrt.store.client import AsyncStoreClient, StoreClient, StoreClientSettings
 
 
@@ -31,8 +30,6 @@ class GatewayState:
     redis: aioredis.Redis
     jobs: JobContext
     tokens: TokenCache = field(default_factory=lambda: TokenCache(0.0))
-    #: Studies by id (the API has no way to change a study once it exists).
-    studies: dict[int, store_schemas.Study] = field(default_factory=dict)
     #: Strategy summaries by policy id (a stored policy never changes, so neither does its text).
     strategies: dict[int, StrategyText] = field(default_factory=dict)
 
@@ -46,7 +43,8 @@ class GatewayState:
         jobs_settings = JobsSettings()
         if settings.redis_url:
             jobs_settings.redis_url = settings.redis_url
-        store = AsyncStoreClient.from_settings(store_settings)
+        store = AsyncStoreClient.from_settings(store_settings,
+                                               max_connections=settings.store_connections)
         # Rollouts of a 1000-step episode take a few seconds; the read timeout leaves room.
         simulator = httpx.AsyncClient(base_url=settings.simulator_url,
                                       timeout=httpx.Timeout(10.0, read=120.0))

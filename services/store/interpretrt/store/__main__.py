@@ -44,8 +44,14 @@ def main() -> None:
     logging.basicConfig(level=settings.log_level.upper())
     wait_for_database(settings.database_url)
     upgrade(settings.database_url)
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
-                log_level=settings.log_level)
+    options = {"host": settings.host, "port": settings.port, "log_level": settings.log_level,
+               "access_log": settings.access_log}
+    if settings.workers > 1:
+        # Each worker process builds its own app (and engine) from the same environment.
+        uvicorn.run("interpretrt.store.app:create_app", factory=True, workers=settings.workers,
+                    **options)
+    else:
+        uvicorn.run(create_app(settings), **options)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import Depends, FastAPI
 
-from interpretrt.store.database import make_engine, make_sessionmaker
+from interpretrt.store.database import make_engine
 from interpretrt.store.deps import Database, require_token
 from interpretrt.store.error_handlers import install_error_handlers
 from interpretrt.store.routes import jobs, participants, results, service, teaching
@@ -31,7 +31,7 @@ def create_app(settings: StoreSettings | None = None) -> FastAPI:
                   description="Internal API: the gateway and the workers call it with the "
                               "shared token header.")
     app.state.settings = settings
-    app.state.db = Database(engine=engine, sessions=make_sessionmaker(engine))
+    app.state.db = Database.open(engine)
     install_error_handlers(app)
     guarded = [Depends(require_token)]
     app.include_router(service.health_router)

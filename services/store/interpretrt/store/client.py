@@ -8,12 +8,14 @@ safetensors and PNG payloads) and raises the `errors` hierarchy with the server'
     job = client.claim_job(job.id, worker="trainer-1")   # Conflict if someone else holds it
 
 Both clients share the endpoint methods (`_Endpoints`); only `_call` differs, so every method of
-`AsyncStoreClient` is the same call returning an awaitable. This module imports httpx and pydantic
-only, never the server (SQLAlchemy, FastAPI).
+`AsyncStoreClient` is the same call returning an awaitable, sent over `transport.StoreTransport`
+(aiohttp under httpx: a third of httpx's own CPU per call). This module imports httpx and
+pydantic (and aiohttp for that transport), never the server (SQLAlchemy, FastAPI).
 """
 
 from __future__ import annotations
 
+import functools
 import json
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -45,12 +47,16 @@ class StoreClientSettings(BaseSettings):
 
 
 def _model(model: type[T]) -> Parse:
-    return lambda response: model.model_validate(response.json())  # type: ignore[attr-defined]
+    # Straight from the bytes: pydantic's JSON parser skips building Python dicts first.
+    return lambda response: model.model_validate_json(  # type: ignore[attr-defined]
+        response.content)
 
 
+@functools.cache
 def _models(model: type[T]) -> Parse:
+    # Cached: building a TypeAdapter generates a schema, far dearer than validating a reply.
     adapter = TypeAdapter(list[model])  # type: ignore[valid-type]
-    return lambda response: adapter.validate_python(response.json())
+    return lambda response: adapter.validate_json(response.content)
 
 
 def _bytes(response: httpx.Response) -> bytes:
@@ -140,6 +146,11 @@ class _Endpoints(ABC):
         """The participant a token belongs to; `Unauthorized` if none."""
         return self._call("POST", "/participants/authenticate", _model(s.Participant),
                           json={"token": token})
+
+    def participant_status(self, participant_id: int) -> s.ParticipantStatus:
+        """The participant, its agent's current policy and its study's minimum of tests."""
+        return self._call("GET", f"/participants/{participant_id}/status",
+                          _model(s.ParticipantStatus))
 
     def get_agent(self, participant_id: int) -> s.Agent:
         return self._call("GET", f"/participants/{participant_id}/agent", _model(s.Agent))
@@ -396,20 +407,38 @@ class StoreClient(_Endpoints):
         self.close()
 
 
+def _async_transport(base_url: str, max_connections: int) -> httpx.AsyncBaseTransport:
+    """aiohttp's transport for the usual `http://` store, httpx's own otherwise (TLS).
+
+    Either way at most `max_connections` requests are in flight and a refused connection is
+    tried again twice (a store restarting), never a request that was sent.
+    """
+    if httpx.URL(base_url).scheme == "http":
+        from interpretrt.store.transport import StoreTransport
+
+        return StoreTransport(max_connections=max_connections)
+    limits = httpx.Limits(max_connections=max_connections,
+                          max_keepalive_connections=max_connections)
+    return httpx.AsyncHTTPTransport(retries=2, limits=limits)
+
+
 class AsyncStoreClient(_Endpoints):
     """Asynchronous client: the same methods as `StoreClient`, each returning an awaitable."""
 
     def __init__(self, base_url: str, token: str, *, timeout_s: float = 30.0,
-                 transport: httpx.AsyncBaseTransport | None = None) -> None:
+                 transport: httpx.AsyncBaseTransport | None = None,
+                 max_connections: int = 16) -> None:
         self._http = httpx.AsyncClient(
             base_url=base_url.rstrip("/"), headers={TOKEN_HEADER: token}, timeout=timeout_s,
-            transport=transport or httpx.AsyncHTTPTransport(retries=2),
+            transport=transport or _async_transport(base_url, max_connections),
         )
 
     @classmethod
-    def from_settings(cls, settings: StoreClientSettings | None = None) -> AsyncStoreClient:
+    def from_settings(cls, settings: StoreClientSettings | None = None,
+                      max_connections: int = 16) -> AsyncStoreClient:
         settings = settings or StoreClientSettings()
-        return cls(settings.url, settings.token, timeout_s=settings.timeout_s)
+        return cls(settings.url, settings.token, timeout_s=settings.timeout_s,
+                   max_connections=max_connections)
 
     async def _call(self, method: str, path: str, parse: Parse,  # type: ignore[override]
                     **kwargs: Any) -> Any:

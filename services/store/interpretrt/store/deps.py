@@ -1,8 +1,12 @@
 """The request dependencies of the store's routes, declared once as typed aliases.
 
 `DbDep` is the database handle: routes open one `db.transaction()` per request, so a request's
-writes commit together before the response leaves or roll back together on any error.
+writes commit together before the response leaves or roll back together on any error; routes that
+only read open `db.read()` instead, which never waits for a writer's lock.
 `require_token` guards every route but `/health` with the shared internal token.
+
+The dependencies are `async def` although they do no I/O: FastAPI runs a plain `def` dependency
+in its thread pool, a thread hop per dependency per request for a few attribute reads.
 """
 
 from __future__ import annotations
@@ -11,14 +15,16 @@ import hmac
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Annotated, TypeVar
+from typing import Annotated, Any, TypeVar
 
 from fastapi import Depends, Request
-from sqlalchemy import Engine
+from sqlalchemy import Engine, and_, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from interpretrt.store.client import TOKEN_HEADER
+from interpretrt.store.database import make_sessionmaker, read_only_engine
 from interpretrt.store.errors import NotFound, Unauthorized
+from interpretrt.store.models import ParticipantRow
 from interpretrt.store.settings import StoreSettings
 
 RowT = TypeVar("RowT")
@@ -28,18 +34,30 @@ RowT = TypeVar("RowT")
 class Database:
     engine: Engine
     sessions: sessionmaker[Session]
+    #: Sessions on `read_only_engine(engine)`: the same pool, read-only transactions.
+    readers: sessionmaker[Session]
+
+    @classmethod
+    def open(cls, engine: Engine) -> Database:
+        return cls(engine, make_sessionmaker(engine), make_sessionmaker(read_only_engine(engine)))
 
     @contextmanager
     def transaction(self) -> Iterator[Session]:
         with self.sessions() as session, session.begin():
             yield session
 
+    @contextmanager
+    def read(self) -> Iterator[Session]:
+        """A read-only transaction: one consistent snapshot, no write lock; writing fails."""
+        with self.readers() as session, session.begin():
+            yield session
 
-def get_db(request: Request) -> Database:
+
+async def get_db(request: Request) -> Database:
     return request.app.state.db
 
 
-def get_settings(request: Request) -> StoreSettings:
+async def get_settings(request: Request) -> StoreSettings:
     return request.app.state.settings
 
 
@@ -47,7 +65,7 @@ DbDep = Annotated[Database, Depends(get_db)]
 SettingsDep = Annotated[StoreSettings, Depends(get_settings)]
 
 
-def require_token(request: Request) -> None:
+async def require_token(request: Request) -> None:
     expected: str = request.app.state.settings.token
     sent = request.headers.get(TOKEN_HEADER)
     if sent is None:
@@ -61,3 +79,16 @@ def get_or_404(session: Session, model: type[RowT], row_id: object, what: str) -
     if row is None:
         raise NotFound(f"no {what} with id {row_id}", code=f"{what.replace(' ', '_')}_not_found")
     return row
+
+
+def rows_of_participant(session: Session, participant_id: int, model: Any, *where: Any,
+                        order_by: tuple[Any, ...]) -> list[Any]:
+    """The participant's rows of `model` matching `where`, in one statement that also checks
+    the participant exists (`NotFound` if not): a listing is one query, not two."""
+    rows = session.execute(
+        select(ParticipantRow.id, model)
+        .outerjoin(model, and_(model.participant_id == ParticipantRow.id, *where))
+        .where(ParticipantRow.id == participant_id).order_by(*order_by)).all()
+    if not rows:
+        raise NotFound(f"no participant with id {participant_id}", code="participant_not_found")
+    return [row[1] for row in rows if row[1] is not None]

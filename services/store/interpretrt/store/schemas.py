@@ -130,6 +130,15 @@ class Participant(Output):
     created_at: datetime
 
 
+class ParticipantStatus(Participant):
+    """A participant and where they stand, in one read: what the gateway's `/me` shows."""
+
+    #: The agent's newest trained policy, if any.
+    current_policy_id: int | None
+    #: Tests the study asks for before a submission.
+    min_tests: int
+
+
 class JoinRequest(Input):
     join_code: str = Field(min_length=1, max_length=64)
 

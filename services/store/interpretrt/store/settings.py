@@ -35,6 +35,13 @@ class StoreSettings(BaseSettings):
     #: (demonstrations have their own limit in `interpretrt.demonstration`).
     max_blob_bytes: int = Field(64 * 1024 * 1024, ge=1024)
     log_level: str = "info"
+    #: uvicorn's access log, one line per request. Off by default: the store is internal, its
+    #: callers log what they asked, and the line costs the store a share of every read.
+    access_log: bool = False
+    #: uvicorn worker processes. The store keeps nothing in memory between requests, so workers
+    #: share the load freely: SQLite serialises their writes (WAL, `BEGIN IMMEDIATE`) and their
+    #: reads never wait.
+    workers: int = Field(1, ge=1, le=32)
 
     @model_validator(mode="after")
     def _refuse_default_token_outside_development(self) -> StoreSettings:

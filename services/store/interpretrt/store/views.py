@@ -6,6 +6,8 @@ sizes), so every function takes the open session. None of them loads a deferred 
 
 from __future__ import annotations
 
+from typing import Any
+
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
@@ -46,18 +48,66 @@ def tested_count(session: Session, participant_id: int) -> int:
     ) or 0)
 
 
+def _figures() -> tuple[Any, ...]:
+    """What a participant's row does not hold, as subqueries correlated with `participants`,
+    so one statement reads a participant (or a whole study's) with its figures."""
+    def of(column: Any, table: Any, *where: Any) -> Any:
+        key = table.participant_id == ParticipantRow.id
+        return select(column).where(key, *where).scalar_subquery()
+
+    return (
+        of(AgentRow.id, AgentRow).label("agent_id"),
+        of(func.count(RolloutRow.id), RolloutRow,
+           RolloutRow.purpose.in_(s.TESTED_PURPOSES)).label("tested_count"),
+        of(SubmissionRow.policy_id, SubmissionRow).label("submitted_policy_id"),
+        of(SubmissionRow.submitted_at, SubmissionRow).label("submitted_at"),
+    )
+
+
+PARTICIPANT_FIGURES = _figures()
+#: The newest policy of the participant: the agent's current policy.
+CURRENT_POLICY_ID = (select(func.max(PolicyRow.id))
+                     .where(PolicyRow.participant_id == ParticipantRow.id)
+                     .scalar_subquery().label("current_policy_id"))
+
+
+def _participant_fields(row: ParticipantRow, figures: Any) -> dict[str, Any]:
+    return {"id": row.id, "study_id": row.study_id, "label": row.label,
+            "join_code": row.join_code, "condition": row.condition,
+            "enrolment_index": row.enrolment_index, "agent_id": int(figures.agent_id or 0),
+            "tested_count": int(figures.tested_count or 0),
+            "submitted_policy_id": figures.submitted_policy_id,
+            "submitted_at": figures.submitted_at, "joined_at": row.joined_at,
+            "created_at": row.created_at}
+
+
+def _participant(row: ParticipantRow, figures: Any) -> s.Participant:
+    return s.Participant(**_participant_fields(row, figures))
+
+
 def participant_view(session: Session, row: ParticipantRow) -> s.Participant:
-    agent_id = session.scalar(select(AgentRow.id).where(AgentRow.participant_id == row.id))
-    submission = session.scalar(
-        select(SubmissionRow).where(SubmissionRow.participant_id == row.id))
-    return s.Participant(
-        id=row.id, study_id=row.study_id, label=row.label, join_code=row.join_code,
-        condition=row.condition,  # type: ignore[arg-type]
-        enrolment_index=row.enrolment_index, agent_id=int(agent_id or 0),
-        tested_count=tested_count(session, row.id),
-        submitted_policy_id=submission.policy_id if submission else None,
-        submitted_at=submission.submitted_at if submission else None,
-        joined_at=row.joined_at, created_at=row.created_at)
+    figures = session.execute(select(*PARTICIPANT_FIGURES)
+                              .where(ParticipantRow.id == row.id)).one()
+    return _participant(row, figures)
+
+
+def participant_views(session: Session, *where: Any) -> list[s.Participant]:
+    """Every participant matching `where`, by id, with their figures: one statement."""
+    rows = session.execute(select(ParticipantRow, *PARTICIPANT_FIGURES).where(*where)
+                           .order_by(ParticipantRow.id)).all()
+    return [_participant(row[0], row) for row in rows]
+
+
+def participant_status_view(session: Session, participant_id: int) -> s.ParticipantStatus | None:
+    """The participant, its agent's current policy and its study's minimum: one statement."""
+    row = session.execute(
+        select(ParticipantRow, *PARTICIPANT_FIGURES, CURRENT_POLICY_ID, StudyRow.min_tests)
+        .join(StudyRow, StudyRow.id == ParticipantRow.study_id)
+        .where(ParticipantRow.id == participant_id)).one_or_none()
+    if row is None:
+        return None
+    return s.ParticipantStatus(**_participant_fields(row[0], row),
+                               current_policy_id=row.current_policy_id, min_tests=row.min_tests)
 
 
 def agent_view(session: Session, row: AgentRow) -> s.Agent:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import asyncio
-
 from fastapi import APIRouter, Request
 
 from interpretrt.gateway.auth import ParticipantDep
@@ -31,16 +29,9 @@ async def join(body: JoinRequest, request: Request) -> JoinResponse:
 
 @router.get("/me", response_model=Me)
 async def me(participant: ParticipantDep, request: Request) -> Me:
-    state = get_state(request)
-    # Counters are read fresh (the token check may come from the cache), both reads at once; a
-    # study never changes once created, so its settings are read once per gateway.
-    fresh, agent = await asyncio.gather(state.store.get_participant(participant.id),
-                                        state.store.get_agent(participant.id))
-    study = state.studies.get(participant.study_id)
-    if study is None:
-        study = state.studies[participant.study_id] = \
-            await state.store.get_study(participant.study_id)
+    # Counters are read fresh (the token check may come from the cache), in one store read.
+    fresh = await get_state(request).store.participant_status(participant.id)
     return Me(participant_id=fresh.id, study_id=fresh.study_id, condition=fresh.condition,
-              label=fresh.label, current_policy_id=agent.current_policy_id,
-              tested_count=fresh.tested_count, min_tests=study.min_tests,
+              label=fresh.label, current_policy_id=fresh.current_policy_id,
+              tested_count=fresh.tested_count, min_tests=fresh.min_tests,
               submitted_policy_id=fresh.submitted_policy_id)

@@ -39,7 +39,7 @@ def list_jobs(db: DbDep, state: s.JobState | None = None, kind: s.JobKind | None
         query = query.where(JobRow.participant_id == participant_id)
     if parent_id is not None:
         query = query.where(JobRow.parent_id == parent_id)
-    with db.transaction() as session:
+    with db.read() as session:
         rows = session.scalars(query.order_by(JobRow.created_at.desc()).limit(limit))
         return [job_view(row) for row in rows]
 
@@ -47,7 +47,7 @@ def list_jobs(db: DbDep, state: s.JobState | None = None, kind: s.JobKind | None
 @router.get("/reconcile")
 def reconcile_listing(db: DbDep, queued_older_than_s: Annotated[float, Query(ge=0)] = 60.0
                       ) -> s.ReconcileListing:
-    with db.transaction() as session:
+    with db.read() as session:
         running, queued = job_states.reconcile(session, queued_older_than_s, utcnow())
         return s.ReconcileListing(running_past_deadline=[job_view(r) for r in running],
                                   queued_too_long=[job_view(r) for r in queued])
@@ -55,7 +55,7 @@ def reconcile_listing(db: DbDep, queued_older_than_s: Annotated[float, Query(ge=
 
 @router.get("/{job_id}")
 def get_job(job_id: str, db: DbDep) -> s.Job:
-    with db.transaction() as session:
+    with db.read() as session:
         return job_view(job_states.load(session, job_id))
 
 

@@ -12,7 +12,7 @@ from sqlalchemy.orm import Session
 
 from interpretrt.store import schemas as s
 from interpretrt.store.assignment import condition_for
-from interpretrt.store.deps import DbDep, get_or_404
+from interpretrt.store.deps import DbDep, get_or_404, rows_of_participant
 from interpretrt.store.errors import Conflict, InvalidInput, NotFound, Unauthorized
 from interpretrt.store.join_codes import hash_token, new_join_code, new_token, normalise_join_code
 from interpretrt.store.models import (
@@ -28,7 +28,9 @@ from interpretrt.store.models import (
 from interpretrt.store.views import (
     agent_view,
     history_view,
+    participant_status_view,
     participant_view,
+    participant_views,
     study_view,
     tested_count,
 )
@@ -60,18 +62,23 @@ def create_study(body: s.StudyCreate, db: DbDep) -> s.Study:
 
 @router.get("/studies")
 def list_studies(db: DbDep) -> list[s.Study]:
-    with db.transaction() as session:
+    with db.read() as session:
         rows = session.scalars(select(StudyRow).order_by(StudyRow.id)).all()
         return [study_view(session, row) for row in rows]
 
 
 @router.get("/studies/{study_id}")
 def get_study(study_id: int, db: DbDep) -> s.Study:
-    with db.transaction() as session:
+    with db.read() as session:
         return study_view(session, get_or_404(session, StudyRow, study_id, "study"))
 
 
 # --- participants ---------------------------------------------------------------------------
+
+
+def _no_participant(participant_id: int) -> NotFound:
+    # The same error `get_or_404` raises, for routes that look the row up in a larger query.
+    return NotFound(f"no participant with id {participant_id}", code="participant_not_found")
 
 
 def _next_condition(session: Session, study: StudyRow) -> tuple[s.Condition, int]:
@@ -114,18 +121,28 @@ def create_participant(study_id: int, body: s.ParticipantCreate, db: DbDep) -> s
 
 @router.get("/studies/{study_id}/participants")
 def list_participants(study_id: int, db: DbDep) -> list[s.Participant]:
-    with db.transaction() as session:
+    with db.read() as session:
         get_or_404(session, StudyRow, study_id, "study")
-        rows = session.scalars(select(ParticipantRow).where(ParticipantRow.study_id == study_id)
-                               .order_by(ParticipantRow.id)).all()
-        return [participant_view(session, row) for row in rows]
+        return participant_views(session, ParticipantRow.study_id == study_id)
 
 
 @router.get("/participants/{participant_id}")
 def get_participant(participant_id: int, db: DbDep) -> s.Participant:
-    with db.transaction() as session:
-        row = get_or_404(session, ParticipantRow, participant_id, "participant")
-        return participant_view(session, row)
+    with db.read() as session:
+        found = participant_views(session, ParticipantRow.id == participant_id)
+    if not found:
+        raise _no_participant(participant_id)
+    return found[0]
+
+
+@router.get("/participants/{participant_id}/status")
+def get_participant_status(participant_id: int, db: DbDep) -> s.ParticipantStatus:
+    """The participant with its agent's current policy and its study's minimum of tests."""
+    with db.read() as session:
+        status = participant_status_view(session, participant_id)
+    if status is None:
+        raise _no_participant(participant_id)
+    return status
 
 
 @router.post("/participants/join")
@@ -148,13 +165,12 @@ def join(body: s.JoinRequest, db: DbDep) -> s.ParticipantCredentials:
 
 @router.post("/participants/authenticate")
 def authenticate(body: s.TokenCheck, db: DbDep) -> s.Participant:
-    with db.transaction() as session:
-        row = session.scalar(select(ParticipantRow)
-                             .where(ParticipantRow.token_hash == hash_token(body.token)))
-        if row is None:
-            raise Unauthorized("this participant token is not valid (join again for a new one)",
-                               code="invalid_participant_token")
-        return participant_view(session, row)
+    with db.read() as session:
+        found = participant_views(session, ParticipantRow.token_hash == hash_token(body.token))
+    if not found:
+        raise Unauthorized("this participant token is not valid (join again for a new one)",
+                           code="invalid_participant_token")
+    return found[0]
 
 
 # --- the agent ------------------------------------------------------------------------------
@@ -168,7 +184,7 @@ def _agent(session: Session, participant_id: int) -> AgentRow:
 
 @router.get("/participants/{participant_id}/agent")
 def get_agent(participant_id: int, db: DbDep) -> s.Agent:
-    with db.transaction() as session:
+    with db.read() as session:
         return agent_view(session, _agent(session, participant_id))
 
 
@@ -217,10 +233,9 @@ def add_history(participant_id: int, body: s.HistoryCreate, db: DbDep) -> s.Hist
 
 @router.get("/participants/{participant_id}/history")
 def list_history(participant_id: int, db: DbDep) -> list[s.HistoryEntry]:
-    with db.transaction() as session:
-        get_or_404(session, ParticipantRow, participant_id, "participant")
-        rows = session.scalars(select(HistoryRow).where(HistoryRow.participant_id ==
-                                                        participant_id).order_by(HistoryRow.id))
+    with db.read() as session:
+        rows = rows_of_participant(session, participant_id, HistoryRow,
+                                   order_by=(HistoryRow.id,))
         return [history_view(row) for row in rows]
 
 

@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
 from interpretrt.store import schemas as s
-from interpretrt.store.deps import DbDep, SettingsDep, get_or_404
+from interpretrt.store.deps import DbDep, SettingsDep, get_or_404, rows_of_participant
 from interpretrt.store.errors import InvalidInput, NotFound
 from interpretrt.store.models import (
     DemonstrationRow,
@@ -111,16 +111,14 @@ def _store_policy(db: DbDep, participant_id: int, body: s.PolicyCreate,
 
 @router.get("/participants/{participant_id}/policies")
 def list_policies(participant_id: int, db: DbDep) -> list[s.Policy]:
-    with db.transaction() as session:
-        get_or_404(session, ParticipantRow, participant_id, "participant")
-        rows = session.scalars(select(PolicyRow).where(PolicyRow.participant_id ==
-                                                       participant_id).order_by(PolicyRow.id))
+    with db.read() as session:
+        rows = rows_of_participant(session, participant_id, PolicyRow, order_by=(PolicyRow.id,))
         return [policy_view(row) for row in rows]
 
 
 @router.get("/policies/{policy_id}")
 def get_policy(policy_id: int, db: DbDep) -> s.Policy:
-    with db.transaction() as session:
+    with db.read() as session:
         return policy_view(get_or_404(session, PolicyRow, policy_id, "policy"))
 
 
@@ -139,7 +137,7 @@ def update_policy(policy_id: int, body: s.PolicyUpdate, db: DbDep) -> s.Policy:
 @router.get("/policies/{policy_id}/weights", response_class=Response,
             responses={200: {"content": {BINARY: {}}}})
 def policy_weights(policy_id: int, db: DbDep) -> Response:
-    with db.transaction() as session:
+    with db.read() as session:
         data = session.scalar(select(PolicyRow.weights).where(PolicyRow.id == policy_id))
     if data is None:
         raise NotFound(f"no policy with id {policy_id}", code="policy_not_found")
@@ -194,7 +192,7 @@ def _check_json(name: str, value: Any) -> None:
 
 @router.get("/policies/{policy_id}/rollouts")
 def list_rollouts(policy_id: int, db: DbDep) -> list[s.Rollout]:
-    with db.transaction() as session:
+    with db.read() as session:
         get_or_404(session, PolicyRow, policy_id, "policy")
         rows = session.scalars(select(RolloutRow).where(RolloutRow.policy_id == policy_id)
                                .order_by(RolloutRow.id))
@@ -203,12 +201,12 @@ def list_rollouts(policy_id: int, db: DbDep) -> list[s.Rollout]:
 
 @router.get("/rollouts/{rollout_id}")
 def get_rollout(rollout_id: int, db: DbDep) -> s.Rollout:
-    with db.transaction() as session:
+    with db.read() as session:
         return rollout_view(get_or_404(session, RolloutRow, rollout_id, "rollout"))
 
 
 def _rollout_blob(db: DbDep, rollout_id: int, column: Any, what: str, media: str) -> Response:
-    with db.transaction() as session:
+    with db.read() as session:
         get_or_404(session, RolloutRow, rollout_id, "rollout")
         data = session.scalar(select(column).where(RolloutRow.id == rollout_id))
     if data is None:
@@ -247,7 +245,7 @@ def create_evaluation(policy_id: int, body: s.EvaluationCreate, db: DbDep) -> s.
 
 @router.get("/policies/{policy_id}/evaluations")
 def list_evaluations(policy_id: int, db: DbDep) -> list[s.Evaluation]:
-    with db.transaction() as session:
+    with db.read() as session:
         get_or_404(session, PolicyRow, policy_id, "policy")
         rows = session.scalars(select(EvaluationRow).where(EvaluationRow.policy_id == policy_id)
                                .order_by(EvaluationRow.id))
@@ -256,5 +254,5 @@ def list_evaluations(policy_id: int, db: DbDep) -> list[s.Evaluation]:
 
 @router.get("/evaluations/{evaluation_id}")
 def get_evaluation(evaluation_id: int, db: DbDep) -> s.Evaluation:
-    with db.transaction() as session:
+    with db.read() as session:
         return evaluation_view(get_or_404(session, EvaluationRow, evaluation_id, "evaluation"))

@@ -31,6 +31,6 @@ def audit_log(db: DbDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     query = select(AuditRow)
     if target_type is not None:
         query = query.where(AuditRow.target_type == target_type)
-    with db.transaction() as session:
+    with db.read() as session:
         rows = session.scalars(query.order_by(AuditRow.id.desc()).limit(limit))
         return [audit_view(row) for row in rows]

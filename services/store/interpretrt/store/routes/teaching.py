@@ -18,7 +18,7 @@ from starlette.concurrency import run_in_threadpool
 from interpretrt.demonstration import MAX_NPZ_BYTES
 from interpretrt.store import audit
 from interpretrt.store import schemas as s
-from interpretrt.store.deps import DbDep, SettingsDep, get_or_404
+from interpretrt.store.deps import DbDep, SettingsDep, get_or_404, rows_of_participant
 from interpretrt.store.errors import Conflict, InvalidInput, NotFound
 from interpretrt.store.models import DemonstrationRow, InstructionRow, ParticipantRow, utcnow
 from interpretrt.store.payloads import check_png, check_size, read_demonstration, read_upload
@@ -64,10 +64,11 @@ def add_instruction(participant_id: int, body: s.InstructionCreate, db: DbDep) -
 @router.get("/participants/{participant_id}/instructions")
 def list_instructions(participant_id: int, db: DbDep,
                       used: bool | None = None) -> list[s.Instruction]:
-    with db.transaction() as session:
-        _participant(session, participant_id)
-        return [instruction_view(row)
-                for row in _ordered_instructions(session, participant_id, used)]
+    where = () if used is None else (InstructionRow.used == used,)
+    with db.read() as session:
+        rows = rows_of_participant(session, participant_id, InstructionRow, *where,
+                                   order_by=(InstructionRow.position, InstructionRow.id))
+        return [instruction_view(row) for row in rows]
 
 
 @router.put("/participants/{participant_id}/instructions/order")
@@ -147,18 +148,16 @@ def _store_demonstration(db: DbDep, participant_id: int, npz: bytes, png: bytes 
 @router.get("/participants/{participant_id}/demonstrations")
 def list_demonstrations(participant_id: int, db: DbDep,
                         used: bool | None = None) -> list[s.Demonstration]:
-    with db.transaction() as session:
-        _participant(session, participant_id)
-        query = select(DemonstrationRow).where(DemonstrationRow.participant_id == participant_id)
-        if used is not None:
-            query = query.where(DemonstrationRow.used == used)
-        return [demonstration_view(row) for row in session.scalars(
-            query.order_by(DemonstrationRow.id))]
+    where = () if used is None else (DemonstrationRow.used == used,)
+    with db.read() as session:
+        rows = rows_of_participant(session, participant_id, DemonstrationRow, *where,
+                                   order_by=(DemonstrationRow.id,))
+        return [demonstration_view(row) for row in rows]
 
 
 @router.get("/demonstrations/{demonstration_id}")
 def get_demonstration(demonstration_id: int, db: DbDep) -> s.Demonstration:
-    with db.transaction() as session:
+    with db.read() as session:
         return demonstration_view(get_or_404(session, DemonstrationRow, demonstration_id,
                                              "demonstration"))
 
@@ -166,7 +165,7 @@ def get_demonstration(demonstration_id: int, db: DbDep) -> s.Demonstration:
 @router.get("/demonstrations/{demonstration_id}/npz", response_class=Response,
             responses={200: {"content": {NPZ: {}}}})
 def demonstration_npz(demonstration_id: int, db: DbDep) -> Response:
-    with db.transaction() as session:
+    with db.read() as session:
         data = session.scalar(select(DemonstrationRow.npz)
                               .where(DemonstrationRow.id == demonstration_id))
     if data is None:
@@ -178,7 +177,7 @@ def demonstration_npz(demonstration_id: int, db: DbDep) -> Response:
 @router.get("/demonstrations/{demonstration_id}/thumbnail", response_class=Response,
             responses={200: {"content": {PNG: {}}}})
 def demonstration_thumbnail(demonstration_id: int, db: DbDep) -> Response:
-    with db.transaction() as session:
+    with db.read() as session:
         row = get_or_404(session, DemonstrationRow, demonstration_id, "demonstration")
         data = session.scalar(select(DemonstrationRow.thumbnail)
                               .where(DemonstrationRow.id == row.id))
