@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import asyncio
+import json
 
 import pytest
 
-from interpretrt.bench.load import LoadOptions, check_loopback, run_load
+from interpretrt.bench.load import LoadOptions, check_loopback, report_dict, run_load
 from tests.gateway.conftest import EXPERIMENTER_KEY, System
 
 
@@ -26,3 +27,9 @@ def test_reads_are_measured_per_endpoint(system: System) -> None:
     assert len(report.latencies_ms["/instructions"]) == 2 * 2  # interpret participants only
     assert len(report.latencies_ms["baseline /health"]) == 4 * 2
     assert all(value > 0 for values in report.latencies_ms.values() for value in values)
+    figures = json.loads(json.dumps(report_dict(report, options)))
+    assert figures["endpoints"]["/me"]["requests"] == 4 * 2
+    assert set(figures["all_reads"]) == {"requests", "p50_ms", "p95_ms", "p95_over_baseline",
+                                         "meets_goal"}
+    assert figures["all_reads"]["requests"] == 4 * 2 * 3 + 2 * 2
+    assert figures["endpoints"]["baseline /health"]["p95_over_baseline"] == 1.0

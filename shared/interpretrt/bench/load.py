@@ -7,12 +7,16 @@ condition), then:
 1. reads: every participant reads its own state concurrently (`/me`, `/instructions`,
    `/demonstrations`, `/history`) for a fixed number of rounds; p50/p95 per endpoint. The
    baseline, measured in the same run at the same concurrency, is the gateway's `/health` (no auth,
-   no store hop), so the ratio is what auth and the store cost per read.
+   no store hop), so the ratio is what auth and the store cost per read. Participants start
+   spread over one think time, as people do not all click at the same instant, and then keep
+   their own pace (each read, then the think time), so reads do not arrive in lockstep.
 2. jobs: one train-and-test while the workers are idle (its queue-to-start latency: the goal is
    under 1 s), then a wave of train-and-tests submitted at once (throughput, jobs per minute).
 
 With no gateway at `--url` it starts a local system through the launcher with training cut short
-(`INTERPRET_JOBS_TRAIN_BATCHES`), and stops it at the end.
+(`INTERPRET_JOBS_TRAIN_BATCHES`), and stops it at the end. The bench's own clients share the
+machine's cores with the system measured, so they are kept cheap (see `run_load`); `--json`
+prints the figures as one object (`report_dict`).
 """
 
 from __future__ import annotations
@@ -31,6 +35,10 @@ import httpx
 import numpy as np
 
 READ_PATHS = ("/me", "/instructions", "/demonstrations", "/history")
+#: The key of the baseline's latencies, measured in the same run at the same concurrency.
+BASELINE = "baseline /health"
+#: The goal for the p95 of all reads, in milliseconds.
+READ_GOAL_MS = 50.0
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
 
 
@@ -127,7 +135,7 @@ async def _reads(people: list[Participant], health: httpx.AsyncClient, rounds: i
                 if path == "/instructions" and person.condition != "interpret":
                     continue
                 if path == "/health":
-                    await _timed(health, path, report, "baseline /health")
+                    await _timed(health, path, report, BASELINE)
                 else:
                     await _timed(person.client, path, report, path)
                 await asyncio.sleep(think_s)
@@ -203,6 +211,35 @@ async def run_load(url: str, options: LoadOptions) -> LoadReport:
     return report
 
 
+def _figures(values: Sequence[float], base_p95: float) -> dict[str, float]:
+    p95 = percentile(values, 95)
+    return {"requests": len(values), "p50_ms": round(percentile(values, 50), 2),
+            "p95_ms": round(p95, 2), "p95_over_baseline": round(p95 / base_p95, 2)}
+
+
+def report_dict(report: LoadReport, options: LoadOptions) -> dict[str, Any]:
+    """The figures as one JSON-able object (what `--json` prints)."""
+    baseline = report.latencies_ms.get(BASELINE, [])
+    base_p95 = percentile(baseline, 95) if baseline else float("nan")
+    reads = [v for k, vs in report.latencies_ms.items() if k != BASELINE for v in vs]
+    result: dict[str, Any] = {
+        "participants": options.participants, "read_rounds": options.read_rounds,
+        "think_s": options.think_s,
+        "endpoints": {key: _figures(values, base_p95)
+                      for key, values in report.latencies_ms.items()},
+        "all_reads": None, "read_goal_ms": READ_GOAL_MS,
+        "idle_start_s": report.idle_start_s, "wave_jobs": report.wave_jobs,
+        "wave_seconds": report.wave_seconds, "wave_start_s": sorted(report.wave_start_s),
+        "failures": report.failures,
+    }
+    if reads:
+        result["all_reads"] = {**_figures(reads, base_p95),
+                               "meets_goal": percentile(reads, 95) < READ_GOAL_MS}
+    if report.wave_seconds:
+        result["wave_jobs_per_min"] = round(report.wave_jobs / report.wave_seconds * 60.0, 2)
+    return result
+
+
 def print_report(report: LoadReport, options: LoadOptions) -> None:
     from rich.console import Console
     from rich.table import Table
@@ -212,17 +249,17 @@ def print_report(report: LoadReport, options: LoadOptions) -> None:
                         f"{options.read_rounds} rounds each, {options.think_s:g} s between reads")
     for column in ("endpoint", "requests", "p50 ms", "p95 ms", "p95 / baseline p95"):
         table.add_column(column, justify="left" if column == "endpoint" else "right")
-    baseline = report.latencies_ms.get("baseline /health", [])
+    baseline = report.latencies_ms.get(BASELINE, [])
     base_p95 = percentile(baseline, 95) if baseline else float("nan")
     for key, values in report.latencies_ms.items():
         p95 = percentile(values, 95)
         table.add_row(key, str(len(values)), f"{percentile(values, 50):.1f}", f"{p95:.1f}",
                       f"{p95 / base_p95:.2f}x")
     console.print(table)
-    reads = [v for k, vs in report.latencies_ms.items() if k != "baseline /health" for v in vs]
+    reads = [v for k, vs in report.latencies_ms.items() if k != BASELINE for v in vs]
     if reads:
         p95 = percentile(reads, 95)
-        verdict = "meets" if p95 < 50 else "misses"
+        verdict = "meets" if p95 < READ_GOAL_MS else "misses"
         console.print(f"all reads: p50 {percentile(reads, 50):.1f} ms, p95 {p95:.1f} ms "
                       f"({verdict} the 50 ms goal; {p95 / base_p95:.2f}x the /health baseline)")
     if report.idle_start_s is not None:
@@ -241,8 +278,12 @@ def print_report(report: LoadReport, options: LoadOptions) -> None:
         console.print(f"[red]failure: {failure}[/red]")
 
 
-def run_bench(options: LoadOptions) -> int:
-    """Run the bench against `options.url`, or against a local system it starts and stops."""
+def run_bench(options: LoadOptions, as_json: bool = False) -> int:
+    """Run the bench against `options.url`, or against a local system it starts and stops.
+
+    With `as_json` the only thing on stdout is one JSON object; progress goes to stderr."""
+    import json
+
     from rich.console import Console
 
     from interpretrt.demo.api import gateway_answers
@@ -254,8 +295,11 @@ def run_bench(options: LoadOptions) -> int:
         os.environ.setdefault("INTERPRET_JOBS_TRAIN_BATCHES", str(options.train_batches))
         os.environ.setdefault("INTERPRET_JOBS_ROLLOUT_MAX_STEPS", "300")
     demo_options = DemoOptions(url=options.url, start_system=options.start_system)
-    with running_system(demo_options, Console()) as url:
+    with running_system(demo_options, Console(stderr=as_json)) as url:
         check_loopback(url)
         report = asyncio.run(run_load(url, options))
-    print_report(report, options)
+    if as_json:
+        print(json.dumps(report_dict(report, options)))
+    else:
+        print_report(report, options)
     return 1 if report.failures else 0

@@ -57,6 +57,7 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         wave: Annotated[int, typer.Option(min=0, max=34, help="Train-and-tests submitted at "
                                           "once for the throughput figure.")] = 4,
         max_seconds: Annotated[float, typer.Option(min=10, max=1800)] = 300.0,
+        as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     ) -> None:
         """p50/p95 of the read endpoints and job throughput with 34 simulated participants."""
         from interpretrt.bench.load import LoadOptions, run_bench
@@ -65,4 +66,4 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
                               participants=participants, read_rounds=read_rounds,
                               think_s=think, wave=wave,
                               max_seconds=max_seconds)
-        raise typer.Exit(run_bench(options))
+        raise typer.Exit(run_bench(options, as_json=as_json))
