@@ -106,3 +106,11 @@ def test_a_target_above_the_speed_reading_reads_full_speed() -> None:
     assert summary.text == ("It aims for full speed (target 128; the speed reading stops at 100) "
                             "on the straight, 52 in bends.")
     assert summarize("{{w}}", {"w": -0.001}).text == "0.00"
+
+
+def test_the_quoted_sentence_shows_a_flipped_neighbour_by_its_value() -> None:
+    summary = summarize("It damps ({{w_damp}}) and centres ({{w_offset}}).",
+                        {"w_damp": 0.12, "w_offset": 0.001}, CONNECTIONS,
+                        {"w_damp": -0.3, "w_offset": 0.1})
+    assert [flip.name for flip in summary.sign_flips] == ["w_damp"]
+    assert len(summary.notes) == 1 and "“It damps (0.12) and centres (0.00).”" in summary.notes[0]

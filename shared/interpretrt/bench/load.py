@@ -15,8 +15,8 @@ condition), then:
 
 With no gateway at `--url` it starts a local system through the launcher with training cut short
 (`INTERPRET_JOBS_TRAIN_BATCHES`), and stops it at the end. The bench's own clients share the
-machine's cores with the system measured, so they are kept cheap (see `run_load`); `--json`
-prints the figures as one object (`report_dict`).
+machine's cores with the system measured (every figure, the baseline included, pays for them);
+`--json` prints the figures as one object (`report_dict`).
 """
 
 from __future__ import annotations

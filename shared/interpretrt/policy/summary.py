@@ -4,7 +4,7 @@
   rounded: speeds are stored as speed / 100) in the description are filled with the learned value
   of parameter `self.name`. A description without placeholders gets a short "Learned constants"
   list appended instead.
-* A speed target above 100 reads "flat out": the speed reading stops at 100 (observations are
+* A speed target above 100 reads "full speed": the speed reading stops at 100 (observations are
   clipped), so such a target only says "full throttle".
 * A weight that training shrank to (almost) nothing is named with the sentence it belongs to:
   the demonstrations switched that part of the strategy off, and the person should know that an
@@ -32,7 +32,8 @@ SPEED_HINTS = ("speed", "velocity", "v_")
 FADED_SHARE = 0.1
 #: ... and it started at least this big (smaller starts are too small to call switched off).
 FADED_MIN_START = 0.02
-_SENTENCE = re.compile(r"[^.!?]*\{\{\s*%s\s*(?:\|[^}]*)?\}\}[^.!?]*[.!?]?")
+#: The sentence of a description holding the placeholder of parameter %s (a regex template).
+_SENTENCE_OF = r"[^.!?]*\{\{\s*%s\s*(?:\|[^}]*)?\}\}[^.!?]*[.!?]?"
 
 
 @dataclass
@@ -181,21 +182,23 @@ def find_sign_flips(learned: dict[str, Any], connections: str = "",
 
 
 def find_faded(learned: dict[str, Any], initial: dict[str, Any] | None,
-               description: str = "") -> list[str]:
-    """Messages for scalar weights that training shrank to almost nothing."""
+               description: str = "", skip: frozenset[str] = frozenset()) -> list[str]:
+    """Messages for scalar weights (but those in `skip`) that training shrank to almost nothing."""
     messages = []
     for name, value in learned.items():
+        if name in skip:
+            continue
         after, before = _scalar(value), _scalar((initial or {}).get(name))
         if after is None or before is None or abs(before) < FADED_MIN_START:
             continue
         if abs(after) >= FADED_SHARE * abs(before):
             continue
-        match = re.search(_SENTENCE.pattern % re.escape(name), description or "")
-        what = (f": “{fill_placeholders(match.group(0).strip(), learned)[0]}”"
-                if match else ".")
+        match = re.search(_SENTENCE_OF % re.escape(name), description or "")
+        quoted = (f": “{fill_placeholders(match.group(0).strip(), learned)[0]}”"
+                  if match else ".")
         messages.append(
             f"`{name}` shrank from {_render(before, 'raw')} to {_render(after, 'raw')} in "
-            f"training, so the demonstrations switched off this part of the strategy{what} If "
+            f"training, so the demonstrations switched off this part of the strategy{quoted} If "
             "you want it, show it in a demonstration or say it again in an instruction."
         )
     return messages
@@ -210,9 +213,9 @@ def summarize(description: str, learned_params: dict[str, Any], connections: str
     constants = {name: (_scalar(v) if _scalar(v) is not None else v)
                  for name, v in learned_params.items()}
     flips = find_sign_flips(learned_params, connections, initial_params)
-    flipped = {flip.name for flip in flips}
-    faded = find_faded({name: value for name, value in learned_params.items()
-                        if name not in flipped}, initial_params, description)
+    # a flipped weight already has its message; the quoted sentence sees every value
+    faded = find_faded(learned_params, initial_params, description,
+                       skip=frozenset(flip.name for flip in flips))
     return StrategySummary(text=text, constants=constants, sign_flips=flips,
                            notes=notes + faded)
 

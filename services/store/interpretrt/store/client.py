@@ -9,7 +9,7 @@ safetensors and PNG payloads) and raises the `errors` hierarchy with the server'
 
 Both clients share the endpoint methods (`_Endpoints`); only `_call` differs, so every method of
 `AsyncStoreClient` is the same call returning an awaitable, sent over `transport.StoreTransport`
-(aiohttp under httpx: a third of httpx's own CPU per call). This module imports httpx and
+(aiohttp under httpx: about 60% of httpx's own CPU per call). This module imports httpx and
 pydantic (and aiohttp for that transport), never the server (SQLAlchemy, FastAPI).
 """
 
