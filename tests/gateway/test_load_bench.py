@@ -9,6 +9,7 @@ import pytest
 
 from interpretrt.bench.load import LoadOptions, check_loopback, report_dict, run_load
 from tests.gateway.conftest import EXPERIMENTER_KEY, System
+from tests.gateway.processes import ServiceProcess
 
 
 def test_refuses_addresses_off_loopback() -> None:
@@ -33,3 +34,20 @@ def test_reads_are_measured_per_endpoint(system: System) -> None:
                                          "meets_goal"}
     assert figures["all_reads"]["requests"] == 4 * 2 * 3 + 2 * 2
     assert figures["endpoints"]["baseline /health"]["p95_over_baseline"] == 1.0
+
+
+def test_jobs_are_timed_and_reads_go_on_while_the_wave_trains(
+        system: System, workers: ServiceProcess, simulator: str) -> None:
+    options = LoadOptions(url=system.gateway_url, experimenter_key=EXPERIMENTER_KEY,
+                          participants=3, read_rounds=1, think_s=0.05, wave=2, max_seconds=240)
+    report = asyncio.run(run_load(system.gateway_url, options))
+    assert report.failures == []
+    assert report.idle_start_s is not None and report.wave_jobs == 2
+    assert len(report.wave_start_s) == 2
+    busy = [v for key, values in report.busy_latencies_ms.items() if key != "baseline /health"
+            for v in values]
+    assert busy and all(value > 0 for value in busy)
+    figures = json.loads(json.dumps(report_dict(report, options)))
+    assert figures["reads_while_training"]["requests"] == len(busy)
+    assert isinstance(figures["reads_while_training"]["meets_goal"], bool)
+    assert figures["wave_jobs_per_min"] > 0

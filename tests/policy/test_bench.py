@@ -6,7 +6,7 @@ import pytest
 
 from interpretrt.bench.train import run_train_bench
 
-pytestmark = pytest.mark.slow  # four full 800-batch trainings
+pytestmark = pytest.mark.slow  # six full 800-batch trainings
 
 
 def test_bench_reports_its_figures(warm_sandbox: float) -> None:
@@ -18,3 +18,9 @@ def test_bench_reports_its_figures(warm_sandbox: float) -> None:
     assert figures["naive_s"] == pytest.approx(figures["naive_measured_s"] * 800)
     assert figures["repeats"] == 1
     assert figures["structured_runs_s"] == [pytest.approx(figures["structured_s"], abs=1e-4)]
+    # the built-in bench structure compiles, and the eager baseline ran in the same child
+    assert figures["structured_step"] == "compiled", figures["structured_step_note"]
+    assert figures["mlp_step"] == "compiled"
+    assert 0 < figures["structured_compile_s"] < figures["structured_s"]
+    assert figures["structured_compiled_speedup"] == pytest.approx(
+        figures["structured_eager_s"] / figures["structured_s"])

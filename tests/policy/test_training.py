@@ -122,8 +122,8 @@ def test_the_mlp_fast_path_trains_exactly_like_its_forward() -> None:
 
     data = synthetic_arrays()
     fast, plain = MLPPolicy(seed=3), PlainForward(MLPPolicy(seed=3))
-    fast_curve, _ = fit(fast, data, SMALL)
-    plain_curve, _ = fit(plain, data, SMALL)
+    fast_curve = fit(fast, data, SMALL).curve
+    plain_curve = fit(plain, data, SMALL).curve
     assert fast_curve == plain_curve
     for a, b in zip(fast.parameters(), plain.parameters(), strict=True):
         assert torch.equal(a, b)

@@ -12,6 +12,9 @@ condition), then:
    their own pace (each read, then the think time), so reads do not arrive in lockstep.
 2. jobs: one train-and-test while the workers are idle (its queue-to-start latency: the goal is
    under 1 s), then a wave of train-and-tests submitted at once (throughput, jobs per minute).
+   While the wave trains, every participant keeps reading at the same pace: the latency of
+   reads while the workers take the CPU (`reads_while_training`), as in a study where some
+   participants wait for their agent while others look at theirs.
 
 With no gateway at `--url` it starts a local system through the launcher with training cut short
 (`INTERPRET_JOBS_TRAIN_BATCHES`), and stops it at the end. The bench's own clients share the
@@ -67,6 +70,8 @@ class Participant:
 @dataclass
 class LoadReport:
     latencies_ms: dict[str, list[float]] = field(default_factory=dict)
+    #: Reads (and the /health baseline) measured while the wave of train-and-tests ran.
+    busy_latencies_ms: dict[str, list[float]] = field(default_factory=dict)
     idle_start_s: float | None = None
     wave_start_s: list[float] = field(default_factory=list)
     wave_seconds: float | None = None
@@ -113,31 +118,41 @@ async def _enrol(api: httpx.AsyncClient, url: str, study_id: int, index: int) ->
     return Participant(joined["participant_id"], condition, client)
 
 
-async def _timed(client: httpx.AsyncClient, path: str, report: LoadReport, key: str) -> None:
+async def _timed(client: httpx.AsyncClient, path: str, report: LoadReport, key: str,
+                 into: dict[str, list[float]]) -> None:
     began = time.perf_counter()
     response = await client.get(path)
     elapsed = (time.perf_counter() - began) * 1000.0
     if response.status_code >= 400:
         report.failures.append(f"GET {path}: {response.status_code}")
         return
-    report.latencies_ms.setdefault(key, []).append(elapsed)
+    into.setdefault(key, []).append(elapsed)
 
 
 async def _reads(people: list[Participant], health: httpx.AsyncClient, rounds: int,
-                 think_s: float, report: LoadReport, deadline: float) -> None:
+                 think_s: float, report: LoadReport, deadline: float,
+                 until: asyncio.Event | None = None) -> None:
+    """`rounds` rounds of reads per participant; with `until`, rounds until it is set."""
+    into = report.latencies_ms if until is None else report.busy_latencies_ms
+
+    def more(round_index: int) -> bool:
+        return round_index < rounds if until is None else not until.is_set()
+
     async def one_user(index: int, person: Participant) -> None:
         # Staggered starts, as people do not all click at the same instant.
         await asyncio.sleep(think_s * index / max(1, len(people)))
-        for _ in range(rounds):
+        round_index = 0
+        while more(round_index):
+            round_index += 1
             for path in (*READ_PATHS, "/health"):
-                if time.monotonic() > deadline:
+                if time.monotonic() > deadline or (until is not None and until.is_set()):
                     return
                 if path == "/instructions" and person.condition != "interpret":
                     continue
                 if path == "/health":
-                    await _timed(health, path, report, BASELINE)
+                    await _timed(health, path, report, BASELINE, into)
                 else:
-                    await _timed(person.client, path, report, path)
+                    await _timed(person.client, path, report, path, into)
                 await asyncio.sleep(think_s)
 
     await asyncio.gather(*(one_user(i, person) for i, person in enumerate(people)))
@@ -172,8 +187,8 @@ async def _wait_done(person: Participant, job_id: str, deadline: float) -> dict[
     raise TimeoutError(f"job {job_id} did not finish before the bench's time limit")
 
 
-async def _jobs(people: list[Participant], wave: int, report: LoadReport,
-                deadline: float) -> None:
+async def _jobs(people: list[Participant], health: httpx.AsyncClient, wave: int,
+                think_s: float, report: LoadReport, deadline: float) -> None:
     first = people[1] if len(people) > 1 else people[0]  # a baseline participant: no restructure
     job = (await first.client.post("/train-and-test")).json()
     report.idle_start_s = await _start_latency(first, job, deadline)
@@ -181,11 +196,20 @@ async def _jobs(people: list[Participant], wave: int, report: LoadReport,
     if done["state"] != "succeeded":
         report.failures.append(f"idle job {job['id']}: {done['error']}")
     chosen = [p for p in people if p is not first][:wave]
+    if not chosen:
+        return
     began = time.perf_counter()
     jobs = [(p, (await p.client.post("/train-and-test")).json()) for p in chosen]
-    report.wave_start_s = list(await asyncio.gather(
-        *(_start_latency(p, j, deadline) for p, j in jobs)))
-    rows = await asyncio.gather(*(_wait_done(p, j["id"], deadline) for p, j in jobs))
+    wave_done = asyncio.Event()
+    busy_reads = asyncio.create_task(
+        _reads(people, health, 0, think_s, report, deadline, until=wave_done))
+    try:
+        report.wave_start_s = list(await asyncio.gather(
+            *(_start_latency(p, j, deadline) for p, j in jobs)))
+        rows = await asyncio.gather(*(_wait_done(p, j["id"], deadline) for p, j in jobs))
+    finally:
+        wave_done.set()
+        await busy_reads
     report.wave_seconds = time.perf_counter() - began
     report.wave_jobs = len(rows)
     report.failures += [f"wave job {row['id']}: {row['error']}" for row in rows
@@ -205,7 +229,7 @@ async def run_load(url: str, options: LoadOptions) -> LoadReport:
         try:
             await _reads(people, health, options.read_rounds, options.think_s, report, deadline)
             if options.wave >= 0:
-                await _jobs(people, options.wave, report, deadline)
+                await _jobs(people, health, options.wave, options.think_s, report, deadline)
         finally:
             await asyncio.gather(*(person.client.aclose() for person in people))
     return report
@@ -237,7 +261,17 @@ def report_dict(report: LoadReport, options: LoadOptions) -> dict[str, Any]:
                                "meets_goal": percentile(reads, 95) < READ_GOAL_MS}
     if report.wave_seconds:
         result["wave_jobs_per_min"] = round(report.wave_jobs / report.wave_seconds * 60.0, 2)
+    busy = _busy_reads(report)
+    if busy:
+        busy_base = report.busy_latencies_ms.get(BASELINE) or baseline
+        result["reads_while_training"] = {
+            **_figures(busy, percentile(busy_base, 95) if busy_base else float("nan")),
+            "meets_goal": percentile(busy, 95) < READ_GOAL_MS}
     return result
+
+
+def _busy_reads(report: LoadReport) -> list[float]:
+    return [v for k, vs in report.busy_latencies_ms.items() if k != BASELINE for v in vs]
 
 
 def print_report(report: LoadReport, options: LoadOptions) -> None:
@@ -274,6 +308,12 @@ def print_report(report: LoadReport, options: LoadOptions) -> None:
         if report.idle_start_s:
             console.print(f"median start in the wave / idle start: "
                           f"{statistics.median(report.wave_start_s) / report.idle_start_s:.1f}x")
+    busy = _busy_reads(report)
+    if busy:
+        p95 = percentile(busy, 95)
+        verdict = "meets" if p95 < READ_GOAL_MS else "misses"
+        console.print(f"reads while the wave trained: {len(busy)} requests, p50 "
+                      f"{percentile(busy, 50):.1f} ms, p95 {p95:.1f} ms ({verdict} the 50 ms goal)")
     for failure in report.failures[:10]:
         console.print(f"[red]failure: {failure}[/red]")
 

@@ -10,6 +10,9 @@ Each model's 800 batches run `repeats` times, interleaved, and the figures are t
 * `structured_s`: 800 batches of 512 for a structured policy (the offline restructurer's
   structure for two common instructions when that part is installed, else a built-in sample);
 * `mlp_s`: the same for the MLP baseline (58 -> 80 -> 3);
+* both include compiling the training step once (`*_compile_s`, policy/compiled_step.py;
+  `*_step` says whether it ran compiled or eager, `*_step_note` why not); `*_eager_s` is the same
+  fit with eager autograd throughout, in the same run, and `*_compiled_speedup` the ratio;
 * `naive_s`: a per-sample Python loop over the same structured model (one forward per pair, the
   batch's losses summed, then backward and step). It is far too slow to run 800 batches, so
   `naive_batches` batches are timed and the figure is scaled to 800 (`naive_measured_s` is what
@@ -96,20 +99,28 @@ def _time_in_child(code: str, arrays: tuple[np.ndarray, ...], naive_batches: int
     from interpretrt.policy.runtime import PolicyModel, load_structure
     from interpretrt.policy.training import BCConfig, build_model, fit
 
-    config = BCConfig()
-    runs: dict[str, list[tuple[float, float]]] = {"structured": [], "mlp": []}
+    variants = {"structured": ("structured", True), "mlp": ("mlp", True),
+                "structured_eager": ("structured", False), "mlp_eager": ("mlp", False)}
+    runs: dict[str, list[tuple[float, float, Any]]] = {name: [] for name in variants}
     for _ in range(repeats):
-        for kind in runs:
+        for name, (kind, compiled) in variants.items():
+            config = BCConfig(compiled_step=compiled)
             model, _, _ = build_model(kind, config, code if kind == "structured" else None)
             wall, cpu = time.perf_counter(), time.process_time()
-            fit(model, arrays, config)  # type: ignore[arg-type]
-            runs[kind].append((time.process_time() - cpu, time.perf_counter() - wall))
+            outcome = fit(model, arrays, config)  # type: ignore[arg-type]
+            runs[name].append((time.process_time() - cpu, time.perf_counter() - wall, outcome))
     figures: dict[str, Any] = {}
-    for kind, timings in runs.items():
+    for name, timings in runs.items():
         # the fastest run: what the code costs, with the least of the other tenants' noise
-        figures[f"{kind}_s"] = min(cpu for cpu, _ in timings)
-        figures[f"{kind}_wall_s"] = min(wall for _, wall in timings)
-        figures[f"{kind}_runs_s"] = [round(cpu, 4) for cpu, _ in timings]
+        cpu, wall, outcome = min(timings, key=lambda run: run[0])
+        figures[f"{name}_s"] = cpu
+        figures[f"{name}_wall_s"] = wall
+        figures[f"{name}_runs_s"] = [round(run[0], 4) for run in timings]
+        if not name.endswith("_eager"):
+            figures[f"{name}_step"] = outcome.step_mode
+            figures[f"{name}_step_note"] = outcome.step_note
+            figures[f"{name}_compile_s"] = outcome.compile_seconds
+    config = BCConfig()
     core = load_structure(code)
     policy = PolicyModel(core)
     tiles, indicators, actions = (torch.from_numpy(a) for a in arrays)
@@ -177,6 +188,18 @@ def run_train_bench(naive_batches: int = NAIVE_BATCHES, samples: int = N_SAMPLES
         "mlp_wall_s": figures["mlp_wall_s"],
         "structured_runs_s": figures["structured_runs_s"],
         "mlp_runs_s": figures["mlp_runs_s"],
+        # the compiled step (policy/compiled_step.py) against eager autograd, same run
+        "structured_step": figures["structured_step"],
+        "structured_step_note": figures["structured_step_note"],
+        "structured_compile_s": figures["structured_compile_s"],
+        "structured_eager_s": figures["structured_eager_s"],
+        "structured_compiled_speedup": figures["structured_eager_s"] / figures["structured_s"],
+        "mlp_step": figures["mlp_step"],
+        "mlp_compile_s": figures["mlp_compile_s"],
+        "mlp_eager_s": figures["mlp_eager_s"],
+        "mlp_compiled_speedup": figures["mlp_eager_s"] / figures["mlp_s"],
+        "structured_eager_runs_s": figures["structured_eager_runs_s"],
+        "mlp_eager_runs_s": figures["mlp_eager_runs_s"],
         "repeats": max(1, repeats),
         "naive_wall_s": figures["naive_measured_wall_s"] * n_batches / naive_batches,
         "naive_batches": naive_batches,

@@ -34,8 +34,9 @@ class _Group:
         # float32 step counters, as torch keeps them for the fused kernel
         self.steps = [torch.zeros((), dtype=torch.float32) for _ in self.params]
 
-    def step(self) -> None:
-        grads = [p.grad for p in self.params]
+    def step(self, grads: Sequence[torch.Tensor | None] | None = None) -> None:
+        if grads is None:
+            grads = [p.grad for p in self.params]
         if all(g is not None for g in grads):
             params, exp_avgs, exp_avg_sqs, steps = (self.params, self.exp_avgs,
                                                     self.exp_avg_sqs, self.steps)
@@ -72,11 +73,24 @@ class LeanAdam:
             if trainable:
                 self.groups.append(_Group(trainable, lr))
 
+    @property
+    def params(self) -> list[nn.Parameter]:
+        """The parameters it trains, group after group: the order `step(grads)` expects."""
+        return [p for group in self.groups for p in group.params]
+
     def zero_grad(self) -> None:
         for group in self.groups:
             for p in group.params:
                 p.grad = None
 
-    def step(self) -> None:
+    def step(self, grads: Sequence[torch.Tensor | None] | None = None) -> None:
+        """One update from each parameter's `.grad`, or from `grads` (aligned with `params`)."""
+        if grads is None:
+            for group in self.groups:
+                group.step()
+            return
+        start = 0
         for group in self.groups:
-            group.step()
+            end = start + len(group.params)
+            group.step(grads[start:end])
+            start = end

@@ -35,6 +35,7 @@ import torch
 from torch import nn
 
 from interpretrt.policy.artifact import PolicyArtifact, save_artifact
+from interpretrt.policy.compiled_step import StepNotCompiled, compile_step
 from interpretrt.policy.errors import TrainingError
 from interpretrt.policy.optim import LeanAdam
 from interpretrt.policy.sandbox import SandboxLimits, report_progress, run_sandboxed
@@ -67,6 +68,9 @@ class BCConfig:
     """Keep the weights with the lowest loss on a fixed sample, checked every `eval_every`."""
     eval_every: int = 50
     """Batches between checks when `keep_best` is on."""
+    compiled_step: bool = True
+    """Trace forward and backward once and run them as a flat op list (policy/compiled_step.py,
+    bit-identical to autograd, checked on the first batch); False: eager autograd throughout."""
 
     def __post_init__(self) -> None:
         if not (self.lr > 0 and math.isfinite(self.lr)):
@@ -102,6 +106,10 @@ class TrainResult:
     call_mode: str = "batched"
     best_batch: int | None = None
     notes: list[str] = field(default_factory=list)
+    step_mode: str = "eager"
+    """How each batch ran: `compiled` (one traced step, bit-identical) or `eager` autograd."""
+    step_note: str | None = None
+    """Why a step that could have been compiled was not (an experimenter's detail)."""
 
     @property
     def final_loss(self) -> float:
@@ -157,14 +165,27 @@ def _optimizer(model: nn.Module, config: BCConfig) -> LeanAdam:
     return LeanAdam([(params, config.lr)])
 
 
+@dataclass
+class FitOutcome:
+    """What `fit` did: the loss per batch, the kept batch (keep_best) and how steps ran."""
+
+    curve: list[float]
+    best_batch: int | None = None
+    step_mode: str = "eager"
+    """`compiled` (see policy/compiled_step.py) or `eager` (autograd)."""
+    step_note: str | None = None
+    """Why the step stayed eager, when compiling was asked for."""
+    compile_seconds: float = 0.0
+
+
 def fit(
     model: nn.Module,
     arrays: tuple[np.ndarray, np.ndarray, np.ndarray],
     config: BCConfig,
     progress: ProgressFn | None = None,
     progress_every: int = 1,
-) -> tuple[list[float], int | None]:
-    """Train `model` in place; returns the per-batch loss curve and the kept batch (keep_best).
+) -> FitOutcome:
+    """Train `model` in place.
 
     `progress(batch, loss)` is called after every `progress_every` batches and after the last.
     """
@@ -174,21 +195,20 @@ def fit(
     batches = torch.randint(0, n, (config.n_batches, config.batch_size), generator=generator)
     losses = torch.empty(config.n_batches)
     if not any(p.requires_grad for p in model.parameters()):
-        return _frozen_curve(model, tiles, indicators, actions, batches, losses), None
+        return FitOutcome(_frozen_curve(model, tiles, indicators, actions, batches, losses))
     optimizer = _optimizer(model, config)
     best: tuple[float, int, dict[str, torch.Tensor]] | None = None
     eval_set = _eval_set(tiles, indicators, actions, config) if config.keep_best else None
-    mse = nn.functional.mse_loss
-    inputs, forward = _prepared(model, tiles, indicators)
+    inputs, method = _prepared(model, tiles, indicators)
     model.train()
+    outcome = FitOutcome(curve=[])
+    step_fn = _step_function(model, method, optimizer, config, outcome,
+                             tuple(tensor.index_select(0, batches[0]) for tensor in inputs),
+                             actions.index_select(0, batches[0]))
     for step in range(config.n_batches):
         index = batches[step]
-        out = forward(*(tensor.index_select(0, index) for tensor in inputs))
-        loss = mse(out, actions.index_select(0, index))
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-        losses[step] = loss.detach()
+        losses[step] = step_fn(tuple(tensor.index_select(0, index) for tensor in inputs),
+                               actions.index_select(0, index))
         if progress is not None and ((step + 1) % progress_every == 0
                                      or step + 1 == config.n_batches):
             progress(step + 1, float(losses[step]))
@@ -200,15 +220,54 @@ def fit(
         first = next(i for i, value in enumerate(curve) if not math.isfinite(value))
         raise TrainingError(f"Training diverged: the loss became NaN or infinite at batch "
                             f"{first + 1}; the structure's output may blow up.")
+    outcome.curve = curve
     if best is not None:
         model.load_state_dict(best[2])
-        return curve, best[1]
-    return curve, None
+        outcome.best_batch = best[1]
+    return outcome
+
+
+StepFn = Callable[[tuple[torch.Tensor, ...], torch.Tensor], torch.Tensor]
+
+
+def _step_function(model: nn.Module, method: str, optimizer: LeanAdam, config: BCConfig,
+                   outcome: FitOutcome, inputs: tuple[torch.Tensor, ...],
+                   target: torch.Tensor) -> StepFn:
+    """One batch's update, returning its loss: the compiled step where it can be, else eager."""
+    if config.compiled_step:
+        start = time.perf_counter()
+        try:
+            compiled = compile_step(model, optimizer.params, inputs, target, method)
+        except StepNotCompiled as reason:
+            outcome.step_note = str(reason)
+        else:
+            outcome.step_mode = "compiled"
+            outcome.compile_seconds = time.perf_counter() - start
+
+            def compiled_update(inputs: tuple[torch.Tensor, ...],
+                                target: torch.Tensor) -> torch.Tensor:
+                grads, loss = compiled(inputs, target)
+                optimizer.step(grads)
+                return loss
+
+            return compiled_update
+        outcome.compile_seconds = time.perf_counter() - start
+    forward = model if method == "forward" else getattr(model, method)
+    mse = nn.functional.mse_loss
+
+    def eager_update(inputs: tuple[torch.Tensor, ...], target: torch.Tensor) -> torch.Tensor:
+        loss = mse(forward(*inputs), target)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        return loss.detach()
+
+    return eager_update
 
 
 def _prepared(model: nn.Module, tiles: torch.Tensor, indicators: torch.Tensor
-              ) -> tuple[tuple[torch.Tensor, ...], Callable[..., torch.Tensor]]:
-    """The per-sample input tensors a batch gathers from, and the forward that takes them.
+              ) -> tuple[tuple[torch.Tensor, ...], str]:
+    """The per-sample input tensors a batch gathers from, and the method that takes them.
 
     A model with `prepare_inputs` / `forward_prepared` (the MLP) turns the whole dataset into its
     own inputs once, so a batch skips that work; anything else (structure code) gets the raw
@@ -216,8 +275,8 @@ def _prepared(model: nn.Module, tiles: torch.Tensor, indicators: torch.Tensor
     """
     prepare = getattr(model, "prepare_inputs", None)
     if callable(prepare):
-        return tuple(prepare(tiles, indicators)), model.forward_prepared
-    return (tiles, indicators), model
+        return tuple(prepare(tiles, indicators)), "forward_prepared"
+    return (tiles, indicators), "forward"
 
 
 def _frozen_curve(model: nn.Module, tiles: torch.Tensor, indicators: torch.Tensor,
@@ -282,7 +341,8 @@ def _run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.n
     config = BCConfig.from_dict(config_dict)
     model, mode, options = build_model(kind, config, code)
     initial = named_params(model)
-    curve, best_batch = fit(model, arrays, config, progress, progress_every)
+    outcome = fit(model, arrays, config, progress, progress_every)
+    curve = outcome.curve
     learned = named_params(model)
     artifact = PolicyArtifact(
         kind=kind, weights=dict(model.state_dict()), code=code or "",
@@ -293,7 +353,8 @@ def _run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.n
     return {
         "kind": kind, "loss_curve": curve, "artifact": save_artifact(artifact),
         "initial_params": initial, "learned_params": learned, "call_mode": mode,
-        "best_batch": best_batch, "seconds": time.perf_counter() - start,
+        "best_batch": outcome.best_batch, "seconds": time.perf_counter() - start,
+        "step_mode": outcome.step_mode, "step_note": outcome.step_note,
     }
 
 
@@ -353,5 +414,6 @@ def train(
         kind=kind, loss_curve=raw["loss_curve"], artifact=raw["artifact"],
         initial_params=raw["initial_params"], learned_params=raw["learned_params"],
         seconds=time.perf_counter() - start, call_mode=raw["call_mode"],
-        best_batch=raw["best_batch"], notes=notes,
+        best_batch=raw["best_batch"], notes=notes, step_mode=raw["step_mode"],
+        step_note=raw["step_note"],
     )

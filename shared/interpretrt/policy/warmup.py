@@ -69,7 +69,39 @@ def _exercise_policy_paths() -> None:
     policy(arrays[0], arrays[1])
 
 
-for _step in (_exercise, _import_environment, _exercise_policy_paths):
+def _exercise_compiled_step() -> None:
+    """Trace a small structure-like step, batched and under vmap (make_fx imports lazily)."""
+    import torch
+    from torch import nn
+
+    from interpretrt.policy.compiled_step import compile_step
+
+    class Sample(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.w = nn.Parameter(torch.tensor(0.5))
+            self.v = nn.Parameter(torch.tensor(0.3))
+
+        def forward(self, tiles: torch.Tensor, indicators: torch.Tensor) -> torch.Tensor:
+            weight = torch.softmax(-torch.abs(tiles[..., 5] - self.v), dim=-1)
+            steer = torch.clamp(self.w * (weight * tiles[..., 0]).sum(dim=-1), -1.0, 1.0)
+            gas = torch.relu(torch.minimum(self.v - indicators[..., 0], self.w))
+            return torch.stack([steer, gas, torch.where(gas > 0, 0.0 * gas, gas)], dim=-1)
+
+    class Unbatched(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.core = Sample()
+
+        def forward(self, tiles: torch.Tensor, indicators: torch.Tensor) -> torch.Tensor:
+            return torch.func.vmap(self.core)(tiles, indicators)
+
+    tiles, indicators, actions = torch.rand(4, 8, 7), torch.rand(4, 7), torch.rand(4, 3)
+    for model in (Sample(), Unbatched()):
+        compile_step(model, list(model.parameters()), (tiles, indicators), actions)
+
+
+for _step in (_exercise, _import_environment, _exercise_policy_paths, _exercise_compiled_step):
     # A missing piece only makes children slower; an exception would stop the fork server.
     with contextlib.suppress(Exception):
         _step()
