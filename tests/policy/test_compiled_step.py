@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import pytest
 import torch
 from torch import nn
@@ -83,7 +85,7 @@ def test_data_dependent_code_trains_eagerly_and_says_why(warm_sandbox: float) ->
     runs = _both_ways(DATA_DEPENDENT)
     compiled = runs["compiled"]
     assert compiled["step_mode"] == "eager"
-    assert "could not be traced" in compiled["step_note"]
+    assert "reads tensor values" in compiled["step_note"]
     assert compiled["curve"] == runs["eager"]["curve"]
 
 
@@ -128,7 +130,7 @@ def test_compile_step_matches_backward_and_reads_parameters_in_place() -> None:
     model = _Tiny()
     optimizer = LeanAdam([(model.parameters(), 1e-2)])
     x, target = torch.linspace(-1, 1, 16), torch.zeros(16, 2)
-    step = compile_step(model, optimizer.params, (x,), target)
+    step = compile_step(model, optimizer.params, [((x,), target)])
     assert step.ops > 0 and step.source.startswith("def step(")
     grads, loss = step((x,), target)
     expected = nn.functional.mse_loss(model(x), target)
@@ -141,7 +143,7 @@ def test_compile_step_matches_backward_and_reads_parameters_in_place() -> None:
 def test_compile_step_refuses_parameters_that_are_not_the_models() -> None:
     stranger = nn.Parameter(torch.tensor(1.0))
     with pytest.raises(StepNotCompiled, match="not the model's own"):
-        compile_step(_Tiny(), [stranger], (torch.zeros(4),), torch.zeros(4, 2))
+        compile_step(_Tiny(), [stranger], [((torch.zeros(4),), torch.zeros(4, 2))])
 
 
 def test_lean_adam_steps_from_explicit_gradients_like_from_grad() -> None:
@@ -154,3 +156,42 @@ def test_lean_adam_steps_from_explicit_gradients_like_from_grad() -> None:
         b.step([torch.tensor(value)])
         b.step([None])  # no gradient: skipped, as a None .grad is
     assert torch.equal(first.w, second.w)
+
+
+class _Branchy(nn.Module):
+    """Reads its input's values in Python in one of several ways (`how`)."""
+
+    def __init__(self, how: str) -> None:
+        super().__init__()
+        self.w = nn.Parameter(torch.tensor(0.5))
+        self.how = how
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = self.w * x
+        if self.how == "tolist" and x.tolist()[0] > 0:
+            y = y * 2.0
+        if self.how == "caught":
+            with contextlib.suppress(Exception):  # hiding the refusal must not help
+                bool(x.sum() > 0)
+        if self.how == "random":
+            y = y + 0.0 * torch.rand_like(x)
+        if self.how == "nonzero":
+            y = y + 0.0 * torch.nonzero(x > 0).sum()
+        if self.how == "str" and "-" in str(x[0]):
+            y = y * 3.0
+        return torch.stack([y, y], dim=1)
+
+
+@pytest.mark.parametrize("how,reason", [
+    ("tolist", "reads tensor values"), ("caught", "reads tensor values"),
+    ("random", "random"), ("nonzero", "output shapes depend on the data"),
+    # str() reads values unseen by the dispatcher: the check on the second batch catches it
+    ("str", "differs from eager autograd"),
+])
+def test_steps_that_depend_on_the_data_are_refused(how: str, reason: str) -> None:
+    model = _Branchy(how)
+    positive, negative = torch.linspace(0.1, 1, 8), torch.linspace(-1, -0.1, 8)
+    examples = [((positive,), torch.zeros(8, 2)), ((negative,), torch.zeros(8, 2))]
+    with pytest.raises(StepNotCompiled, match=reason):
+        compile_step(model, [model.w], examples)
+    assert torch.tensor([1.5]).tolist() == [1.5]  # `.tolist()` is torch's own again

@@ -69,8 +69,8 @@ class BCConfig:
     eval_every: int = 50
     """Batches between checks when `keep_best` is on."""
     compiled_step: bool = True
-    """Trace forward and backward once and run them as a flat op list (policy/compiled_step.py,
-    bit-identical to autograd, checked on the first batch); False: eager autograd throughout."""
+    """Record forward and backward once and run them as a flat op list (policy/compiled_step.py,
+    bit-identical to autograd, checked on the first two batches); False: eager autograd."""
 
     def __post_init__(self) -> None:
         if not (self.lr > 0 and math.isfinite(self.lr)):
@@ -202,9 +202,9 @@ def fit(
     inputs, method = _prepared(model, tiles, indicators)
     model.train()
     outcome = FitOutcome(curve=[])
-    step_fn = _step_function(model, method, optimizer, config, outcome,
-                             tuple(tensor.index_select(0, batches[0]) for tensor in inputs),
-                             actions.index_select(0, batches[0]))
+    examples = [(tuple(tensor.index_select(0, index) for tensor in inputs),
+                 actions.index_select(0, index)) for index in batches[:2]]
+    step_fn = _step_function(model, method, optimizer, config, outcome, examples)
     for step in range(config.n_batches):
         index = batches[step]
         losses[step] = step_fn(tuple(tensor.index_select(0, index) for tensor in inputs),
@@ -231,13 +231,16 @@ StepFn = Callable[[tuple[torch.Tensor, ...], torch.Tensor], torch.Tensor]
 
 
 def _step_function(model: nn.Module, method: str, optimizer: LeanAdam, config: BCConfig,
-                   outcome: FitOutcome, inputs: tuple[torch.Tensor, ...],
-                   target: torch.Tensor) -> StepFn:
-    """One batch's update, returning its loss: the compiled step where it can be, else eager."""
+                   outcome: FitOutcome, examples: list[tuple[tuple[torch.Tensor, ...],
+                                                             torch.Tensor]]) -> StepFn:
+    """One batch's update, returning its loss: the compiled step where it can be, else eager.
+
+    `examples` are the first batches: the step is recorded on one and checked on each.
+    """
     if config.compiled_step:
         start = time.perf_counter()
         try:
-            compiled = compile_step(model, optimizer.params, inputs, target, method)
+            compiled = compile_step(model, optimizer.params, examples, method)
         except StepNotCompiled as reason:
             outcome.step_note = str(reason)
         else:

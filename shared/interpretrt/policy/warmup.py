@@ -70,7 +70,7 @@ def _exercise_policy_paths() -> None:
 
 
 def _exercise_compiled_step() -> None:
-    """Trace a small structure-like step, batched and under vmap (make_fx imports lazily)."""
+    """Record a small structure-like step, batched and under vmap (paths that import lazily)."""
     import torch
     from torch import nn
 
@@ -98,7 +98,7 @@ def _exercise_compiled_step() -> None:
 
     tiles, indicators, actions = torch.rand(4, 8, 7), torch.rand(4, 7), torch.rand(4, 3)
     for model in (Sample(), Unbatched()):
-        compile_step(model, list(model.parameters()), (tiles, indicators), actions)
+        compile_step(model, list(model.parameters()), [((tiles, indicators), actions)])
 
 
 for _step in (_exercise, _import_environment, _exercise_policy_paths, _exercise_compiled_step):
