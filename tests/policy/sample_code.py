@@ -80,3 +80,24 @@ class RacecarFeatures(nn.Module):
         return torch.stack([mean_x, tiles[:, 1:5, 4].mean(dim=1), corner, indicators[:, 0]],
                            dim=1)
 '''
+
+# Branches on the data (`if` on a tensor): its training step cannot be compiled, only eager.
+DATA_DEPENDENT = '''
+import torch
+from torch import nn
+
+
+class RacecarPolicy(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.w_x = nn.Parameter(torch.tensor(0.5))
+        self.v = nn.Parameter(torch.tensor(0.4))
+
+    def forward(self, tiles, indicators):
+        steer = self.w_x * tiles[:, 0, 0]
+        if indicators[:, 0].mean() > 0.45:
+            gas = self.v - indicators[:, 0]
+        else:
+            gas = self.v + 0.0 * indicators[:, 0]
+        return torch.stack([steer, torch.clamp(gas, 0.0, 1.0), 0.0 * steer], dim=1)
+'''

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.policy.sample_code import LANE_KEEPER, STALLS_IN_HAIRPINS
+from tests.policy.sample_code import DATA_DEPENDENT, LANE_KEEPER, STALLS_IN_HAIRPINS
 
 pytestmark = pytest.mark.slow  # each run starts a Python with torch and a fork server
 
@@ -70,3 +70,13 @@ def test_train_a_feature_mlp_from_instructions() -> None:
                      "slow down before turns", "--demos", "1", "--batches", "20", "--no-rollout")
     assert result.returncode == 0, result.stdout + result.stderr
     assert "Trained in" in result.stdout
+
+
+def test_train_says_when_the_step_could_not_be_compiled(tmp_path: Path) -> None:
+    structure = tmp_path / "branchy.py"
+    structure.write_text(DATA_DEPENDENT)
+    result = run_cli("train", "--structure", str(structure), "--demos", "1", "--batches", "20",
+                     "--no-rollout")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "could not be compiled (it reads tensor values in Python" in " ".join(
+        result.stdout.split())

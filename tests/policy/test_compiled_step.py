@@ -15,28 +15,7 @@ from interpretrt.policy.sandbox import run_sandboxed
 from interpretrt.policy.training import BCConfig, fit, train
 from tests.policy import tasks
 from tests.policy.data import synthetic_arrays
-from tests.policy.sample_code import FEATURES, LANE_KEEPER, UNBATCHED
-
-# Branches on the data: a trace on fake tensors cannot decide `if`, so it must stay eager.
-DATA_DEPENDENT = '''
-import torch
-from torch import nn
-
-
-class RacecarPolicy(nn.Module):
-    def __init__(self):
-        super().__init__()
-        self.w_x = nn.Parameter(torch.tensor(0.5))
-        self.v = nn.Parameter(torch.tensor(0.4))
-
-    def forward(self, tiles, indicators):
-        steer = self.w_x * tiles[:, 0, 0]
-        if indicators[:, 0].mean() > 0.45:
-            gas = self.v - indicators[:, 0]
-        else:
-            gas = self.v + 0.0 * indicators[:, 0]
-        return torch.stack([steer, torch.clamp(gas, 0.0, 1.0), 0.0 * steer], dim=1)
-'''
+from tests.policy.sample_code import DATA_DEPENDENT, FEATURES, LANE_KEEPER, UNBATCHED
 
 # One parameter never reaches the output: eager autograd leaves its gradient None.
 UNUSED_PARAMETER = '''

@@ -185,6 +185,9 @@ def train_command(
         raise typer.Exit(EXIT_REFUSED if isinstance(exc, CodeRejected) else EXIT_ERROR) from None
     tail = ", ".join(f"{value:.4f}" for value in result.loss_curve[-5:])
     console.print(f"Trained in {result.seconds:.2f} s; last losses: {tail}")
+    if result.step_note:
+        console.print(f"[dim]The training step could not be compiled ({result.step_note}); it "
+                      f"ran with eager autograd: the same result, more slowly.[/dim]")
     for note in result.notes:
         console.print(f"[yellow]note:[/yellow] {note}")
     if out is not None:
