@@ -81,9 +81,12 @@ def test_participants_train_at_once_through_dispatch(workers: System, context: J
         assert job.payload["steps"] == (["restructure"] if structured else []) + ["train",
                                                                                   "test"]
         assert set(job.stage_timings) >= {"train", "test"}
-    workers_used = {context.store.get_job(chain.child_id(job.id, "train")).worker
-                    for job in finished}
+    trainings = [context.store.get_job(chain.child_id(job.id, "train")) for job in finished]
+    workers_used = {training.worker for training in trainings}
     assert len(workers_used) == 2, "both train workers should have taken jobs"
+    # the workers' sandbox children train on the compiled step (structures and the MLP alike)
+    assert {training.result["step_mode"] for training in trainings} == {"compiled"}, \
+        [training.result.get("step_note") for training in trainings]
 
 
 def test_progress_is_published_per_job_and_kept_in_the_store(workers: System,

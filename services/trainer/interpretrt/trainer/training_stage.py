@@ -91,7 +91,9 @@ def train_stage(run: StageRun) -> dict[str, Any]:
     policy = run.store.create_policy(run.participant_id, meta, result.artifact)
     run.report(1.0, message="policy stored", force=True)
     return {"policy_id": policy.id, "final_loss": loss_curve[-1] if loss_curve else None,
-            "train_seconds": float(result.seconds)}
+            "train_seconds": float(result.seconds),
+            # how the batches ran (policy/compiled_step.py): for experimenters reading a job
+            "step_mode": result.step_mode, "step_note": result.step_note}
 
 
 def _instruction_refs(run: StageRun) -> list[dict[str, Any]]:
