@@ -4,19 +4,19 @@ Why: a structure's batch is ~300 small tensor operations (forward, MSE and backw
 of a few hundred values, and eager autograd spends more time recording and walking its graph
 than computing. Recording one eager step at the dispatcher (a `TorchDispatchMode` sees every
 aten call of the forward and of the backward that the autograd engine runs) gives the exact
-calls eager autograd makes, in order. Duplicates (CSE) and multiplications by one are removed
-and the rest is emitted as straight-line Python calling torch's own bindings, run under
-inference mode. Same kernels on the same inputs: the step is bit for bit the eager one, at about
+calls eager autograd makes, in order. Autograd's bookkeeping (detaches, gradient-buffer copies),
+duplicates (CSE) and multiplications by one are removed, and the rest is emitted as
+straight-line Python calling torch's own bindings, run under inference mode. Same kernels on the same inputs: the step is bit for bit the eager one, at about
 0.6x its time. Recording costs one eager step plus ~20 us per call (make_fx's fake-tensor trace
 of the same step took 0.2 s).
 
 A recording is only valid for other batches if the sequence of calls does not depend on the
-data. Python code can only branch on tensor values by reading them (`bool`, `float`, `.item()`,
-`.tolist()`; the validator refuses `.numpy()` and storages): reads through the dispatcher are
-seen, `.tolist()` is refused while recording, and either means the step stays eager. Ops whose
+data. Python code can only branch on tensor values by reading them: `bool`, `float`, `.item()`
+go through the dispatcher and are seen, `.tolist()` is refused while recording, `.numpy()` and
+storages are refused by the validator; any of these means the step stays eager. Ops whose
 output shape depends on values, and random ones, stay eager too. Then the compiled step must
 reproduce eager autograd bit for bit on the recorded batch and on a second one (loss and every
-gradient). Any failure raises `StepNotCompiled` with the reason; the trainer then trains
+gradient): that also catches what no refusal sees (a branch on `str(tensor)`). Any failure raises `StepNotCompiled` with the reason; the trainer then trains
 eagerly. The emitted source is ours (aten op names and literal arguments from the recording),
 never text from the structure's code.
 """

@@ -107,7 +107,7 @@ class TrainResult:
     best_batch: int | None = None
     notes: list[str] = field(default_factory=list)
     step_mode: str = "eager"
-    """How each batch ran: `compiled` (one traced step, bit-identical) or `eager` autograd."""
+    """How each batch ran: `compiled` (one recorded step, bit-identical) or `eager` autograd."""
     step_note: str | None = None
     """Why a step that could have been compiled was not (an experimenter's detail)."""
 
@@ -203,7 +203,8 @@ def fit(
     model.train()
     outcome = FitOutcome(curve=[])
     examples = [(tuple(tensor.index_select(0, index) for tensor in inputs),
-                 actions.index_select(0, index)) for index in batches[:2]]
+                 actions.index_select(0, index))
+                for index in (batches[:2] if config.compiled_step else [])]
     step_fn = _step_function(model, method, optimizer, config, outcome, examples)
     for step in range(config.n_batches):
         index = batches[step]
