@@ -6,9 +6,9 @@ than computing. Recording one eager step at the dispatcher (a `TorchDispatchMode
 aten call of the forward and of the backward that the autograd engine runs) gives the exact
 calls eager autograd makes, in order. Autograd's bookkeeping (detaches, gradient-buffer copies),
 duplicates (CSE) and multiplications by one are removed, and the rest is emitted as
-straight-line Python calling torch's own bindings, run under inference mode. Same kernels on the same
-inputs: the step is bit for bit the eager one, at about 0.6x its time. Recording costs one eager
-step plus ~20 us per call (make_fx's fake-tensor trace of the same step took 0.2 s).
+straight-line Python calling torch's own bindings, run under inference mode. Same kernels on the
+same inputs: the step is bit for bit the eager one, at about 0.6x its time. Recording costs one
+eager step plus ~20 us per call (make_fx's fake-tensor trace of the same step took 0.2 s).
 
 A recording is only valid for other batches if the sequence of calls does not depend on the
 data. Python code can only branch on tensor values by reading them: `bool`, `float`, `.item()`
