@@ -28,6 +28,7 @@ import asyncio
 import os
 import statistics
 import time
+import uuid
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
@@ -224,7 +225,13 @@ async def run_load(url: str, options: LoadOptions) -> LoadReport:
     async with httpx.AsyncClient(base_url=url + "/api/v1", headers=headers, timeout=60.0,
                                  limits=limits) as api, \
             httpx.AsyncClient(base_url=url, timeout=60.0) as health:
-        study = (await api.post("/studies", json={"name": f"load-{int(time.time())}"})).json()
+        # unique per run: two runs within one second must not collide on the study's name
+        name = f"load-{time.strftime('%Y%m%d-%H%M%S')}-{uuid.uuid4().hex[:6]}"
+        created = await api.post("/studies", json={"name": name})
+        if created.status_code != 201:
+            raise RuntimeError(f"the gateway refused to create the bench's study "
+                               f"({created.status_code}): {created.text[:300]}")
+        study = created.json()
         people = [await _enrol(api, url, study["id"], i) for i in range(options.participants)]
         try:
             await _reads(people, health, options.read_rounds, options.think_s, report, deadline)
