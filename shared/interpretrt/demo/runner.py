@@ -226,7 +226,9 @@ def run_demo(options: DemoOptions, console: Console | None = None) -> int:
 def _run(options: DemoOptions, console: Console) -> int:
     with running_system(options, console) as url:
         experimenter = GatewayApi(url, options.experimenter_key)
-        study = experimenter.post("/studies", {"name": f"demo-{int(time.time())}",
+        # unique per run: two demos against one system in the same second must not collide
+        name = f"demo-{time.strftime('%Y%m%d-%H%M%S')}-{uuid.uuid4().hex[:6]}"
+        study = experimenter.post("/studies", {"name": name,
                                                "description": "interpret demo", "min_tests": 4})
         participants = {c: _enrol(experimenter, url, study["id"], c) for c in CONDITIONS}
         track_seed = 0
