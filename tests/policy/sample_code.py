@@ -101,3 +101,36 @@ class RacecarPolicy(nn.Module):
             gas = self.v + 0.0 * indicators[:, 0]
         return torch.stack([steer, torch.clamp(gas, 0.0, 1.0), 0.0 * steer], dim=1)
 '''
+
+# Idioms LLM-written structures use: vector weights and a matmul, a constant made in forward,
+# `torch.max(...).values`, keepdim means, cat, powers, exp, F.relu, a frozen parameter.
+LLM_IDIOMS = '''
+import math
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+class RacecarPolicy(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.w_lateral = nn.Parameter(torch.tensor([0.4, 0.2, 0.1]))
+        self.w_heading = nn.Parameter(torch.tensor(-0.3))
+        self.v_base = nn.Parameter(torch.tensor(0.5))
+        self.k_curve = nn.Parameter(torch.tensor(0.2))
+        self.k_pedal = nn.Parameter(torch.tensor(3.0))
+        self.scale = nn.Parameter(torch.tensor(2.0), requires_grad=False)
+
+    def forward(self, tiles, indicators):
+        lateral = tiles[:, :3, 0]
+        steer_raw = lateral @ self.w_lateral + self.w_heading * tiles[:, 1, 4]
+        curvature = torch.max(torch.abs(tiles[:, :, 3]), dim=1).values
+        ahead = tiles[:, :, 5].mean(dim=1, keepdim=True).squeeze(1)
+        target = self.v_base * torch.exp(-self.k_curve * curvature ** 2) + 0.0 * ahead
+        error = (target - indicators[:, 0]) * self.scale
+        limit = torch.tensor(1.0)
+        gas = torch.minimum(F.relu(self.k_pedal * error), limit)
+        brake = torch.minimum(F.relu(-self.k_pedal * error), limit * 0.8)
+        steer = torch.clamp(steer_raw * math.pi / 3.0, -1.0, 1.0)
+        return torch.cat([steer[:, None], gas[:, None], brake[:, None]], dim=1)
+'''

@@ -15,7 +15,13 @@ from interpretrt.policy.sandbox import run_sandboxed
 from interpretrt.policy.training import BCConfig, fit, train
 from tests.policy import tasks
 from tests.policy.data import synthetic_arrays
-from tests.policy.sample_code import DATA_DEPENDENT, FEATURES, LANE_KEEPER, UNBATCHED
+from tests.policy.sample_code import (
+    DATA_DEPENDENT,
+    FEATURES,
+    LANE_KEEPER,
+    LLM_IDIOMS,
+    UNBATCHED,
+)
 
 # One parameter never reaches the output: eager autograd leaves its gradient None.
 UNUSED_PARAMETER = '''
@@ -43,6 +49,7 @@ def _both_ways(code: str | None, kind: str = "structured", n_batches: int = 40) 
 
 @pytest.mark.parametrize("name,code,kind", [
     ("batched structure", LANE_KEEPER, "structured"),
+    ("LLM idioms", LLM_IDIOMS, "structured"),
     ("unbatched structure under vmap", UNBATCHED, "structured"),
     ("feature layer and MLP head", FEATURES, "feature_mlp"),
     ("MLP", None, "mlp"),
