@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import pytest
+from rich.console import Console
 
 from interpretrt.bench.train import run_train_bench
+from interpretrt.cli.policy import train_headline
 
 pytestmark = pytest.mark.slow  # six full 800-batch trainings
 
@@ -24,3 +26,11 @@ def test_bench_reports_its_figures(warm_sandbox: float) -> None:
     assert 0 < figures["structured_compile_s"] < figures["structured_s"]
     assert figures["structured_compiled_speedup"] == pytest.approx(
         figures["structured_eager_s"] / figures["structured_s"])
+    # the headline the command prints without --json: each comparison against its goal
+    console = Console(record=True, width=200)
+    console.print(train_headline(figures))
+    text = console.export_text()
+    assert "structure (compiled step" in text and "eager autograd" in text
+    verdict = "meets" if figures["structured_s"] < 1.0 else "misses"
+    assert f"< 1 s: {verdict}" in text and ">= 100x: meets" in text
+    assert "offline restructure" not in text  # not measured in this run

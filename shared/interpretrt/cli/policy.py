@@ -223,7 +223,37 @@ def bench_train_command(
     from rich.console import Console
     from rich.table import Table
 
-    table = Table("measure", "value", title="interpret bench train")
+    console = Console()
+    console.print(train_headline(figures))
+    table = Table("measure", "value", title="every figure (--json prints them as one object)")
     for key, value in figures.items():
         table.add_row(key, f"{value:.4g}" if isinstance(value, float) else str(value))
-    Console().print(table)
+    console.print(table)
+
+
+def train_headline(figures: dict) -> Any:
+    """The comparisons the bench is for, against their goals, in one small table."""
+    from rich.table import Table
+
+    def verdict(ok: bool) -> str:
+        return "[green]meets[/green]" if ok else "[red]misses[/red]"
+
+    table = Table("", "time (CPU, one core)", "baseline, same run", "goal",
+                  title="interpret bench train: 800 batches of 512")
+    for kind, label in (("structured", "structure"), ("mlp", "MLP")):
+        seconds = figures[f"{kind}_s"]
+        step = figures[f"{kind}_step"]
+        if step == "compiled":
+            step = f"compiled step, {figures[f'{kind}_compile_s']:.2f} s of it compiling"
+        table.add_row(f"{label} ({step})", f"{seconds:.2f} s",
+                      f"eager autograd {figures[f'{kind}_eager_s']:.2f} s "
+                      f"({figures[f'{kind}_compiled_speedup']:.2f}x)",
+                      f"< 1 s: {verdict(seconds < 1.0)}")
+    table.add_row("per-sample loop (naive)", f"{figures['naive_s']:.0f} s",
+                  f"structure {figures['speedup']:.0f}x faster",
+                  f">= 100x: {verdict(figures['speedup'] >= 100)}")
+    offline = figures.get("offline_restructure_s")
+    if offline is not None:
+        table.add_row("offline restructure, warm", f"{offline * 1000:.1f} ms", "",
+                      f"< 1 s: {verdict(offline < 1.0)}")
+    return table
