@@ -24,6 +24,7 @@ from interpretrt.carracing.start import NOMINAL_START
 from interpretrt.demonstration import Demonstration
 from interpretrt.jobs.settings import JobsSettings
 from interpretrt.launcher import redis_server
+from interpretrt.launcher.ports import free_ports
 from interpretrt.launcher.stack import worker_argv
 
 #: Settings that make the plumbing quick: tiny training, short test drives, fast recovery.
@@ -160,8 +161,7 @@ class System:
 
 
 def make_system(tmp: Path) -> System:
-    redis_port = redis_server.free_port()
-    store_port = redis_server.free_port()
+    redis_port, store_port = free_ports(2)
     env = {
         **FAST_JOBS,
         "INTERPRET_JOBS_REDIS_URL": f"redis://127.0.0.1:{redis_port}/0",

@@ -13,7 +13,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from interpretrt.launcher.redis_server import free_port
+from interpretrt.launcher.ports import free_ports
 from interpretrt.launcher.stack import gateway_installed
 from tests.jobs.system_under_test import wait_for
 
@@ -43,8 +43,9 @@ def _group_members(pgid: int) -> list[int]:
 
 
 def test_up_starts_everything_and_sigint_stops_every_child(tmp_path: Path) -> None:
-    ports = {name: free_port() for name in ("gateway", "store", "simulator")}
-    dead_redis = f"redis://127.0.0.1:{free_port()}/0"  # nobody listens: the launcher starts one
+    *chosen, dead_redis_port = free_ports(4)
+    ports = dict(zip(("gateway", "store", "simulator"), chosen, strict=True))
+    dead_redis = f"redis://127.0.0.1:{dead_redis_port}/0"  # nobody listens: the launcher starts one
     env = {**os.environ, "INTERPRET_LAUNCHER_REDIS_URL": dead_redis,
            "INTERPRET_LAUNCHER_GATEWAY_PORT": str(ports["gateway"]),
            "INTERPRET_LAUNCHER_STORE_PORT": str(ports["store"]),

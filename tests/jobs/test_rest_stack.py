@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from interpretrt.launcher.redis_server import free_port
+from interpretrt.launcher.ports import free_ports
 from interpretrt.launcher.stack import gateway_installed
 from tests.jobs.participants import INSTRUCTIONS
 from tests.jobs.rest_client import Experimenter, Participant
@@ -31,12 +31,12 @@ N_PARTICIPANTS = 20
 
 
 def _local_stack(tmp: Path) -> Iterator[Experimenter]:
-    port = free_port()
+    port, store_port, simulator_port, dead_redis_port = free_ports(4)
     env = {**os.environ, **FAST_JOBS,
            "INTERPRET_LAUNCHER_GATEWAY_PORT": str(port),
-           "INTERPRET_LAUNCHER_STORE_PORT": str(free_port()),
-           "INTERPRET_LAUNCHER_SIMULATOR_PORT": str(free_port()),
-           "INTERPRET_LAUNCHER_REDIS_URL": f"redis://127.0.0.1:{free_port()}/0",
+           "INTERPRET_LAUNCHER_STORE_PORT": str(store_port),
+           "INTERPRET_LAUNCHER_SIMULATOR_PORT": str(simulator_port),
+           "INTERPRET_LAUNCHER_REDIS_URL": f"redis://127.0.0.1:{dead_redis_port}/0",
            "INTERPRET_LAUNCHER_START_TIMEOUT_S": "150",
            "INTERPRET_GATEWAY_TRACK_SEED": "1234"}
     log_path = tmp / "up.log"

@@ -13,7 +13,6 @@ With no gateway answering at the URL, the demo starts a whole local system throu
 from __future__ import annotations
 
 import os
-import socket
 import tempfile
 import threading
 import time
@@ -48,12 +47,6 @@ class DemoOptions:
     test_max_steps: int = 1000
 
 
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
 @contextmanager
 def running_system(options: DemoOptions, console: Console) -> Iterator[str]:
     """The gateway URL of a running system: the one at `options.url`, or one started here."""
@@ -64,6 +57,7 @@ def running_system(options: DemoOptions, console: Console) -> Iterator[str]:
     if not options.start_system:
         raise SystemExit(f"no gateway answers at {options.url}: start one with `interpret up` "
                          "or leave out --no-start")
+    from interpretrt.launcher.ports import free_ports
     from interpretrt.launcher.settings import LauncherSettings
     from interpretrt.launcher.stack import start_stack
 
@@ -71,8 +65,9 @@ def running_system(options: DemoOptions, console: Console) -> Iterator[str]:
     # that share the same Redis (children inherit the environment).
     os.environ.setdefault("INTERPRET_JOBS_KEY_PREFIX", f"interpret-demo-{uuid.uuid4().hex[:8]}:")
     with tempfile.TemporaryDirectory(prefix="interpret-demo-") as data:
-        settings = LauncherSettings(data_dir=Path(data), gateway_port=_free_port(),
-                                    store_port=_free_port(), simulator_port=_free_port())
+        gateway, store, simulator = free_ports(3)
+        settings = LauncherSettings(data_dir=Path(data), gateway_port=gateway, store_port=store,
+                                    simulator_port=simulator)
         console.print(f"No gateway at {options.url}: starting a local system in {data}")
         stack = start_stack(settings, say=lambda line: console.print(f"  [dim]{line}[/dim]"))
         try:

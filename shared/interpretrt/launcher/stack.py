@@ -20,6 +20,7 @@ from urllib.parse import urlsplit, urlunsplit
 from interpretrt.jobs import queues
 from interpretrt.launcher import health, redis_server
 from interpretrt.launcher.children import Child, ChildSpec
+from interpretrt.launcher.ports import free_port
 from interpretrt.launcher.settings import LauncherSettings
 
 Say = Callable[[str], None]
@@ -162,7 +163,10 @@ def _redis(stack: Stack, log_dir: Path, data: Path, say: Say) -> str:
         say(f"using the Redis at {url}")
         return url
     binary = redis_server.find_redis_server()
-    port = redis_server.free_port(stack.settings.host)
+    # not a port the services started next will bind (free now, taken a moment later)
+    taken = (stack.settings.gateway_port, stack.settings.store_port,
+             stack.settings.simulator_port)
+    port = free_port(stack.settings.host, avoid=taken)
     url = f"redis://{stack.settings.host}:{port}/0"
     (data / "redis").mkdir(parents=True, exist_ok=True)
     argv = redis_server.redis_server_argv(binary, port, data / "redis", stack.settings.host)
