@@ -14,7 +14,8 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.gateway.processes import ServiceProcess, free_port
+from interpretrt.launcher.ports import free_ports
+from tests.gateway.processes import ServiceProcess
 
 EXPERIMENTER_KEY = "test-experimenter-key-0123456789"
 STORE_TOKEN = "test-store-token-0123456789"
@@ -27,9 +28,7 @@ class System:
 
     def __init__(self, tmp: Path) -> None:
         self.tmp = tmp
-        self.store_port = free_port()
-        self.gateway_port = free_port()
-        self.simulator_port = free_port()
+        self.store_port, self.gateway_port, self.simulator_port = free_ports(3)
         self.prefix = f"test-gateway-{uuid.uuid4().hex[:8]}:"
         self.env = {
             "INTERPRET_STORE_URL": f"http://127.0.0.1:{self.store_port}",

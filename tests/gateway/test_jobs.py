@@ -14,9 +14,10 @@ import httpx
 import numpy as np
 import pytest
 
+from interpretrt.launcher.ports import free_port
 from tests.gateway.conftest import ParticipantFactory, System
 from tests.gateway.payloads import valid_npz
-from tests.gateway.processes import ServiceProcess, free_port
+from tests.gateway.processes import ServiceProcess
 from tests.gateway.sse import read_events
 
 pytestmark = pytest.mark.slow

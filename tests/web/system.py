@@ -9,12 +9,12 @@ of their own, and train with a small budget so a test stays short.
 from __future__ import annotations
 
 import os
-import socket
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
 from interpretrt.launcher import stack as launcher
+from interpretrt.launcher.ports import free_ports
 from interpretrt.launcher.settings import LauncherSettings
 
 EXPERIMENTER_KEY = "web-test-experimenter-key-0123"
@@ -24,12 +24,6 @@ FAST_JOBS = {
     "INTERPRET_JOBS_ROLLOUT_MAX_STEPS": "250",
     "INTERPRET_SIMULATOR_EVALUATION_PROCESSES": "1",
 }
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 
 @dataclass
@@ -51,9 +45,9 @@ def start_system(data_dir: Path) -> WebSystem:
     # The launcher's children inherit this process's environment (plus their own variables).
     saved = {key: os.environ.get(key) for key in extra}
     os.environ.update(extra)
-    settings = LauncherSettings(data_dir=data_dir, gateway_port=free_port(),
-                                store_port=free_port(), simulator_port=free_port(),
-                                start_timeout_s=180)
+    gateway, store, simulator = free_ports(3)
+    settings = LauncherSettings(data_dir=data_dir, gateway_port=gateway, store_port=store,
+                                simulator_port=simulator, start_timeout_s=180)
     try:
         stack = launcher.start_stack(settings, lambda _line: None)
     except BaseException:
