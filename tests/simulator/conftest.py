@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -14,6 +13,7 @@ from pathlib import Path
 import httpx
 import pytest
 
+from interpretrt.launcher.ports import free_port
 from tests.simulator.policies import small_mlp_artifact
 
 
@@ -23,12 +23,6 @@ class RunningSimulator:
     ws_url: str
     demonstrations_dir: Path
     process: subprocess.Popen[bytes]
-
-
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
 
 
 def _wait_healthy(base_url: str, process: subprocess.Popen[bytes], timeout: float) -> None:
