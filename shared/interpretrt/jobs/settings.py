@@ -45,6 +45,10 @@ class JobsSettings(BaseSettings):
     #: Behaviour-cloning batches per training job; None keeps the paper's 800. Tests and demos
     #: on a small machine lower it.
     train_batches: int | None = Field(None, ge=1)
+    #: Train on the compiled step (bit-identical to autograd, checked on the first two batches,
+    #: eager where it cannot be compiled); false: eager autograd throughout. A switch for the
+    #: trainer workers, in case a structure ever trips it.
+    compiled_step: bool = True
     #: Step limit of the nominal rollout after training (the metric's cutoff is 1000).
     rollout_max_steps: int = Field(1000, ge=1, le=1000)
 

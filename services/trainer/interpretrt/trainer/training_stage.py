@@ -56,7 +56,10 @@ def _config(run: StageRun) -> Any:
     from interpretrt.policy.training import BCConfig
 
     n_batches = run.payload.get("n_batches")
-    return BCConfig(n_batches=int(n_batches)) if n_batches else BCConfig()
+    compiled = run.context.settings.compiled_step  # the worker's own setting
+    if n_batches:
+        return BCConfig(n_batches=int(n_batches), compiled_step=compiled)
+    return BCConfig(compiled_step=compiled)
 
 
 def train_stage(run: StageRun) -> dict[str, Any]:
