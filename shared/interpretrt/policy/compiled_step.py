@@ -28,7 +28,7 @@ import math
 import operator
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -66,16 +66,12 @@ class CompiledStep:
     constants: list[torch.Tensor]
     ops: int
     source: str
-    gradless: frozenset[int] = field(default_factory=frozenset)
 
     def __call__(self, inputs: Sequence[torch.Tensor], target: torch.Tensor
                  ) -> tuple[list[torch.Tensor | None], torch.Tensor]:
         with torch.inference_mode():
             out = self.run(*self.params, *self.constants, *inputs, target)
-        grads: list[torch.Tensor | None] = list(out[:-1])
-        for index in self.gradless:
-            grads[index] = None
-        return grads, out[-1]
+        return list(out[:-1]), out[-1]
 
 
 class _Call(nn.Module):
@@ -118,7 +114,7 @@ def compile_step(model: nn.Module, params: Sequence[nn.Parameter], examples: Seq
     run, source = _emit(graph)
     ops = sum(1 for node in graph.nodes if node.op == "call_function")
     step = CompiledStep(run=run, params=detached, constants=constants, ops=ops, source=source)
-    step.gradless = _check(step, examples[0], recorded)
+    _check(step, examples[0], recorded)
     for example in examples[1:]:
         _check(step, example, _eager(wrapper, params, example))
     return step
@@ -189,21 +185,7 @@ def _record(wrapper: nn.Module, params: Sequence[nn.Parameter], detached: list[t
             ) -> tuple[fx.Graph, tuple[list[torch.Tensor | None], torch.Tensor]]:
     """The graph of one eager step, and that step's own (gradients, loss)."""
     recorder = _Recorder()
-    saved = [p.grad for p in params]
-    try:
-        for p in params:
-            p.grad = None
-        with torch.enable_grad(), recorder, _tolist_refused(recorder):
-            loss = nn.functional.mse_loss(wrapper(*inputs), target)
-            loss.backward()
-        grads = [p.grad for p in params]
-    except Exception as error:  # noqa: BLE001 - eager training will report a real failure
-        # a refusal raised inside the backward pass reaches here re-wrapped by the engine
-        reason = recorder.refusal or f"the eager step failed ({_brief(error)})"
-        raise StepNotCompiled(reason) from error
-    finally:
-        for p, grad in zip(params, saved, strict=True):
-            p.grad = grad
+    grads, loss = _eager(wrapper, params, (inputs, target), recorder)
     if recorder.refusal:
         raise StepNotCompiled(recorder.refusal)
     builder = _GraphBuilder()
@@ -212,8 +194,8 @@ def _record(wrapper: nn.Module, params: Sequence[nn.Parameter], detached: list[t
     for func, args, kwargs, out in recorder.calls:
         builder.call(func, args, kwargs, out)
     outputs = [builder.node_of(g) if g is not None else None for g in grads]
-    builder.graph.output([*outputs, builder.node_of(loss.detach())])
-    return builder.graph, (grads, loss.detach())
+    builder.graph.output([*outputs, builder.node_of(loss)])
+    return builder.graph, (grads, loss)
 
 
 class _GraphBuilder:
@@ -266,19 +248,25 @@ class _GraphBuilder:
                                                                   (node, index)))
 
 
-def _eager(wrapper: nn.Module, params: Sequence[nn.Parameter], example: Example
-           ) -> tuple[list[torch.Tensor | None], torch.Tensor]:
+def _eager(wrapper: nn.Module, params: Sequence[nn.Parameter], example: Example,
+           recorder: _Recorder | None = None) -> tuple[list[torch.Tensor | None], torch.Tensor]:
+    """One eager step's (gradients, loss), `.grad` left as it was; recorded with `recorder`."""
     inputs, target = example
     saved = [p.grad for p in params]
     try:
         for p in params:
             p.grad = None
-        with torch.enable_grad():
+        with torch.enable_grad(), contextlib.ExitStack() as watching:
+            if recorder is not None:
+                watching.enter_context(recorder)
+                watching.enter_context(_tolist_refused(recorder))
             loss = nn.functional.mse_loss(wrapper(*inputs), target)
             loss.backward()
         return [p.grad for p in params], loss.detach()
-    except Exception as error:  # noqa: BLE001
-        raise StepNotCompiled(f"the eager step failed ({_brief(error)})") from error
+    except Exception as error:  # noqa: BLE001 - eager training will report a real failure
+        # a refusal raised inside the backward pass reaches here re-wrapped by the engine
+        refusal = recorder.refusal if recorder is not None else None
+        raise StepNotCompiled(refusal or f"the eager step failed ({_brief(error)})") from error
     finally:
         for p, grad in zip(params, saved, strict=True):
             p.grad = grad
@@ -473,8 +461,8 @@ def _emit(graph: fx.Graph) -> tuple[Callable[..., Sequence[torch.Tensor]], str]:
 
 
 def _check(step: CompiledStep, example: Example,
-           eager: tuple[list[torch.Tensor | None], torch.Tensor]) -> frozenset[int]:
-    """Loss and gradients equal to eager autograd's, bit for bit; the gradless indexes."""
+           eager: tuple[list[torch.Tensor | None], torch.Tensor]) -> None:
+    """Loss and gradients equal to eager autograd's, bit for bit (None where it gives none)."""
     inputs, target = example
     try:
         grads, loss = step(inputs, target)
@@ -483,13 +471,10 @@ def _check(step: CompiledStep, example: Example,
     eager_grads, eager_loss = eager
     if not torch.equal(loss, eager_loss):
         raise StepNotCompiled("the compiled loss differs from eager autograd's")
-    gradless = set()
-    for index, (mine, theirs) in enumerate(zip(grads, eager_grads, strict=True)):
+    for mine, theirs in zip(grads, eager_grads, strict=True):
         if theirs is None:
             if mine is not None:
                 raise StepNotCompiled("a parameter eager autograd leaves without gradient "
                                       "gets one from the compiled step")
-            gradless.add(index)
         elif mine is None or not torch.equal(mine, theirs):
             raise StepNotCompiled("a compiled gradient differs from eager autograd's")
-    return frozenset(gradless)
