@@ -18,6 +18,34 @@ x-worker-env: &worker-env
   INTERPRET_SANDBOX_WALL_SECONDS: ${INTERPRET_SANDBOX_WALL_SECONDS:-900}
   INTERPRET_SANDBOX_MEMORY_MB: ${INTERPRET_SANDBOX_MEMORY_MB:-2048}
 
+# What the Python containers may do (docs/deployment.md, "What the containers may do"). Each runs
+# as its image's unprivileged user (`user:` below, the uid/gid its Dockerfile creates), with a
+# read-only root file system, no capabilities, and no way to gain privileges (no setuid, no file
+# capabilities). The only place it can write is a tmpfs on /tmp (plus its named volume, if it
+# has one); HOME, TMPDIR and the caches point there (`*scratch-env`). This matters most for the
+# restructurer, the trainer image (trainer, evaluator, reconciler) and the simulator: they start
+# the sandbox children that run LLM-written code.
+# The sandbox may create Linux namespaces for its children when it has the rights to. In a
+# default Docker container it has not (Docker's seccomp profile refuses unshare without
+# CAP_SYS_ADMIN), so the children rely on the sandbox's own seccomp filter and resource limits,
+# and on this container. Do not add privileges (cap_add, seccomp=unconfined, privileged) to make
+# namespaces work: that would widen the container for every process in it.
+x-hardening: &hardening
+  read_only: true
+  # Docker mounts a tmpfs noexec, nosuid and nodev by default.
+  tmpfs:
+    - /tmp:size=64m,mode=1777
+  security_opt:
+    - no-new-privileges:true
+  cap_drop:
+    - ALL
+
+x-scratch-env: &scratch-env
+  HOME: /tmp
+  TMPDIR: /tmp
+  XDG_CACHE_HOME: /tmp/.cache
+  MPLCONFIGDIR: /tmp/matplotlib
+
 x-worker-depends: &worker-depends
   redis:
     condition: service_healthy
@@ -27,6 +55,14 @@ x-worker-depends: &worker-depends
 services:
   redis:
     image: redis:7.2-alpine
+    # Redis and PostgreSQL run as their images' own non-root users (redis, postgres) from the
+    # start, so their entrypoints skip the root-only chown and privilege drop and need no
+    # capability. A new volume is created owned by that user; an old one was chowned to it.
+    user: redis
+    security_opt:
+      - no-new-privileges:true
+    cap_drop:
+      - ALL
     # Append-only keeps queued messages over a restart; if they are lost anyway, the reconciler
     # sends the store's queued jobs again.
     command: ["redis-server", "--appendonly", "yes"]
@@ -41,6 +77,12 @@ services:
 
   postgres:
     image: postgres:16-alpine
+    # The image's own non-root user, as for Redis above.
+    user: postgres
+    security_opt:
+      - no-new-privileges:true
+    cap_drop:
+      - ALL
     environment:
       POSTGRES_USER: ${POSTGRES_USER:-interpret}
       POSTGRES_PASSWORD: ${POSTGRES_PASSWORD:?set POSTGRES_PASSWORD in .env}
@@ -59,7 +101,10 @@ services:
       context: .
       dockerfile: services/store/Dockerfile
     image: interpretrt-store
+    <<: *hardening
+    user: "10001:10001"
     environment:
+      <<: *scratch-env
       INTERPRET_STORE_ENVIRONMENT: production
       INTERPRET_DATABASE_URL: postgresql+psycopg://${POSTGRES_USER:-interpret}:${POSTGRES_PASSWORD:?set POSTGRES_PASSWORD in .env}@postgres:5432/${POSTGRES_DB:-interpret}
       INTERPRET_STORE_HOST: 0.0.0.0
@@ -81,7 +126,10 @@ services:
       context: .
       dockerfile: services/simulator/Dockerfile
     image: interpretrt-simulator
+    <<: *hardening
+    user: "10003:10003"
     environment:
+      <<: *scratch-env
       INTERPRET_SIMULATOR_HOST: 0.0.0.0
       INTERPRET_SIMULATOR_PORT: "8010"
       INTERPRET_SIMULATOR_DEMONSTRATIONS_DIR: /data/demonstrations
@@ -106,8 +154,10 @@ services:
       context: .
       dockerfile: services/gateway/Dockerfile
     image: interpretrt-gateway
+    <<: *hardening
+    user: "10002:10002"
     environment:
-      <<: *worker-env
+      <<: [*worker-env, *scratch-env]
       INTERPRET_GATEWAY_ENVIRONMENT: production
       INTERPRET_GATEWAY_HOST: 0.0.0.0
       INTERPRET_GATEWAY_PORT: "8000"
@@ -138,8 +188,10 @@ services:
       context: .
       dockerfile: services/restructurer/Dockerfile
     image: interpretrt-restructurer
+    <<: *hardening
+    user: "10004:10004"
     environment:
-      <<: *worker-env
+      <<: [*worker-env, *scratch-env]
       INTERPRET_WORKER_QUEUE: restructure
       INTERPRET_WORKER_NODE: restructure
       INTERPRET_LLM_PROVIDER: ${INTERPRET_LLM_PROVIDER:-offline}
@@ -165,8 +217,10 @@ services:
       context: .
       dockerfile: services/trainer/Dockerfile
     image: interpretrt-trainer
+    <<: *hardening
+    user: "10005:10005"
     environment:
-      <<: *worker-env
+      <<: [*worker-env, *scratch-env]
       INTERPRET_WORKER_QUEUE: train
       INTERPRET_WORKER_NODE: train
     depends_on: *worker-depends
@@ -187,8 +241,10 @@ services:
     build:
       context: .
       dockerfile: services/trainer/Dockerfile
+    <<: *hardening
+    user: "10005:10005"
     environment:
-      <<: *worker-env
+      <<: [*worker-env, *scratch-env]
       INTERPRET_WORKER_QUEUE: evaluate
       INTERPRET_WORKER_NODE: evaluate
     depends_on: *worker-depends
@@ -207,9 +263,11 @@ services:
     build:
       context: .
       dockerfile: services/trainer/Dockerfile
+    <<: *hardening
+    user: "10005:10005"
     command: ["python", "-m", "interpretrt.jobs.reconciler"]
     environment:
-      <<: *worker-env
+      <<: [*worker-env, *scratch-env]
       INTERPRET_JOBS_RECONCILE_INTERVAL_S: ${INTERPRET_JOBS_RECONCILE_INTERVAL_S:-10}
       INTERPRET_JOBS_HEARTBEAT_FILE: /tmp/reconciler-heartbeat
     depends_on: *worker-depends
@@ -224,6 +282,11 @@ services:
 
   flower:
     image: mher/flower:2.0
+    <<: *hardening
+    # The image's own `flower` user (uid/gid 1000); it writes nothing without --persistent.
+    user: "1000:1000"
+    environment:
+      <<: *scratch-env
     command: ["celery", "--broker=redis://redis:6379/0", "flower", "--port=5555"]
     ports:
       - "${INTERPRET_FLOWER_PUBLISH_PORT:-5555}:5555"

@@ -25,8 +25,18 @@ COPY services ./services
 COPY prompts ./prompts
 RUN pip install -c constraints.txt -e .
 
-RUN useradd --create-home gateway
-USER gateway
+# The service runs as an unprivileged user with a fixed uid/gid (10002; docker-compose.yml
+# sets the same `user:`). It owns nothing in the image: the code and site-packages stay root's
+# and read-only to it. What it writes goes to /tmp (HOME and the caches point there), a tmpfs
+# in docker-compose.yml, where the root file system is mounted read-only.
+RUN groupadd --gid 10002 gateway \
+    && useradd --uid 10002 --gid 10002 --no-create-home --no-log-init --home-dir /tmp \
+        --shell /usr/sbin/nologin gateway
+ENV HOME=/tmp \
+    TMPDIR=/tmp \
+    XDG_CACHE_HOME=/tmp/.cache \
+    MPLCONFIGDIR=/tmp/matplotlib
+USER 10002:10002
 EXPOSE 8000
 HEALTHCHECK --interval=10s --timeout=3s --start-period=20s --retries=3 \
     CMD python -c "import os, urllib.request; urllib.request.urlopen('http://127.0.0.1:' + os.environ['INTERPRET_GATEWAY_PORT'] + '/health', timeout=2)" || exit 1

@@ -25,8 +25,20 @@ RUN pip install -c constraints.txt -e .
 
 # The result cache of the restructurer (an unchanged prompt is not sent to the LLM twice).
 ENV INTERPRET_LLM_CACHE_DIR=/data/restructurer
-RUN useradd --create-home worker && mkdir -p /data/restructurer && chown worker /data/restructurer
-USER worker
+# The service runs as an unprivileged user with a fixed uid/gid (10004; docker-compose.yml
+# sets the same `user:`). It owns nothing in the image: the code and site-packages stay root's
+# and read-only to it. What it writes goes to /tmp (HOME and the caches point there), a tmpfs
+# in docker-compose.yml, where the root file system is mounted read-only.
+# The result cache goes to the /data/restructurer volume.
+RUN groupadd --gid 10004 restructurer \
+    && useradd --uid 10004 --gid 10004 --no-create-home --no-log-init --home-dir /tmp \
+        --shell /usr/sbin/nologin restructurer \
+    && mkdir -p /data/restructurer && chown 10004:10004 /data/restructurer
+ENV HOME=/tmp \
+    TMPDIR=/tmp \
+    XDG_CACHE_HOME=/tmp/.cache \
+    MPLCONFIGDIR=/tmp/matplotlib
+USER 10004:10004
 VOLUME /data/restructurer
 # A worker has no HTTP port, and a solo-pool worker does not answer a broker ping while it runs a
 # job: the healthcheck checks that it reaches its broker and the store.

@@ -26,9 +26,20 @@ COPY services ./services
 COPY prompts ./prompts
 RUN pip install -c constraints.txt .
 
-RUN useradd --create-home simulator && mkdir -p /data/demonstrations \
-    && chown simulator /data/demonstrations
-USER simulator
+# The service runs as an unprivileged user with a fixed uid/gid (10003; docker-compose.yml
+# sets the same `user:`). It owns nothing in the image: the code and site-packages stay root's
+# and read-only to it. What it writes goes to /tmp (HOME and the caches point there), a tmpfs
+# in docker-compose.yml, where the root file system is mounted read-only.
+# Recorded demonstrations go to the /data/demonstrations volume.
+RUN groupadd --gid 10003 simulator \
+    && useradd --uid 10003 --gid 10003 --no-create-home --no-log-init --home-dir /tmp \
+        --shell /usr/sbin/nologin simulator \
+    && mkdir -p /data/demonstrations && chown 10003:10003 /data/demonstrations
+ENV HOME=/tmp \
+    TMPDIR=/tmp \
+    XDG_CACHE_HOME=/tmp/.cache \
+    MPLCONFIGDIR=/tmp/matplotlib
+USER 10003:10003
 VOLUME /data/demonstrations
 EXPOSE 8010
 HEALTHCHECK --interval=10s --timeout=3s --start-period=20s --retries=3 \

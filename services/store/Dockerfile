@@ -23,8 +23,20 @@ RUN pip install -c constraints.txt --no-deps . \
         "psycopg[binary]>=3.1" "fastapi>=0.115" "uvicorn[standard]>=0.30" "httpx>=0.27" \
         "pydantic>=2.7" "pydantic-settings>=2.3" "safetensors>=0.4" "python-multipart>=0.0.9"
 
-RUN useradd --create-home store && mkdir -p /data && chown store /data
-USER store
+# The service runs as an unprivileged user with a fixed uid/gid (10001; docker-compose.yml
+# sets the same `user:`). It owns nothing in the image: the code and site-packages stay root's
+# and read-only to it. What it writes goes to /tmp (HOME and the caches point there), a tmpfs
+# in docker-compose.yml, where the root file system is mounted read-only.
+# SQLite, when no PostgreSQL URL is set, lands in the /data volume.
+RUN groupadd --gid 10001 store \
+    && useradd --uid 10001 --gid 10001 --no-create-home --no-log-init --home-dir /tmp \
+        --shell /usr/sbin/nologin store \
+    && mkdir -p /data && chown 10001:10001 /data
+ENV HOME=/tmp \
+    TMPDIR=/tmp \
+    XDG_CACHE_HOME=/tmp/.cache \
+    MPLCONFIGDIR=/tmp/matplotlib
+USER 10001:10001
 VOLUME /data
 EXPOSE 8001
 HEALTHCHECK --interval=10s --timeout=3s --start-period=20s --retries=3 \

@@ -23,8 +23,18 @@ COPY services ./services
 COPY prompts ./prompts
 RUN pip install -c constraints.txt -e .
 
-RUN useradd --create-home worker
-USER worker
+# The service runs as an unprivileged user with a fixed uid/gid (10005; docker-compose.yml
+# sets the same `user:`). It owns nothing in the image: the code and site-packages stay root's
+# and read-only to it. What it writes goes to /tmp (HOME and the caches point there), a tmpfs
+# in docker-compose.yml, where the root file system is mounted read-only.
+RUN groupadd --gid 10005 trainer \
+    && useradd --uid 10005 --gid 10005 --no-create-home --no-log-init --home-dir /tmp \
+        --shell /usr/sbin/nologin trainer
+ENV HOME=/tmp \
+    TMPDIR=/tmp \
+    XDG_CACHE_HOME=/tmp/.cache \
+    MPLCONFIGDIR=/tmp/matplotlib
+USER 10005:10005
 # A worker has no HTTP port, and a solo-pool worker does not answer a broker ping while it runs a
 # job: the healthcheck checks that it reaches its broker and the store.
 HEALTHCHECK --interval=30s --timeout=10s --start-period=60s --retries=3 \

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import shlex
 import shutil
 import subprocess
 import sys
@@ -12,11 +14,23 @@ import pytest
 from tests.deploy.compose_file import (
     BUILT,
     COMPOSE,
+    IMAGE_USERS,
+    PYTHON_SERVICES,
     ROOT,
+    SANDBOX_HOSTS,
     WORKERS,
+    WRITTEN_PATHS,
     compose,
+    dockerfile_env,
+    dockerfile_instructions,
+    dockerfile_user,
     env_example,
+    environment,
     interpolated_variables,
+    is_under,
+    numeric_user,
+    tmpfs_targets,
+    writable_volume_targets,
 )
 
 
@@ -115,3 +129,131 @@ def test_our_images_install_the_project_editable_with_cpu_torch(dockerfile: str)
     assert "pip install -c constraints.txt -e ." in text
     assert ("torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu" in text)
     assert text.index("download.pytorch.org") < text.index("pip install -c constraints.txt -e .")
+
+
+# --- what the containers may do (docs/deployment.md, "What the containers may do") -----------
+
+
+def test_every_container_runs_as_a_non_root_user() -> None:
+    services = compose()["services"]
+    assert set(PYTHON_SERVICES) | set(IMAGE_USERS) == set(services), (
+        "a new service: add it to PYTHON_SERVICES or IMAGE_USERS in tests/deploy/compose_file.py")
+    for name in PYTHON_SERVICES:
+        ids = numeric_user(services[name].get("user", ""))
+        assert ids, f"{name}: set `user:` to a numeric uid:gid"
+        assert 0 not in ids, f"{name} runs as root ({services[name]['user']})"
+    for name, user in IMAGE_USERS.items():
+        assert services[name].get("user") == user, f"{name}: keep the image's own user {user!r}"
+
+
+@pytest.mark.parametrize("name", sorted(set(PYTHON_SERVICES) | set(IMAGE_USERS)))
+def test_containers_hold_no_capability_and_cannot_gain_privileges(name: str) -> None:
+    service = compose()["services"][name]
+    assert service.get("cap_drop") == ["ALL"], f"{name}: cap_drop: [ALL]"
+    assert not service.get("cap_add"), f"{name} adds capabilities {service['cap_add']}"
+    options = service.get("security_opt") or []
+    assert any(option.replace("=", ":") in ("no-new-privileges:true", "no-new-privileges")
+               for option in options), f"{name}: security_opt: [no-new-privileges:true]"
+    # The sandbox gets no namespaces in a default container; the answer is not to widen it.
+    for option in options:
+        assert "unconfined" not in option, f"{name} turns off a confinement: {option}"
+    assert not service.get("privileged"), f"{name} is privileged"
+    assert not service.get("devices"), f"{name} is handed devices"
+    for setting in ("pid", "ipc", "network_mode", "userns_mode", "cgroup", "uts"):
+        assert service.get(setting) != "host", f"{name} shares the host's {setting}"
+
+
+@pytest.mark.parametrize("name", PYTHON_SERVICES)
+def test_python_services_have_a_read_only_root_and_a_tmp_tmpfs(name: str) -> None:
+    service = compose()["services"][name]
+    why = " (it starts sandbox children that run LLM-written code)" if name in SANDBOX_HOSTS else ""
+    assert service.get("read_only") is True, f"{name}: set read_only: true{why}"
+    assert "/tmp" in tmpfs_targets(service), f"{name}: mount a tmpfs on /tmp"
+
+
+def test_the_sandbox_hosts_are_among_the_read_only_services() -> None:
+    assert set(SANDBOX_HOSTS) <= set(PYTHON_SERVICES)
+    assert {"restructurer", "trainer", "simulator"} <= set(SANDBOX_HOSTS)
+
+
+@pytest.mark.parametrize("name", PYTHON_SERVICES)
+def test_what_a_service_writes_lies_on_a_tmpfs_or_a_volume(name: str) -> None:
+    service = compose()["services"][name]
+    env = environment(service)
+    writable = tmpfs_targets(service) + writable_volume_targets(service)
+    for setting in ("HOME", "TMPDIR", "XDG_CACHE_HOME"):
+        assert is_under(env.get(setting, ""), "/tmp"), f"{name}: set {setting} under /tmp"
+    for setting in WRITTEN_PATHS:
+        if setting in env:
+            assert any(is_under(env[setting], target) for target in writable), (
+                f"{name}: {setting}={env[setting]} is on the read-only root file system")
+
+
+def test_built_services_run_as_their_images_user() -> None:
+    # The uid a Dockerfile creates owns its volume's directory, which a new volume copies.
+    services = compose()["services"]
+    for name, dockerfile in BUILT.items():
+        assert numeric_user(services[name]["user"]) == numeric_user(
+            dockerfile_user(dockerfile) or ""), f"{name}: user differs from {dockerfile}'s USER"
+
+
+#: What may follow an image's final USER: settings, none of which writes to the image.
+_AFTER_USER = {"ENV", "EXPOSE", "VOLUME", "HEALTHCHECK", "CMD", "ENTRYPOINT", "LABEL",
+               "STOPSIGNAL", "ARG"}
+
+
+@pytest.mark.parametrize("dockerfile", sorted(set(BUILT.values())))
+def test_each_image_ends_as_a_fixed_non_root_user(dockerfile: str) -> None:
+    instructions = dockerfile_instructions(dockerfile)
+    keywords = [keyword for keyword, _ in instructions]
+    assert "USER" in keywords, f"{dockerfile} has no USER: its processes would run as root"
+    last = len(keywords) - 1 - keywords[::-1].index("USER")
+    assert set(keywords[last + 1:]) <= _AFTER_USER, (
+        f"{dockerfile}: only settings may follow the final USER, not {keywords[last + 1:]}")
+    ids = numeric_user(instructions[last][1])
+    assert ids, f"{dockerfile}: USER {instructions[last][1]} must be a numeric uid:gid"
+    uid, gid = ids
+    assert uid != 0 and gid != 0, f"{dockerfile} ends as root"
+    runs = " ".join(arguments for keyword, arguments in instructions[:last] if keyword == "RUN")
+    assert f"groupadd --gid {gid} " in runs, f"{dockerfile}: create the group {gid}"
+    assert f"useradd --uid {uid} --gid {gid} " in runs, f"{dockerfile}: create the user {uid}"
+
+
+def _volumes(instructions: list[tuple[str, str]]) -> list[str]:
+    paths: list[str] = []
+    for keyword, arguments in instructions:
+        if keyword == "VOLUME":
+            paths += json.loads(arguments) if arguments.startswith("[") else arguments.split()
+    return paths
+
+
+def _chowned(run: str) -> list[str]:
+    """The paths a RUN command chowns (`chown [-R] owner path...`)."""
+    tokens, paths = shlex.split(run), []
+    for at, token in enumerate(tokens):
+        if token != "chown":
+            continue
+        rest = list(tokens[at + 1:])
+        while rest and rest[0].startswith("-"):
+            rest.pop(0)
+        for path in rest[1:]:
+            if path in ("&&", "||", ";", "|"):
+                break
+            paths.append(path.rstrip(";"))
+    return paths
+
+
+@pytest.mark.parametrize("dockerfile", sorted(set(BUILT.values())))
+def test_images_give_their_user_nothing_to_write_but_volumes_and_tmp(dockerfile: str) -> None:
+    env = dockerfile_env(dockerfile)
+    for setting in ("HOME", "TMPDIR", "XDG_CACHE_HOME"):
+        assert is_under(env.get(setting, ""), "/tmp"), f"{dockerfile}: ENV {setting} under /tmp"
+    instructions = dockerfile_instructions(dockerfile)
+    volumes = _volumes(instructions)
+    for keyword, arguments in instructions:
+        if keyword == "RUN":
+            for path in _chowned(arguments):
+                assert any(is_under(path, volume) for volume in volumes), (
+                    f"{dockerfile} hands {path} to its user outside a VOLUME")
+        assert not (keyword == "RUN" and "chmod" in arguments and "777" in arguments), (
+            f"{dockerfile}: a world-writable path in the image: {arguments}")
