@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from typing import Any
@@ -52,9 +53,9 @@ def raise_value_error() -> None:
 
 
 def raise_training_error() -> None:
-    from interpretrt.policy.errors import TrainingError
+    from interpretrt.policy.errors import reportable
 
-    raise TrainingError("no demonstrations")
+    raise reportable("training.diverged", batch=7)
 
 
 def try_forbidden_actions(parent_pid: int, victim: str) -> dict[str, str]:
@@ -129,3 +130,142 @@ def fit_both_ways(code: str | None, arrays: tuple, n_batches: int = 40,
             "step_mode": outcome.step_mode, "step_note": outcome.step_note,
         }
     return out
+
+
+# --- what code with full Python in the child would try (these run only in sandbox children) ---
+
+
+def result_pipe_fd() -> int:
+    from interpretrt.policy import sandbox
+
+    assert sandbox._PROGRESS_CONN is not None
+    return sandbox._PROGRESS_CONN.fileno()
+
+
+class _Marker:
+    """A pickle whose loading would create `path`: what a child could send to a parent that
+    unpickles."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        return (os.system, (f"touch {self.path}",))
+
+
+def send_pickle(marker: str) -> None:
+    """Write a crafted pickle frame straight to the result pipe, as multiprocessing frames it."""
+    import pickle
+    import struct
+
+    payload = pickle.dumps(("result", _Marker(marker)))
+    os.write(result_pipe_fd(), struct.pack("!i", len(payload)) + payload)
+    time.sleep(5)
+
+
+def send_garbage(kind: str) -> None:
+    """Malformed wire messages: bad magic, a huge declared header, deep nesting, a bad blob."""
+    import struct
+
+    from interpretrt.policy import wire
+
+    bodies = {
+        "magic": b"XXXX" + b"\0" * 40,
+        "header": struct.pack("<4sI", wire.MAGIC, 2**31) + b"{}",
+        "nesting": wire._HEADER.pack(wire.MAGIC, 200_003) + b"[" * 100_000 + b"]" * 100_000
+        + b"   ",
+        "blob": wire._HEADER.pack(wire.MAGIC, 80) + (
+            b'{"type":"result","body":{"$blob":0},"blobs":[{"kind":"array","dtype":"object",'
+            b'"shape":[9]}]}').ljust(80),
+    }
+    data = bodies[kind]
+    os.write(result_pipe_fd(), struct.pack("!i", len(data)) + data)
+    time.sleep(5)
+
+
+def send_oversized() -> None:
+    import struct
+
+    os.write(result_pipe_fd(), struct.pack("!i", 2**30))
+    time.sleep(5)
+
+
+def raise_with_secret(secret: str) -> None:
+    raise ValueError(f"the secret is {secret}")
+
+
+def where_am_i_really() -> dict[str, Any]:
+    """Who and where the child is, once confined."""
+    outcome: dict[str, Any] = {"uid": os.getuid(), "gid": os.getgid(), "cwd": os.getcwd()}
+    for name, action in (("listdir_root", lambda: os.listdir("/")),
+                         ("read_passwd", lambda: open("/etc/passwd").read()),  # noqa: SIM115
+                         ("stat_passwd", lambda: os.stat("/etc/passwd"))):
+        try:
+            action()
+            outcome[name] = "done"
+        except OSError as exc:
+            outcome[name] = type(exc).__name__
+    outcome["fds"] = sorted(_open_fds())
+    return outcome
+
+
+def _open_fds() -> list[int]:
+    import fcntl
+
+    found = []
+    for fd in range(256):
+        try:
+            fcntl.fcntl(fd, fcntl.F_GETFD)
+            found.append(fd)
+        except OSError:
+            continue
+    return found
+
+
+def close_everything_then_open(path: str) -> dict[str, str]:
+    """Close every descriptor but the result pipe, then try to open, create and truncate."""
+    import ctypes
+
+    keep = result_pipe_fd()
+    for fd in range(1024):
+        if fd != keep:
+            with contextlib.suppress(OSError):
+                os.close(fd)
+    outcomes: dict[str, str] = {}
+    libc = ctypes.CDLL(None, use_errno=True)
+    attempts = {
+        "read_passwd": lambda: os.open("/etc/passwd", os.O_RDONLY),
+        "create": lambda: os.open(path, os.O_CREAT | os.O_WRONLY, 0o644),
+        "truncate": lambda: os.truncate(path, 0),
+        "raw_openat": lambda: _raw(libc, 257, -100, path.encode(), os.O_CREAT | os.O_WRONLY),
+        "mmap_pipe": lambda: __import__("mmap").mmap(keep, 4096),
+        "socket": lambda: __import__("socket").socket(),
+        "unix_socket": lambda: __import__("socket").socket(__import__("socket").AF_UNIX),
+        "setuid_root": lambda: os.setuid(0),
+        # Even lowering a limit, which the kernel always allows, is refused: no prlimit at all.
+        "change_limit": lambda: __import__("resource").setrlimit(
+            __import__("resource").RLIMIT_NOFILE, (1, 1)),
+    }
+    for name, action in attempts.items():
+        try:
+            action()
+            outcomes[name] = "done"
+        except (OSError, ValueError) as exc:
+            outcomes[name] = type(exc).__name__
+    return outcomes
+
+
+def _raw(libc: Any, number: int, *args: Any) -> None:
+    import ctypes
+
+    if libc.syscall(number, *args) < 0:
+        raise OSError(ctypes.get_errno(), "refused")
+
+
+def kill_myself_in(seconds: float) -> None:
+    """Stand-in for the OOM killer: SIGKILL after a moment (signals to itself stay allowed)."""
+    import signal
+    import threading
+
+    time.sleep(seconds)
+    signal.pthread_kill(threading.get_ident(), signal.SIGKILL)

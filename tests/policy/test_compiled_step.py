@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+from typing import Any
 
 import pytest
 import torch
@@ -44,7 +45,8 @@ class RacecarPolicy(nn.Module):
 
 
 def _both_ways(code: str | None, kind: str = "structured", n_batches: int = 40) -> dict:
-    return run_sandboxed(tasks.fit_both_ways, code, synthetic_arrays(n=1500), n_batches, kind)
+    return run_sandboxed(tasks.fit_both_ways, code, synthetic_arrays(n=1500), n_batches, kind,
+                         result=Any)
 
 
 @pytest.mark.parametrize("name,code,kind", [

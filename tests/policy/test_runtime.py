@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -16,7 +18,7 @@ from tests.policy.sample_code import LANE_KEEPER, UNBATCHED
 def test_batched_and_unbatched_code_give_b_by_3(code: str, mode: str,
                                                 warm_sandbox: float) -> None:
     tiles, indicators, _ = synthetic_arrays(n=6)
-    result = run_sandboxed(tasks.call_structure, code, tiles, indicators)
+    result = run_sandboxed(tasks.call_structure, code, tiles, indicators, result=Any)
     assert result["mode"] == mode
     assert result["batched"].shape == (6, 3)
     np.testing.assert_allclose(result["batched"], np.stack(result["single"]), atol=1e-6)

@@ -6,6 +6,7 @@ import os
 import resource
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -14,6 +15,7 @@ from interpretrt.policy.errors import (
     SandboxCrashed,
     SandboxError,
     SandboxMemoryExceeded,
+    SandboxProtocolError,
     SandboxTimeout,
     TrainingError,
 )
@@ -41,8 +43,8 @@ OS_GLOBALS = ("[c for c in ().__class__.__base__.__subclasses__() "
 
 
 def test_runs_a_function_in_a_limited_child(warm_sandbox: float) -> None:
-    assert run_sandboxed(tasks.add, 2, 3) == 5
-    info = run_sandboxed(tasks.where_am_i)
+    assert run_sandboxed(tasks.add, 2, 3, result=int) == 5
+    info = run_sandboxed(tasks.where_am_i, result=dict[str, int | bool])
     assert info["pid"] != os.getpid()
     assert info["in_sandbox"] is True and info["threads"] == 1
     assert not in_sandbox()
@@ -50,14 +52,14 @@ def test_runs_a_function_in_a_limited_child(warm_sandbox: float) -> None:
 
 def test_progress_reaches_the_parent(warm_sandbox: float) -> None:
     seen: list[int] = []
-    assert run_sandboxed(tasks.count_with_progress, 5, progress=seen.append) == 5
+    assert run_sandboxed(tasks.count_with_progress, 5, result=int, progress=seen.append) == 5
     assert seen == [0, 1, 2, 3, 4]
 
 
 def test_a_warm_call_is_quick(warm_sandbox: float) -> None:
-    run_sandboxed(tasks.add, 1, 1)
+    run_sandboxed(tasks.add, 1, 1, result=int)
     start = time.perf_counter()
-    run_sandboxed(tasks.add, 1, 1)
+    run_sandboxed(tasks.add, 1, 1, result=int)
     # Generous on a shared machine; a cold torch import alone takes about 2 s.
     assert time.perf_counter() - start < 1.0
 
@@ -66,39 +68,43 @@ def test_cpu_limit(warm_sandbox: float) -> None:
     # A generous wall clock, so that on a busy machine the CPU limit is what fires.
     limits = SandboxLimits(cpu_seconds=1, wall_seconds=60)
     with pytest.raises(SandboxTimeout, match="CPU time"):
-        run_sandboxed(tasks.spin_forever, limits=limits)
+        run_sandboxed(tasks.spin_forever, result=None, limits=limits)
 
 
 def test_wall_clock_limit(warm_sandbox: float) -> None:
     start = time.monotonic()
     with pytest.raises(SandboxTimeout, match="longer than 0.5 s"):
-        run_sandboxed(tasks.sleep_forever, limits=SandboxLimits(wall_seconds=0.5))
+        run_sandboxed(tasks.sleep_forever, result=None,
+                      limits=SandboxLimits(wall_seconds=0.5))
     assert time.monotonic() - start < 3
 
 
 def test_memory_limit(tight_limits: SandboxLimits) -> None:
-    assert run_sandboxed(tasks.allocate_mb, 64, limits=tight_limits) == 64 * 1024 * 1024
+    assert run_sandboxed(tasks.allocate_mb, 64, result=int,
+                         limits=tight_limits) == 64 * 1024 * 1024
     with pytest.raises(SandboxMemoryExceeded, match="256 MB"):
-        run_sandboxed(tasks.allocate_mb, 1024, limits=tight_limits)
+        run_sandboxed(tasks.allocate_mb, 1024, result=int, limits=tight_limits)
 
 
 def test_no_file_can_be_created(tight_limits: SandboxLimits, tmp_path: Path) -> None:
     target = tmp_path / "escaped.txt"
     with pytest.raises(SandboxError):
-        run_sandboxed(tasks.write_file, str(target), limits=tight_limits)
+        run_sandboxed(tasks.write_file, str(target), result=None, limits=tight_limits)
     assert not target.exists()
 
 
 def test_exit_is_a_crash(tight_limits: SandboxLimits) -> None:
     with pytest.raises(SandboxCrashed, match="exit code 3"):
-        run_sandboxed(tasks.hard_exit, 3, limits=tight_limits)
+        run_sandboxed(tasks.hard_exit, 3, result=None, limits=tight_limits)
 
 
-def test_errors_come_back_readable(warm_sandbox: float) -> None:
-    with pytest.raises(SandboxError, match="ValueError: plain failure"):
-        run_sandboxed(tasks.raise_value_error)
-    with pytest.raises(TrainingError, match="no demonstrations"):
-        run_sandboxed(tasks.raise_training_error)
+def test_errors_come_back_as_a_class_never_as_text(warm_sandbox: float) -> None:
+    with pytest.raises(SandboxError, match="failed with a ValueError") as caught:
+        run_sandboxed(tasks.raise_with_secret, "SENTINEL-4471", result=None)
+    assert "SENTINEL" not in str(caught.value)
+    # Our own errors come back by code, with the parent's sentence and typed parameters.
+    with pytest.raises(TrainingError, match="at batch 7;"):
+        run_sandboxed(tasks.raise_training_error, result=None)
 
 
 def test_limits_come_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -119,12 +125,12 @@ def _contained(code: str, limits: SandboxLimits, expect: str) -> str:
 
 
 @pytest.mark.parametrize(("name", "code", "expect"), [
-    ("import os", hostile(init="import os; os.system('true')"), "not allowed"),
-    ("import subprocess", hostile(forward="import subprocess; return tiles"), "not allowed"),
-    ("open", hostile(forward="open('/tmp/x', 'w'); return tiles"), "open"),
-    ("exit()", hostile(forward="exit(); return tiles"), "exit"),
-    ("eval", hostile(forward="return eval('tiles')"), "eval"),
-    ("getattr game", hostile(forward="return getattr(tiles, 'numpy')()"), "getattr"),
+    ("import os", hostile(init="import os; os.system('true')"), "ImportError"),
+    ("import subprocess", hostile(forward="import subprocess; return tiles"), "ImportError"),
+    ("open", hostile(forward="open('/tmp/x', 'w'); return tiles"), "NameError"),
+    ("exit()", hostile(forward="exit(); return tiles"), "NameError"),
+    ("eval", hostile(forward="return eval('tiles')"), "NameError"),
+    ("getattr game", hostile(forward="return getattr(tiles, 'numpy')()"), "NameError"),
     ("recursion", hostile(forward="return self.forward(tiles, indicators)"), "recursed"),
     ("huge tensor", hostile(init="self.big = torch.zeros(2 ** 36)"), "memory"),
     ("memory bomb", hostile(init="self.x = [torch.ones(2 ** 20) for _ in range(100000)]"),
@@ -173,7 +179,7 @@ def test_the_host_is_unharmed(tight_limits: SandboxLimits, tmp_path: Path) -> No
         dry_run(code, limits=tight_limits, validate=False)
     after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     assert after - before < 200 * 1024  # KiB: the bombs went off in the children
-    assert run_sandboxed(tasks.add, 1, 2) == 3
+    assert run_sandboxed(tasks.add, 1, 2, result=int) == 3
     assert list(tmp_path.iterdir()) == []
 
 
@@ -183,8 +189,78 @@ def test_syscall_filter_refuses_actions_on_the_machine(tight_limits: SandboxLimi
     victim.write_text("precious")
     victim.chmod(0o600)
     outcomes = run_sandboxed(tasks.try_forbidden_actions, os.getpid(), str(victim),
-                             limits=tight_limits)
+                             result=dict[str, str], limits=tight_limits)
     assert outcomes["thread"] == "done"
     for name in ("kill_parent", "fork", "unlink", "rename", "chmod", "socket"):
         assert outcomes[name] == "PermissionError", (name, outcomes)
     assert victim.read_text() == "precious" and victim.stat().st_mode & 0o777 == 0o600
+
+
+# --- the operating system is the boundary: what code with full Python in the child meets ------
+
+
+def test_a_pickle_from_the_child_is_never_loaded(tight_limits: SandboxLimits,
+                                                 tmp_path: Path) -> None:
+    marker = tmp_path / "unpickled"
+    with pytest.raises(SandboxProtocolError, match="not a valid answer"):
+        run_sandboxed(tasks.send_pickle, str(marker), result=Any, limits=tight_limits)
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("kind", ["magic", "header", "nesting", "blob"])
+def test_malformed_messages_stop_the_child(kind: str, tight_limits: SandboxLimits) -> None:
+    start = time.monotonic()
+    with pytest.raises(SandboxProtocolError):
+        run_sandboxed(tasks.send_garbage, kind, result=Any, limits=tight_limits)
+    assert time.monotonic() - start < 4  # stopped at once, not left to sleep out its 5 s
+
+
+def test_an_oversized_message_is_refused_before_it_is_read(tight_limits: SandboxLimits) -> None:
+    with pytest.raises(SandboxProtocolError, match="longer than 64 MB"):
+        run_sandboxed(tasks.send_oversized, result=Any, limits=tight_limits)
+
+
+def test_a_result_that_does_not_fit_its_schema_is_refused(warm_sandbox: float) -> None:
+    with pytest.raises(SandboxProtocolError, match="schema"):
+        run_sandboxed(tasks.add, 2, 3, result=str)
+    with pytest.raises(SandboxProtocolError, match="schema"):
+        run_sandboxed(tasks.where_am_i, result=dict[str, str])
+
+
+def test_the_child_is_nobody_in_an_empty_root(warm_sandbox: float) -> None:
+    if os.geteuid() != 0:
+        pytest.skip("dropping to another user needs root (a user namespace is used otherwise)")
+    info = run_sandboxed(tasks.where_am_i_really, result=dict[str, Any])
+    assert (info["uid"], info["gid"]) == (65534, 65534)
+    assert info["cwd"] == "/"
+    for name in ("listdir_root", "read_passwd", "stat_passwd"):
+        assert info[name] == "PermissionError", (name, info)
+    # stdin/stdout/stderr on /dev/null and the result pipe: nothing else is held.
+    assert len(info["fds"]) == 4, info
+
+
+def test_closing_every_descriptor_reopens_nothing(tight_limits: SandboxLimits,
+                                                  tmp_path: Path) -> None:
+    target = tmp_path / "created"
+    outcomes = run_sandboxed(tasks.close_everything_then_open, str(target),
+                             result=dict[str, str], limits=tight_limits)
+    # CPython reports setrlimit's EPERM as a ValueError ("not allowed to raise maximum limit").
+    assert outcomes.pop("change_limit") == "ValueError", outcomes
+    for name, outcome in outcomes.items():
+        assert outcome == "PermissionError", (name, outcomes)
+    assert not target.exists()
+
+
+def test_a_kill_from_outside_is_a_crash_not_a_timeout(tight_limits: SandboxLimits) -> None:
+    # What the OOM killer or a container's memory limit does: it may be retried, and it does
+    # not blame the participant's code for a CPU limit it never reached.
+    with pytest.raises(SandboxCrashed, match="SIGKILL"):
+        run_sandboxed(tasks.kill_myself_in, 0.2, result=None, limits=tight_limits)
+
+
+def test_required_isolation_refuses_to_run_without_it(warm_sandbox: float) -> None:
+    limits = SandboxLimits(isolation=False, require_isolation=True)
+    assert run_sandboxed(tasks.add, 1, 1, result=int, limits=limits) == 2  # nothing to miss
+    if os.geteuid() == 0:
+        assert run_sandboxed(tasks.add, 1, 1, result=int,
+                             limits=SandboxLimits(require_isolation=True)) == 2

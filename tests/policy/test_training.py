@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -76,7 +78,8 @@ def test_options_beyond_the_paper_run(warm_sandbox: float) -> None:
 def test_trained_artifact_acts_in_a_sandbox(warm_sandbox: float) -> None:
     tiles, indicators, _ = synthetic_arrays(n=5)
     result = train("structured", synthetic_arrays(), SMALL, code=LANE_KEEPER)
-    actions = run_sandboxed(tasks.act_with_artifact, result.artifact, tiles, indicators)
+    actions = run_sandboxed(tasks.act_with_artifact, result.artifact, tiles, indicators,
+                            result=Any)
     assert actions.shape == (5, 3) and actions.dtype == np.float32
     assert np.all(actions[:, 1:] >= 0) and np.all(np.abs(actions[:, 0]) <= 1)
 

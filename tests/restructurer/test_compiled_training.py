@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import pytest
 
 from interpretrt.policy.sandbox import run_sandboxed
@@ -20,7 +22,7 @@ INSTRUCTION_SETS = {
 @pytest.mark.parametrize("label", list(INSTRUCTION_SETS))
 def test_offline_structures_compile_and_train_like_autograd(label: str) -> None:
     code = OfflineRestructurer().restructure(INSTRUCTION_SETS[label]).code
-    runs = run_sandboxed(tasks.fit_both_ways, code, synthetic_arrays(n=1200), 25)
+    runs = run_sandboxed(tasks.fit_both_ways, code, synthetic_arrays(n=1200), 25, result=Any)
     compiled, eager = runs["compiled"], runs["eager"]
     assert compiled["step_mode"] == "compiled", compiled["step_note"]
     assert compiled["curve"] == eager["curve"]

@@ -43,7 +43,7 @@ def probed() -> dict[str, list[float]]:
     from interpretrt.policy.sandbox import run_sandboxed
 
     code = OfflineRestructurer(use_embedding=False).restructure(DEFAULT).code
-    return run_sandboxed(_actions, code)
+    return run_sandboxed(_actions, code, result=Any)
 
 
 def test_turned_away_it_steers_hard_towards_the_road_and_slows(probed: dict) -> None:
@@ -92,7 +92,7 @@ def test_untrained_fixed_structure_laps_a_real_track(track_seed: int, start: dic
     from interpretrt.policy.sandbox import SandboxLimits, run_sandboxed
 
     code = OfflineRestructurer(use_embedding=False).restructure([]).code
-    metrics = run_sandboxed(_lap, code, track_seed, start,
+    metrics = run_sandboxed(_lap, code, track_seed, start, result=Any,
                             limits=SandboxLimits(wall_seconds=120))
     assert metrics["completed"], metrics
     assert metrics["eas"] > 45.0, metrics

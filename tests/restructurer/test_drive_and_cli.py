@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -28,7 +29,8 @@ def test_untrained_fixed_structure_drives_forward() -> None:
     from interpretrt.policy.sandbox import SandboxLimits, run_sandboxed
 
     code = OfflineRestructurer(use_embedding=False).restructure([]).code
-    metrics = run_sandboxed(_short_rollout, code, limits=SandboxLimits(wall_seconds=120))
+    metrics = run_sandboxed(_short_rollout, code, result=Any,
+                            limits=SandboxLimits(wall_seconds=120))
     assert metrics["progress"] > 60, metrics  # 150 steps = 6 s of driving
     assert metrics["off_track_s"] == 0.0, metrics
 

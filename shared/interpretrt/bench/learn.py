@@ -173,7 +173,7 @@ def _train_and_drive(kind: str, demos: Sequence[Any], config: LearnConfig, code:
 
 
 def _untrained_nominal(kind: str, code: str | None, config_dict: dict[str, Any],
-                      run: Any) -> Any:
+                      run: Any) -> dict[str, Any]:
     """Sandbox body: roll out the model as built, before any training (size 0)."""
     from interpretrt.carracing.suite import run_lockstep
     from interpretrt.policy.runtime import as_batch_policy
@@ -181,16 +181,22 @@ def _untrained_nominal(kind: str, code: str | None, config_dict: dict[str, Any],
 
     model, _, _ = build_model(kind, BCConfig.from_dict(config_dict), code)
     (result,) = run_lockstep(as_batch_policy(model), [run], batch=1)
-    return result
+    return {"eas": result.eas, "progress": result.progress, "tiles_covered": result.tiles,
+            "n_tiles": result.n_tiles, "time_s": result.time_s,
+            "off_track_s": result.off_track_s, "completed": result.completed,
+            "steps": result.steps, "ended_early": False}
 
 
 def _drive_untrained(kind: str, config: LearnConfig, code: str | None,
                      nominal: Any) -> dict[str, Any]:
     """Size 0: the structure as restructured (its initial values), the MLP as initialised."""
+    from interpretrt.carracing.suite import RunResult
+    from interpretrt.policy.drives import EpisodeMetrics
     from interpretrt.policy.sandbox import run_sandboxed
 
-    run = run_sandboxed(_untrained_nominal, kind, code, config.bc_config().to_dict(), nominal)
-    return {"result": None, "nominal": run}
+    metrics = run_sandboxed(_untrained_nominal, kind, code, config.bc_config().to_dict(),
+                            nominal, result=EpisodeMetrics)
+    return {"result": None, "nominal": RunResult.from_metrics(nominal, metrics.model_dump())}
 
 
 def learning_curve(demos: Sequence[Any], config: LearnConfig, code: str,

@@ -163,13 +163,13 @@ def run_train_bench(naive_batches: int = NAIVE_BATCHES, samples: int = N_SAMPLES
 
     warm_up()
     start = time.perf_counter()
-    run_sandboxed(_noop)
+    run_sandboxed(_noop, result=None)
     sandbox_call_s = time.perf_counter() - start
     code, source = bench_structure()
     arrays = bench_arrays(samples)
     limits = SandboxLimits(cpu_seconds=600, wall_seconds=1200)
     figures = run_sandboxed(_time_in_child, code, arrays, naive_batches, max(1, repeats),
-                            limits=limits)
+                            result=dict[str, float | str | None | list[float]], limits=limits)
     n_batches = BCConfig().n_batches
     naive_s = figures["naive_measured_s"] * n_batches / naive_batches
     ends = {}

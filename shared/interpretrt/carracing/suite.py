@@ -265,13 +265,6 @@ def _gather(
     return [r for r in results if r is not None]
 
 
-def _lockstep_from_artifact(artifact: bytes, runs: list[RunSpec], batch: int) -> list[RunResult]:
-    """Sandboxed worker body: load the artefact's policy inside the child and run the chunk."""
-    from interpretrt.policy.runtime import load_batch_policy
-
-    return run_lockstep(load_batch_policy(artifact), runs, batch=batch)
-
-
 def evaluate_artifact(
     artifact: bytes,
     runs: Sequence[RunSpec],
@@ -284,23 +277,35 @@ def evaluate_artifact(
     """Like `evaluate`, for a policy artefact whose code must run only in a sandbox.
 
     Each chunk runs in its own `interpretrt.policy.sandbox.run_sandboxed` child, where the
-    artefact is loaded; `processes` chunks run at once.
+    artefact is loaded; `processes` chunks run at once. The children send back one checked
+    `EpisodeMetrics` per run; the results are built here from the specs this process holds.
     """
     from concurrent.futures import ThreadPoolExecutor
 
-    from interpretrt.policy.sandbox import run_sandboxed
+    from interpretrt.policy.drives import check_artifact
 
+    check_artifact(artifact)
     runs = list(runs)
     pieces = _chunks(len(runs), max(1, processes) * chunks_per_process)
     # Threads only wait on the sandboxed children; the work is in the children.
     with ThreadPoolExecutor(max_workers=max(1, processes)) as pool:
-        futures = {
-            pool.submit(run_sandboxed, _lockstep_from_artifact, artifact,
-                        [runs[i] for i in piece], batch,
-                        limits=_chunk_limits([runs[i] for i in piece])): piece
-            for piece in pieces
-        }
+        futures = {pool.submit(_sandboxed_chunk, artifact, [runs[i] for i in piece], batch): piece
+                   for piece in pieces}
         return _gather(futures, len(runs), progress)
+
+
+def _sandboxed_chunk(artifact: bytes, runs: list[RunSpec], batch: int) -> list[RunResult]:
+    from interpretrt.policy.drives import EpisodeMetrics, drive_runs
+    from interpretrt.policy.sandbox import run_sandboxed
+
+    metrics = run_sandboxed(drive_runs, artifact, runs, batch, result=list[EpisodeMetrics],
+                            limits=_chunk_limits(runs))
+    if len(metrics) != len(runs):
+        from interpretrt.policy.errors import SandboxProtocolError
+
+        raise SandboxProtocolError("An evaluation chunk sent back the wrong number of runs.")
+    return [RunResult.from_metrics(spec, m.model_dump()) for spec, m in zip(runs, metrics,
+                                                                             strict=True)]
 
 
 def _chunk_limits(runs: Sequence[RunSpec]) -> Any:

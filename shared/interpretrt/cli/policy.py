@@ -122,17 +122,6 @@ def _structure_from(structure_file: Path | None, instructions: list[str] | None,
     return restructure(list(instructions or []), variant=variant).structure
 
 
-def nominal_eas(artifact: bytes, track_seed: int) -> dict[str, Any]:
-    """Inside a sandbox child: one nominal rollout of the artefact; its episode metrics."""
-    from interpretrt.carracing.rollout import rollout
-    from interpretrt.carracing.start import NOMINAL_START
-    from interpretrt.policy.runtime import load_batch_policy
-
-    trajectory = rollout(load_batch_policy(artifact), track_seed, NOMINAL_START)
-    return {key: value for key, value in trajectory.metrics.items()
-            if isinstance(value, int | float | bool)}
-
-
 def train_command(
     structure: Annotated[Path | None, typer.Option(help="A .py file or LLM reply.")] = None,
     instructions: Annotated[list[str] | None, typer.Option(
@@ -153,9 +142,11 @@ def train_command(
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from interpretrt.carracing.start import NOMINAL_START
     from interpretrt.policy.artifact import load_artifact
+    from interpretrt.policy.drives import drive_in_sandbox
     from interpretrt.policy.errors import CodeRejected, PolicyError
-    from interpretrt.policy.sandbox import SandboxLimits, run_sandboxed
+    from interpretrt.policy.sandbox import SandboxLimits
     from interpretrt.policy.summary import summarize_artifact
     from interpretrt.policy.training import BCConfig, train
 
@@ -201,8 +192,9 @@ def train_command(
         console.print(f"[yellow]note:[/yellow] {note}")
     if rollout:
         with console.status("Rolling out on the nominal start (in the sandbox)..."):
-            metrics = run_sandboxed(nominal_eas, result.artifact, track_seed,
-                                    limits=SandboxLimits(cpu_seconds=120, wall_seconds=300))
+            metrics = drive_in_sandbox(
+                result.artifact, track_seed, NOMINAL_START,
+                limits=SandboxLimits(cpu_seconds=120, wall_seconds=300)).metrics
         console.print(f"Nominal rollout: EAS {metrics.get('eas', float('nan')):.1f}, progress "
                       f"{metrics.get('progress', 0):.0f}/1000, off track "
                       f"{metrics.get('off_track_s', 0):.1f} s")

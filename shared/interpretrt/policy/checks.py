@@ -1,8 +1,10 @@
 """`check_structure`: is this structure safe to run, well-formed, trainable and sane?
 
 1. Validation (`validation.validate_code`): refused code never runs.
-2. A dry run in a sandbox child: the output is (B, 3) and finite, gradients reach every parameter
-   (those that get none are named), the parameters and their initial values are listed.
+2. A dry run in a sandbox child, which sends back numbers only (`_DryRun`): the output on a batch
+   of ordinary states, the probes' actions, which parameters get a gradient, the initial values.
+   The checks are made here, in the parent, on those numbers (the output is (B, 3), finite and
+   of a sane size), so structure code cannot fake them by patching torch in the child.
 3. Probes on synthetic driving states (`interpretrt.carracing.observation.synthetic_observation`):
    standing still on a straight, at the left and right edges of the road, on the grass, entering a
    hairpin at speed, crawling through a hairpin. A structure that would never move off the line,
@@ -18,13 +20,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, Literal
 
-from interpretrt.policy.errors import CodeRejected, SandboxError
+import numpy as np
+from pydantic import BaseModel, ConfigDict
+from safetensors.torch import load as load_tensors
+
+from interpretrt.policy import wire
+from interpretrt.policy.errors import CodeRejected, SandboxError, StructureFailed
 from interpretrt.policy.sandbox import SandboxLimits, run_sandboxed
 from interpretrt.policy.validation import FEATURES_CLASS, POLICY_CLASS, validate_code
 
 DRY_RUN_BATCH = 64
+# Larger outputs mean something blows up: actions lie in [-1, 1], features are normalised.
+MAX_OUTPUT = 1e6
 GAS_TO_MOVE = 0.05
 STEER_MARGIN = 0.01
 
@@ -98,24 +107,85 @@ def dry_run(code: str, kind: str = "structured", limits: SandboxLimits | None = 
     """The sandboxed part of the check. `validate=False` is for the sandbox's containment tests,
     which must prove the limits hold for code the validator would refuse."""
     try:
-        raw = run_sandboxed(_dry_run_job, code, kind, validate,
+        raw = run_sandboxed(_dry_run_job, code, kind, validate, result=_DryRun,
                             limits=limits or default_check_limits())
+    except StructureFailed as exc:
+        return StructureReport(ok=False, error=_quote_line(str(exc), exc.line, code),
+                               stage="dry_run")
     except SandboxError as exc:
         return StructureReport(ok=False, error=str(exc), stage="dry_run")
-    except CodeRejected as exc:
-        return StructureReport(ok=False, error=str(exc), stage="validation")
+    return _report(raw, kind)
+
+
+def _quote_line(message: str, line: int | None, code: str) -> str:
+    """The message with the structure's own line quoted (the parent's copy of the code)."""
+    lines = code.splitlines()
+    if line is None or not 1 <= line <= len(lines) or not lines[line - 1].strip():
+        return message
+    return f"{message} The line reads: `{lines[line - 1].strip()[:120]}`"
+
+
+class _DryRun(BaseModel):
+    """What the dry-run child sends back: numbers and the structure's own names."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, arbitrary_types_allowed=True)
+
+    call_mode: Literal["batched", "vmap", "loop"]
+    parameters: bytes
+    """The initial parameters, as safetensors bytes."""
+    params_without_grad: list[wire.Name]
+    output: wire.array("float32", (DRY_RUN_BATCH, None))  # type: ignore[valid-type]
+    probe_actions: wire.array("float32", (len(PROBE_STATES), 3)) | None  # type: ignore[valid-type]
+
+
+def _report(raw: _DryRun, kind: str) -> StructureReport:
+    try:
+        tensors = load_tensors(raw.parameters)
+    except Exception:  # noqa: BLE001 - any malformed file is the same refusal
+        return StructureReport(ok=False, stage="dry_run", error="The dry run sent back "
+                               "parameters that are not a valid safetensors file.")
+    parameters = {name.removeprefix("core."): tensor.tolist() for name, tensor in tensors.items()}
     report = StructureReport(
-        ok=raw["error"] is None, error=raw["error"], stage="dry_run" if raw["error"] else "done",
-        parameters=raw["parameters"], params_without_grad=raw["params_without_grad"],
-        call_mode=raw["call_mode"], output_shape=raw["output_shape"],
-        probes=[ProbeResult(**probe) for probe in raw["probes"]],
+        ok=True, parameters=parameters, call_mode=raw.call_mode,
+        params_without_grad=[n for n in raw.params_without_grad if n in parameters],
+        output_shape=list(raw.output.shape),
     )
-    report.warnings = _warnings(report, raw)
+    report.error = _output_error(raw.output, kind)
+    if report.error is not None:
+        report.ok, report.stage = False, "dry_run"
+        return report
+    if raw.probe_actions is not None:
+        report.probes = [ProbeResult(**probe) for probe in _probes(raw.probe_actions)]
+    report.warnings = _warnings(report, kind, raw.probe_actions is None)
     return report
 
 
-def _warnings(report: StructureReport, raw: dict[str, Any]) -> list[str]:
-    warnings = list(raw["notes"])
+def _output_error(output: np.ndarray, kind: str) -> str | None:
+    """Checked here, on the numbers the child sent: shape, finite, a sane magnitude."""
+    if kind != "feature_mlp" and output.shape[1] != 3:
+        return (f"The structure's output has {output.shape[1]} columns; it must give 3 actions "
+                "(steer, gas, brake) for each state.")
+    if output.shape[1] == 0:
+        return "The feature layer's output has no columns; it must give at least one feature."
+    if not np.isfinite(output).all():
+        return ("The structure's output contains NaN or infinite values on ordinary driving "
+                "states; look for a division by zero or a log of zero.")
+    largest = float(np.abs(output).max())
+    if largest > MAX_OUTPUT:
+        return (f"The structure's output reaches {largest:.3g} on ordinary driving states; "
+                f"values beyond {MAX_OUTPUT:.0e} mean something blows up (actions lie in "
+                "[-1, 1]).")
+    return None
+
+
+def _warnings(report: StructureReport, kind: str, probes_skipped: bool) -> list[str]:
+    warnings = []
+    if report.call_mode == "loop":
+        warnings.append("The structure only works on one sample at a time and cannot be "
+                        "vectorised; training it will be slow.")
+    if probes_skipped and kind != "feature_mlp":
+        warnings.append("The driving probes were skipped: the synthetic observations are not "
+                        "available in this installation.")
     if report.params_without_grad:
         names = ", ".join(f"`{name}`" for name in report.params_without_grad)
         warnings.append(
@@ -134,6 +204,7 @@ def _warnings(report: StructureReport, raw: dict[str, Any]) -> list[str]:
 
 def _dry_run_job(code: str, kind: str, validate: bool) -> dict[str, Any]:
     import torch
+    from safetensors.torch import save as save_tensors
 
     from interpretrt.policy.runtime import (
         PolicyModel,
@@ -142,59 +213,53 @@ def _dry_run_job(code: str, kind: str, validate: bool) -> dict[str, Any]:
         load_structure,
         probe_inputs,
     )
-    from interpretrt.policy.training import named_params
 
-    raw: dict[str, Any] = {"error": None, "parameters": {}, "params_without_grad": [],
-                           "call_mode": "", "output_shape": [], "probes": [], "notes": []}
     class_name = FEATURES_CLASS if kind == "feature_mlp" else POLICY_CLASS
     core = load_structure(code, class_name, validate=validate)
     mode = detect_call_mode(core, width=None if kind == "feature_mlp" else 3)
-    raw["call_mode"] = mode
-    raw["parameters"] = named_params(core)
-    if mode == "loop":
-        raw["notes"].append("The structure only works on one sample at a time and cannot be "
-                            "vectorised; training it will be slow.")
+    parameters = {name: p.detach().contiguous().clone() for name, p in core.named_parameters()}
     tiles, indicators = probe_inputs(batch=DRY_RUN_BATCH, seed=1)
     out = call_module(core, mode, tiles, indicators)
-    raw["output_shape"] = list(out.shape)
-    if not torch.isfinite(out).all():
-        raw["error"] = ("The structure's output contains NaN or infinite values on ordinary "
-                        "driving states; look for a division by zero or a log of zero.")
-        return raw
+    trainable = {name: p for name, p in core.named_parameters() if p.requires_grad}
+    without_grad = list(trainable)
     target = torch.randn(out.shape, generator=torch.Generator().manual_seed(2))
     loss = torch.nn.functional.mse_loss(out, target)
-    params = dict(core.named_parameters())
-    trainable = {name: p for name, p in params.items() if p.requires_grad}
     if loss.requires_grad and trainable:
         grads = torch.autograd.grad(loss, list(trainable.values()), allow_unused=True)
-        raw["params_without_grad"] = [
-            name for (name, _), grad in zip(trainable.items(), grads, strict=True)
-            if grad is None or not bool(torch.any(grad != 0))
-        ]
-    else:
-        raw["params_without_grad"] = list(trainable)
-    if kind != "feature_mlp":
-        raw["probes"] = _probes(PolicyModel(core, mode=mode), raw["notes"])
-    return raw
+        without_grad = [name for (name, _), grad in zip(trainable.items(), grads, strict=True)
+                        if grad is None or not bool(torch.any(grad != 0))]
+    return {
+        "call_mode": mode, "parameters": save_tensors(parameters),
+        "params_without_grad": without_grad,
+        "output": out.detach().to(torch.float32).contiguous().numpy(),
+        "probe_actions": _probe_actions(PolicyModel(core, mode=mode)) if kind != "feature_mlp"
+        else None,
+    }
 
 
-def _probes(model: Any, notes: list[str]) -> list[dict[str, Any]]:
-    import numpy as np
-
-    from interpretrt.policy.runtime import as_batch_policy
+def _probe_actions(model: Any) -> np.ndarray | None:
+    """The raw (unclipped) actions on the probe states; None without the observation code."""
+    import torch
 
     try:
         from interpretrt.carracing.observation import synthetic_observation
     except ImportError:
-        notes.append("The driving probes were skipped: the synthetic observations are not "
-                     "available in this installation.")
-        return []
+        return None
     states = [synthetic_observation(**kwargs) for _, _, kwargs in PROBE_STATES]
-    tiles = np.stack([tiles for tiles, _ in states])
-    indicators = np.stack([ind for _, ind in states])
-    actions = as_batch_policy(model)(tiles, indicators)
+    tiles = torch.as_tensor(np.stack([tiles for tiles, _ in states]), dtype=torch.float32)
+    indicators = torch.as_tensor(np.stack([ind for _, ind in states]), dtype=torch.float32)
+    with torch.no_grad():
+        return model(tiles, indicators).to(torch.float32).contiguous().numpy()
+
+
+# --- the parent's judgement of the probes ------------------------------------------------------
+
+
+def _probes(actions: np.ndarray) -> list[dict[str, Any]]:
+    # Clipped as the runtime clips; a NaN stays NaN and is judged wrong.
+    clipped = np.where(np.isfinite(actions), np.clip(actions, [-1, 0, 0], [1, 1, 1]), actions)
     probes = {}
-    for (name, description, _), action in zip(PROBE_STATES, actions, strict=True):
+    for (name, description, _), action in zip(PROBE_STATES, clipped, strict=True):
         steer, gas, brake = (float(value) for value in action)
         probes[name] = {"name": name, "description": description, "steer": steer, "gas": gas,
                         "brake": brake, "warning": None}

@@ -26,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import math
 import operator
+import re
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -47,6 +48,22 @@ _READS_VALUES = frozenset({aten._local_scalar_dense.default, aten.is_nonzero.def
 _BUILTIN = type(torch.mul)
 
 Example = tuple[Sequence[torch.Tensor], torch.Tensor]
+
+
+# Every note `StepNotCompiled` carries, as a pattern: the parent of a sandbox child accepts a
+# step note only if it is one of these (op and class names are identifiers, never free text).
+_OP = r"\([A-Za-z0-9_:.]{1,80}\)"
+STEP_NOTE = re.compile(
+    r"it reads tensor values in Python \(an `if` on a tensor, `\.item\(\)`\)"
+    r"|it reads tensor values in Python \(`\.tolist\(\)`\)"
+    rf"|its output shapes depend on the data {_OP}|it draws random numbers {_OP}"
+    r"|the (eager|compiled) step failed \([A-Za-z_][A-Za-z0-9_ ]{0,63}\)"
+    r"|some parameters to train are not the model's own"
+    r"|a gradient or the loss was not made by a recorded call"
+    r"|the compiled loss differs from eager autograd's"
+    r"|a parameter eager autograd leaves without gradient gets one from the compiled step"
+    r"|a compiled gradient differs from eager autograd's"
+)
 
 
 class StepNotCompiled(Exception):
@@ -273,8 +290,10 @@ def _eager(wrapper: nn.Module, params: Sequence[nn.Parameter], example: Example,
 
 
 def _brief(error: BaseException) -> str:
-    text = str(error).strip().splitlines()[0] if str(error).strip() else ""
-    return f"{type(error).__name__}: {text[:160]}" if text else type(error).__name__
+    # The class only: an error's text can hold anything structure code put there, and a step
+    # note travels from the sandbox child to people (see STEP_NOTE).
+    name = type(error).__name__
+    return name if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,63}", name) else "an error"
 
 
 # -- simplification -----------------------------------------------------------------------

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from interpretrt.policy.errors import SandboxError, StructureFailed
+from interpretrt.policy.errors import SandboxError, reportable
 from interpretrt.policy.sandbox import STRUCTURE_FILENAME, in_sandbox
 from interpretrt.policy.validation import (
     ALLOWED_MODULES,
@@ -84,7 +84,7 @@ def exec_structure(code: str, class_name: str = POLICY_CLASS, validate: bool = T
     exec(compile(code, STRUCTURE_FILENAME, "exec"), namespace)  # noqa: S102 - sandboxed
     found = namespace.get(class_name)
     if not (isinstance(found, type) and issubclass(found, nn.Module)):
-        raise StructureFailed(f"The code did not define a class `{class_name}(nn.Module)`.")
+        raise reportable("structure.no_class", class_name=class_name)
     return found
 
 
@@ -119,29 +119,25 @@ def detect_call_mode(module: nn.Module, width: int | None = N_ACTIONS) -> str:
     """
     tiles, indicators = probe_inputs()
     batch = tiles.shape[0]
-    errors: list[str] = []
     first_error: Exception | None = None
-    shapes_seen = False
+    first_shape: tuple[int, ...] | None = None
     for mode in CALL_MODES:
         try:
             out = call_module(module, mode, tiles, indicators)
         except (MemoryError, RecursionError):
             raise  # no other way of calling will do better
-        except Exception as exc:  # noqa: BLE001 - each mode may fail; we report them all
+        except Exception as exc:  # noqa: BLE001 - each mode may fail; the first error is kept
             first_error = first_error or exc
-            errors.append(f"{mode}: {type(exc).__name__}: {exc}")
             continue
         if _output_ok(out, batch, width):
             return mode
-        shapes_seen = True
-        errors.append(f"{mode}: output shape {tuple(getattr(out, 'shape', ()))}")
-    if not shapes_seen and first_error is not None:
+        if first_shape is None:
+            first_shape = tuple(int(n) for n in getattr(out, "shape", ()))
+    if first_shape is None and first_error is not None:
         raise first_error  # the batched call's own error, with its line in the structure
     want, one = (f"(B, {width})", f"({width},)") if width else ("(B, F)", "(F,)")
-    raise StructureFailed(
-        f"The structure's forward does not return {want} for a batch (B, 8, 7), (B, 7), nor "
-        f"{one} for one sample; tried " + "; ".join(errors)[:600]
-    )
+    shape = "(" + ", ".join(str(n) for n in (first_shape or ())[:6]) + ")"
+    raise reportable("structure.bad_output", want=want, one=one, shape=shape)
 
 
 def call_module(
@@ -157,8 +153,7 @@ def call_module(
     else:
         raise ValueError(f"call mode must be one of {CALL_MODES}, not {mode!r}")
     if not isinstance(out, torch.Tensor):
-        raise StructureFailed(f"The structure's forward returned {type(out).__name__}, "
-                              "not a tensor.")
+        raise reportable("structure.not_tensor", type_name=_type_name(out))
     return out.float() if out.dtype != torch.float32 else out
 
 
@@ -172,6 +167,11 @@ class PolicyModel(nn.Module):
 
     def forward(self, tiles: torch.Tensor, indicators: torch.Tensor) -> torch.Tensor:
         return call_module(self.core, self.mode, tiles, indicators)
+
+
+def _type_name(value: Any) -> str:
+    name = type(value).__name__
+    return name if isinstance(name, str) and name.isidentifier() and len(name) < 64 else "value"
 
 
 def clip_actions(actions: np.ndarray) -> np.ndarray:

@@ -1,22 +1,28 @@
-"""Run work that touches untrusted structure code in a limited child process.
+"""Run work that touches untrusted structure code in a child process that holds no privilege.
 
-`run_sandboxed(fn, *args, limits=..., progress=...)` runs a picklable top-level function in a
-fresh child started from a warm fork server (torch, numpy and the environment already imported,
+`run_sandboxed(fn, *args, result=SCHEMA, limits=..., progress=...)` runs a top-level function in
+a fresh child started from a warm fork server (torch, numpy and the environment already imported,
 torch's lazy paths already taken), so a call costs tens of milliseconds rather than a torch
-import. The child, before it calls `fn`:
+import. Whole jobs move into the child (a training loop, a rollout), never one call per step.
 
-* points stdin/stdout/stderr at /dev/null (a child's chatter must never reach a captured file);
-* caps CPU time (RLIMIT_CPU), address space (RLIMIT_AS, measured *above* its baseline after the
-  torch import, since torch alone maps gigabytes it never touches), file size (RLIMIT_FSIZE=0:
-  nothing can be written), core dumps (RLIMIT_CORE=0), and open files (RLIMIT_NOFILE at the fds it
-  already holds: nothing new can be opened, so no file is even created);
-* runs torch on one thread;
-* installs a seccomp filter (`seccomp`): no signals to other processes, no new processes or
-  programs, no deleting, renaming or creating files, no sockets, no raising its own limits.
+Before it calls `fn`, the child, in this order:
 
-The parent enforces the wall clock and kills the child. Progress messages (training batches)
-come back through the result pipe and run the caller's callback in the parent. Whole jobs move
-into the child (a training loop, a rollout), never one call per step.
+* points stdin/stdout/stderr at /dev/null;
+* closes every other descriptor, enters new mount/network/IPC/UTS namespaces with an empty,
+  read-only root, and drops to an unprivileged user (`isolation`; each where it has the rights);
+* caps CPU time, address space (above its baseline after the torch import, since torch alone maps
+  gigabytes it never touches), file size (0), core dumps (0) and descriptors; runs torch on one
+  thread;
+* installs the default-deny system-call filter (`seccomp`): no file, socket, process, signal to
+  others, or change of user, limits or root, whatever the code does inside Python.
+
+The child answers in the wire format (`wire`): one `result`, or one `error` made of a kind, a
+built-in exception's name, a line number and, for our own errors, a code with typed parameters;
+and `progress` messages (numbers) while it works. The parent reads raw bytes (never `recv()`,
+which would unpickle), decodes them with bounds on every size, checks the result against the
+caller's `result` schema, writes every sentence a person reads from its own templates, and kills
+the child at the wall-clock limit or at the first malformed message. docs/policy.md says what
+each layer stops.
 
 This module does not load structure code itself: `runtime.load_structure` does, and refuses to
 unless it runs inside a sandbox child.
@@ -24,6 +30,7 @@ unless it runs inside a sandbox child.
 
 from __future__ import annotations
 
+import builtins
 import contextlib
 import multiprocessing
 import os
@@ -37,14 +44,16 @@ from typing import Any
 
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from interpretrt.policy import seccomp
+from interpretrt.policy import isolation, seccomp, wire
 from interpretrt.policy.errors import (
     PolicyError,
     SandboxCrashed,
     SandboxError,
     SandboxMemoryExceeded,
+    SandboxProtocolError,
     SandboxTimeout,
     StructureFailed,
+    from_child,
 )
 
 STRUCTURE_FILENAME = "<structure>"
@@ -52,8 +61,16 @@ STRUCTURE_FILENAME = "<structure>"
 # a try: an import that raises anything but ImportError here would stop the fork server.
 PRELOAD = ["__main__", "interpretrt.policy.warmup"]
 MIB = 1024 * 1024
+# Built-in exceptions a child may name; any other class is reported as "an error".
+REPORTABLE_CLASSES = frozenset(
+    name for name, value in vars(builtins).items()
+    if isinstance(value, type) and issubclass(value, BaseException)
+)
+_CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 
 ProgressCallback = Callable[[Any], None]
+# A progress message is a number or a short list of numbers (training sends batch and loss).
+ProgressPayload = int | float | list[int | float]
 
 
 class SandboxLimits(BaseSettings):
@@ -67,10 +84,23 @@ class SandboxLimits(BaseSettings):
     """Wall-clock time before the parent kills the child."""
     memory_mb: int = 1024
     """Address space the child may add above its baseline after torch is imported."""
+    result_mb: int = 64
+    """The largest message the parent reads from a child; a longer one stops the child."""
+    uid: int = 65534
+    """The unprivileged user a child runs as when the worker is root (65534: nobody)."""
+    gid: int = 65534
+    """Its group."""
+    isolation: bool = True
+    """Close descriptors, enter namespaces with an empty root, drop the user (`isolation`)."""
+    require_isolation: bool = False
+    """Refuse to run when namespaces or the empty root cannot be had (a bare host where they
+    should work); off by default, since a default container refuses them and the system-call
+    filter still forbids every file and socket there."""
     block_new_files: bool = True
-    """Forbid opening any new file descriptor once the work starts (RLIMIT_NOFILE)."""
+    """Cap RLIMIT_NOFILE at the descriptors the child holds once the work starts."""
     syscall_filter: bool = True
-    """Install the seccomp filter (`interpretrt.policy.seccomp`) where the platform has one."""
+    """Install the default-deny system-call filter (`seccomp`). Where the platform has none, a
+    child refuses to run unless this is False (an operator's explicit choice)."""
 
 
 _IN_SANDBOX = False
@@ -84,9 +114,9 @@ def in_sandbox() -> bool:
 
 
 def report_progress(payload: Any) -> None:
-    """Send a progress message to the parent's callback; a no-op outside a sandbox child."""
+    """Send a progress message (a number or a few) to the parent; a no-op outside a child."""
     if _PROGRESS_CONN is not None:
-        _PROGRESS_CONN.send(("progress", payload))
+        _PROGRESS_CONN.send_bytes(wire.encode("progress", payload))
 
 
 def _get_context() -> Any:
@@ -102,7 +132,7 @@ def _get_context() -> Any:
 def warm_up() -> float:
     """Start the fork server (if needed) and run one trivial child; returns the seconds taken."""
     start = time.perf_counter()
-    run_sandboxed(_noop, limits=SandboxLimits(cpu_seconds=30, wall_seconds=60))
+    run_sandboxed(_noop, result=None, limits=SandboxLimits(cpu_seconds=30, wall_seconds=60))
     return time.perf_counter() - start
 
 
@@ -113,13 +143,16 @@ def _noop() -> None:
 def run_sandboxed(
     fn: Callable[..., Any],
     *args: Any,
+    result: Any,
     limits: SandboxLimits | None = None,
     progress: ProgressCallback | None = None,
 ) -> Any:
-    """Run `fn(*args)` in a limited child and return its (picklable) result.
+    """Run `fn(*args)` in a limited child and return its result, checked against `result`.
 
-    Raises `SandboxTimeout`, `SandboxMemoryExceeded`, `SandboxCrashed` or `StructureFailed`; an
-    error of this package raised in the child (e.g. `TrainingError`) is raised again here.
+    `result` is the schema (any type pydantic accepts, checked strictly: a model, `int`,
+    `dict[str, float]`, `wire.array("float32", (None, 3))`, ...). Raises `SandboxTimeout`,
+    `SandboxMemoryExceeded`, `SandboxCrashed`, `SandboxProtocolError` or `StructureFailed`; an
+    error of this package that the child reported by code (e.g. `TrainingError`) is rebuilt here.
     """
     limits = limits or SandboxLimits()
     context = _get_context()
@@ -130,7 +163,11 @@ def run_sandboxed(
     process.start()
     sender.close()
     try:
-        return _collect(process, receiver, limits, progress)
+        body = _collect(process, receiver, limits, progress)
+        try:
+            return wire.parse(result, body)
+        except wire.WireError as error:
+            raise SandboxProtocolError(_protocol_message(error)) from None
     finally:
         receiver.close()
         if process.is_alive():
@@ -139,10 +176,30 @@ def run_sandboxed(
         process.close()
 
 
+def _protocol_message(error: wire.WireError) -> str:
+    return (f"The sandboxed process sent back something that is not a valid answer ({error}) "
+            "and was stopped.")
+
+
+class _Watch:
+    """The child's CPU time as last seen, to tell a CPU-limit kill from a kill from outside."""
+
+    def __init__(self, pid: int | None) -> None:
+        self.pid = pid
+        self.cpu_seconds = 0.0
+
+    def sample(self) -> None:
+        with contextlib.suppress(OSError, ValueError, IndexError):
+            with open(f"/proc/{self.pid}/stat", "rb") as stat:
+                fields = stat.read().rsplit(b")", 1)[1].split()
+            self.cpu_seconds = (int(fields[11]) + int(fields[12])) / _CLOCK_TICKS
+
+
 def _collect(
     process: Any, receiver: Connection, limits: SandboxLimits, progress: ProgressCallback | None
 ) -> Any:
     deadline = time.monotonic() + limits.wall_seconds
+    watch = _Watch(process.pid)
     while True:
         remaining = deadline - time.monotonic()
         if remaining <= 0:
@@ -151,71 +208,126 @@ def _collect(
                 f"The structure's code ran longer than {limits.wall_seconds:g} s and was "
                 "stopped; look for a loop that never ends, or raise the time limit."
             )
+        watch.sample()
         try:
             ready = receiver.poll(min(remaining, 0.5))
         except (EOFError, OSError):
             ready = True
         if not ready:
             if not process.is_alive():
-                _raise_for_exit(process, limits)
+                _raise_for_exit(process, limits, watch)
             continue
-        try:
-            message = receiver.recv()
-        except (EOFError, OSError):
-            process.join(5)
-            _raise_for_exit(process, limits)
-        kind = message[0]
+        kind, body = _receive(process, receiver, limits, watch)
         if kind == "progress":
             if progress is not None:
-                progress(message[1])
+                progress(_checked_progress(process, body))
         elif kind == "result":
-            return message[1]
-        elif kind == "error":
-            raise _error_from_child(message[1], limits)
+            return body
+        else:
+            raise _error_from_child(body, limits)
 
 
-def _raise_for_exit(process: Any, limits: SandboxLimits) -> None:
+def _receive(process: Any, receiver: Connection, limits: SandboxLimits,
+             watch: _Watch) -> tuple[str, Any]:
+    try:
+        raw = receiver.recv_bytes(maxlength=limits.result_mb * MIB)
+    except EOFError:
+        process.join(5)
+        _raise_for_exit(process, limits, watch)
+    except OSError:
+        process.kill()
+        raise SandboxProtocolError(
+            f"The sandboxed process sent a message longer than {limits.result_mb} MB and was "
+            "stopped.") from None
+    try:
+        return wire.decode(raw)
+    except wire.WireError as error:
+        process.kill()
+        raise SandboxProtocolError(_protocol_message(error)) from None
+
+
+def _checked_progress(process: Any, body: Any) -> Any:
+    try:
+        value = wire.parse(ProgressPayload, body)
+    except wire.WireError as error:
+        process.kill()
+        raise SandboxProtocolError(_protocol_message(error)) from None
+    if isinstance(value, list) and len(value) > 8:
+        process.kill()
+        raise SandboxProtocolError("The sandboxed process sent an oversized progress message "
+                                   "and was stopped.")
+    return value
+
+
+def _raise_for_exit(process: Any, limits: SandboxLimits, watch: _Watch) -> None:
     process.join(5)
     code = process.exitcode
-    if code in (-signal.SIGXCPU, -signal.SIGKILL) and code is not None:
+    # The kernel sends SIGXCPU at the soft CPU limit and SIGKILL one second later (a child that
+    # ignores SIGXCPU); any other SIGKILL came from outside (the OOM killer, a container limit).
+    cpu_limited = code == -signal.SIGXCPU or (
+        code == -signal.SIGKILL and watch.cpu_seconds >= limits.cpu_seconds - 1.5)
+    if cpu_limited:
         raise SandboxTimeout(
             f"The structure's code used more than {limits.cpu_seconds:g} s of CPU time and was "
             "stopped; look for a loop that never ends, or raise the CPU limit."
         )
     if code is not None and code < 0:
         name = signal.Signals(-code).name
-        raise SandboxCrashed(f"The sandboxed process was killed by {name} before it finished.")
+        raise SandboxCrashed(f"The sandboxed process was killed by {name} before it finished "
+                             "(from outside, e.g. by the out-of-memory killer).")
     raise SandboxCrashed(
         f"The sandboxed process stopped with exit code {code} before it returned a result "
         "(the code may have called exit())."
     )
 
 
-def _error_from_child(info: dict[str, Any], limits: SandboxLimits) -> SandboxError | PolicyError:
-    kind = info["kind"]
-    message = info["message"]
+def _error_from_child(info: Any, limits: SandboxLimits) -> SandboxError | PolicyError:
+    """The parent's own sentence for what a child reported (see `_describe` for the fields)."""
+    if not isinstance(info, dict):
+        return SandboxProtocolError("The sandboxed process reported an error in a form that is "
+                                    "not valid and was stopped.")
+    kind = info.get("kind")
+    named = info.get("class")
+    error_class = named if isinstance(named, str) and named in REPORTABLE_CLASSES else None
+    line = info.get("line")
+    line = line if isinstance(line, int) and not isinstance(line, bool) and 0 < line < 10**6 \
+        else None
     if kind == "memory":
         return SandboxMemoryExceeded(
-            f"The structure's code asked for more memory than its {limits.memory_mb} MB limit "
-            f"({message}); build smaller tensors."
-        )
-    if kind == "policy":
-        error_class = _policy_error_class(info["class"])
-        return error_class(message)
-    if kind == "structure":
-        return StructureFailed(message)
-    if kind == "crash":
-        return SandboxCrashed(f"The sandboxed process stopped early: {message}.")
-    return SandboxError(f"The sandboxed task failed: {message}")
+            f"The structure's code asked for more memory than its {limits.memory_mb} MB limit; "
+            "build smaller tensors.")
+    if kind == "reported":
+        rebuilt = from_child(info.get("code"), info.get("params"))
+        if rebuilt is not None:
+            return rebuilt
+    if kind == "exit":
+        return SandboxCrashed("The sandboxed process stopped early: the code tried to exit.")
+    if kind == "unavailable":
+        return SandboxError(
+            "The sandbox could not put its isolation in place on this machine (a system-call "
+            "filter, or namespaces where INTERPRET_SANDBOX_REQUIRE_ISOLATION is set), so nothing "
+            "ran; docs/policy.md says what each layer needs.")
+    if kind in ("structure", "recursion") and line is not None:
+        return _structure_failed(kind, error_class, line)
+    return SandboxError(f"The sandboxed task failed with {_a(error_class)}.")
 
 
-def _policy_error_class(name: str) -> type[PolicyError]:
-    from interpretrt.policy import errors
+def _a(error_class: str | None) -> str:
+    if error_class is None:
+        return "an error"
+    return f"an {error_class}" if error_class[0] in "AEIOU" else f"a {error_class}"
 
-    found = getattr(errors, name, None)
-    if isinstance(found, type) and issubclass(found, PolicyError):
-        return found
-    return SandboxError
+
+def _structure_failed(kind: str, error_class: str | None, line: int) -> StructureFailed:
+    if kind == "recursion":
+        error = StructureFailed(f"The structure's code recursed without end on line {line}; "
+                                "remove the recursion.")
+    else:
+        error = StructureFailed(f"The structure's code failed on line {line} with "
+                                f"{_a(error_class)}.")
+    error.line, error.error_class = line, error_class or ("RecursionError" if kind ==
+                                                          "recursion" else None)
+    return error
 
 
 # --- the child side ------------------------------------------------------------------------
@@ -226,20 +338,21 @@ def _child_main(conn: Connection, limits: SandboxLimits, fn: Callable[..., Any],
     global _IN_SANDBOX, _PROGRESS_CONN
     try:
         # A no-op when the fork server preloaded it; if someone else started the server without
-        # our preload, this imports what the work needs before new files are blocked.
+        # our preload, this imports what the work needs before the file system goes away.
         import interpretrt.policy.warmup  # noqa: F401
 
         _silence_stdio()
-        _apply_limits(limits, keep_fd=conn.fileno())
+        _confine(limits, keep_fd=conn.fileno())
         _IN_SANDBOX = True
         _PROGRESS_CONN = conn
-        result = fn(*args)
-        conn.send(("result", result))
+        answer = wire.encode("result", fn(*args))
     except BaseException as exc:  # noqa: BLE001 - everything must reach the parent as a message
-        _send_error(conn, exc)
-    finally:
-        # Skip interpreter shutdown and atexit handlers: the parent has what it needs.
-        os._exit(0)
+        answer = _error_message(exc)
+    # A broken pipe means the parent is gone or has killed us: nothing left to tell.
+    with contextlib.suppress(Exception):
+        conn.send_bytes(answer)
+    # Skip interpreter shutdown and atexit handlers: the parent has what it needs.
+    os._exit(0)
 
 
 def _silence_stdio() -> None:
@@ -255,10 +368,18 @@ def _address_space_bytes() -> int:
     return pages * os.sysconf("SC_PAGE_SIZE")
 
 
-def _apply_limits(limits: SandboxLimits, keep_fd: int) -> None:
+def _confine(limits: SandboxLimits, keep_fd: int) -> None:
+    """Everything between the fork and the task: isolation, limits, then the filter, last."""
     import torch
 
     torch.set_num_threads(1)
+    if limits.syscall_filter and not seccomp.supported():
+        raise SandboxUnavailable("no system-call filter on this platform")
+    baseline = _address_space_bytes()
+    if limits.isolation:
+        got = isolation.isolate({0, 1, 2, keep_fd}, limits.uid, limits.gid)
+        if limits.require_isolation and got.missing:
+            raise SandboxUnavailable("missing: " + ", ".join(got.missing))
     # A write past RLIMIT_FSIZE then fails with an error instead of killing the child unseen.
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     cpu = max(1, int(limits.cpu_seconds + 0.999))
@@ -267,67 +388,61 @@ def _apply_limits(limits: SandboxLimits, keep_fd: int) -> None:
     resource.setrlimit(resource.RLIMIT_CPU, (cpu + already, cpu + already + 1))
     resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
     resource.setrlimit(resource.RLIMIT_FSIZE, (0, 0))
-    baseline = _address_space_bytes()
     memory = baseline + limits.memory_mb * MIB
     resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
     if limits.block_new_files:
-        _block_new_files()
+        highest = max(0, 1, 2, keep_fd) + 1
+        resource.setrlimit(resource.RLIMIT_NOFILE, (highest, highest))
     if limits.syscall_filter:
         seccomp.install()
 
 
-def _block_new_files() -> None:
-    """Set RLIMIT_NOFILE to the highest open fd + 1 and fill the holes below it.
-
-    Every fd is then made inheritable, so that even a program started with exec (if code ever
-    reached one) finds no free descriptor and cannot load its shared libraries.
-    """
-    open_fds = [int(name) for name in os.listdir("/proc/self/fd")]
-    highest = max(open_fds)
-    resource.setrlimit(resource.RLIMIT_NOFILE, (highest + 1, highest + 1))
-    fillers = []
-    while True:
-        try:
-            fillers.append(os.open(os.devnull, os.O_RDONLY))
-        except OSError:
-            break
-    for fd in (*open_fds, *fillers):
-        with contextlib.suppress(OSError):
-            os.set_inheritable(fd, True)
-
-
-def _send_error(conn: Connection, exc: BaseException) -> None:
-    info = _describe(exc)
-    # A broken pipe means the parent is gone or has killed us: nothing left to tell.
-    with contextlib.suppress(Exception):
-        conn.send(("error", info))
+class SandboxUnavailable(Exception):
+    """The child could not put a required layer in place; it runs nothing."""
 
 
 def _structure_line(exc: BaseException) -> int | None:
+    """The last line of the structure's code in the traceback (no source lookup: no files)."""
     line = None
-    for frame in traceback.extract_tb(exc.__traceback__):
-        if frame.filename == STRUCTURE_FILENAME:
-            line = frame.lineno
+    with contextlib.suppress(Exception):
+        for frame, lineno in traceback.walk_tb(exc.__traceback__):
+            if frame.f_code.co_filename == STRUCTURE_FILENAME:
+                line = lineno
     return line
 
 
+def _is_memory_error(exc: BaseException) -> bool:
+    if isinstance(exc, MemoryError):
+        return True
+    # torch reports a failed CPU allocation as a RuntimeError; its text never leaves the child.
+    try:
+        text = str(exc) if isinstance(exc, RuntimeError) else ""
+    except Exception:  # noqa: BLE001 - a hostile __str__
+        return False
+    return "can't allocate memory" in text or "not enough memory" in text
+
+
 def _describe(exc: BaseException) -> dict[str, Any]:
-    text = f"{type(exc).__name__}: {exc}"
-    if isinstance(exc, MemoryError) or "can't allocate memory" in str(exc) or (
-        "not enough memory" in str(exc)
-    ):
-        return {"kind": "memory", "message": text[:300]}
-    if isinstance(exc, PolicyError):
-        return {"kind": "policy", "class": type(exc).__name__, "message": str(exc)}
-    line = _structure_line(exc)
-    if isinstance(exc, RecursionError):
-        where = f" on line {line}" if line else ""
-        return {"kind": "structure",
-                "message": f"The structure's code recursed without end{where}; remove the "
-                           "recursion."}
-    if line is not None:
-        return {"kind": "structure",
-                "message": f"The structure's code failed on line {line}: {text[:400]}"}
+    """What a child says of an exception: a kind, a class name, a line, a code; never its text.
+
+    The text of an exception never leaves the child: structure code can put anything in it.
+    """
+    error_class = type(exc).__name__ if type(exc).__name__ in REPORTABLE_CLASSES else None
+    if _is_memory_error(exc):
+        return {"kind": "memory"}
+    if isinstance(exc, PolicyError) and exc.code is not None:
+        return {"kind": "reported", "code": exc.code, "params": exc.params}
+    if isinstance(exc, SandboxUnavailable):
+        return {"kind": "unavailable"}
     if isinstance(exc, SystemExit):
-        return {"kind": "crash", "message": f"the code tried to exit ({exc.code})"}
-    return {"kind": "task", "message": text[:600]}
+        return {"kind": "exit"}
+    kind = "recursion" if isinstance(exc, RecursionError) else "structure"
+    line = _structure_line(exc)
+    return {"kind": kind if line is not None else "task", "class": error_class, "line": line}
+
+
+def _error_message(exc: BaseException) -> bytes:
+    try:
+        return wire.encode("error", _describe(exc))
+    except BaseException:  # noqa: BLE001 - a hostile exception must not keep us from answering
+        return wire.encode("error", {"kind": "task"})

@@ -1,15 +1,22 @@
-"""The system-call filter of a sandbox child (Linux x86_64 seccomp-BPF, installed with ctypes).
+"""The system-call filter of a sandbox child: a default-deny allow-list (Linux x86_64 seccomp-BPF).
 
-Resource limits bound how much a child uses; they do not stop it from *acting* on the machine.
-Code that escaped the validator (the sandbox's own tests run such code on purpose) could reach
-`os.kill`, `os.system` or `os.unlink` through object introspection. This filter makes the kernel
-answer EPERM to: signals to other processes, starting programs or processes (threads are still
-allowed), deleting, renaming, linking, creating or changing the mode/owner/size of files,
-sockets, ptrace and cross-process memory access, raising resource limits, io_uring, mounting,
-namespaces, loading kernel modules and eBPF. Everything a policy computes with stays allowed.
+Installed last, after the child has closed every descriptor it does not need, left the host's
+file system and dropped its user (`isolation`), and right before it runs the task. From then on
+the kernel answers EPERM to every system call not in `ALLOWED_X86_64`. What stays allowed is what
+computing on memory needs: reading and writing the descriptors it already holds (its result pipe
+and /dev/null), anonymous memory, threads of its own, futexes, clocks, signals to itself, exit.
+What that rules out, whatever the code manages inside Python: opening, creating, truncating,
+deleting or statting any file; mapping a file into memory; sockets of any kind; starting programs
+or processes; signals, ptrace or memory access to other processes; changing its user, limits,
+namespaces or root; ioctl; io_uring; eBPF; keyrings; mounting.
 
-On other architectures `install()` returns False and the child relies on its resource limits and
-on the validator. The filter cannot be removed once installed, and is inherited by any thread.
+Three calls are allowed only with safe arguments: `mmap` only with MAP_ANONYMOUS (no file can
+be mapped), `clone` only with CLONE_THREAD (threads, not processes; `clone3` answers ENOSYS so
+glibc falls back to `clone`), `tgkill` only to this process (raise() and abort() use it).
+A call from another architecture's table (the 32-bit or x32 ABI) kills the process.
+
+On other architectures `supported()` is False: the sandbox then refuses to run untrusted code
+unless its settings say otherwise (see `SandboxLimits.syscall_filter`).
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ import platform
 _AUDIT_ARCH_X86_64 = 0xC000003E
 _X32_SYSCALL_BIT = 0x40000000
 _CLONE_THREAD = 0x00010000
+_MAP_ANONYMOUS = 0x20
 _EPERM, _ENOSYS = 1, 38
 
 _RET_ALLOW = 0x7FFF0000
@@ -38,31 +46,38 @@ _PR_SET_SECCOMP = 22
 _SECCOMP_MODE_FILTER = 2
 
 # seccomp_data offsets: nr at 0, arch at 4, args[i] at 16 + 8 i (low word first: little endian).
-_OFFSET_NR, _OFFSET_ARCH, _OFFSET_ARG0 = 0, 4, 16
+_OFFSET_NR, _OFFSET_ARCH = 0, 4
 
-# x86_64 system-call numbers refused with EPERM.
-DENIED_X86_64: dict[str, int] = {
-    "kill": 62, "tkill": 200, "rt_sigqueueinfo": 129, "rt_tgsigqueueinfo": 297,
-    "pidfd_send_signal": 424, "pidfd_open": 434,
-    "execve": 59, "execveat": 322, "fork": 57, "vfork": 58,
-    "unlink": 87, "unlinkat": 263, "rename": 82, "renameat": 264, "renameat2": 316,
-    "rmdir": 84, "mkdir": 83, "mkdirat": 258, "link": 86, "linkat": 265, "symlink": 88,
-    "symlinkat": 266, "chmod": 90, "fchmod": 91, "fchmodat": 268, "chown": 92, "fchown": 93,
-    "lchown": 94, "fchownat": 260, "truncate": 76, "ftruncate": 77, "creat": 85, "mknod": 133,
-    "mknodat": 259, "utime": 132, "utimes": 235, "utimensat": 280, "futimesat": 261,
-    "setxattr": 188, "lsetxattr": 189, "fsetxattr": 190, "removexattr": 197,
-    "lremovexattr": 198, "fremovexattr": 199,
-    "socket": 41, "socketpair": 53, "connect": 42, "bind": 49, "listen": 50, "accept": 43,
-    "accept4": 288,
-    "ptrace": 101, "process_vm_readv": 310, "process_vm_writev": 311,
-    "setrlimit": 160, "prlimit64": 302,
-    "mount": 165, "umount2": 166, "chroot": 161, "pivot_root": 155, "unshare": 272,
-    "setns": 308, "reboot": 169, "swapon": 167, "swapoff": 168, "init_module": 175,
-    "finit_module": 313, "delete_module": 176, "kexec_load": 246, "bpf": 321,
-    "perf_event_open": 298, "keyctl": 250, "open_by_handle_at": 304,
-    "io_uring_setup": 425, "io_uring_enter": 426, "io_uring_register": 427,
+
+def _arg(i: int) -> int:
+    return 16 + 8 * i
+
+
+# x86_64 system calls a child may make, unconditionally.
+ALLOWED_X86_64: dict[str, int] = {
+    # the descriptors it holds: its result pipe, /dev/null
+    "read": 0, "write": 1, "close": 3, "fstat": 5, "lseek": 8, "pread64": 17, "pwrite64": 18,
+    "readv": 19, "writev": 20, "poll": 7, "ppoll": 271, "select": 23, "pselect6": 270,
+    "dup": 32, "dup2": 33, "dup3": 292, "fcntl": 72,
+    # memory (mmap is checked below)
+    "mprotect": 10, "munmap": 11, "brk": 12, "mremap": 25, "madvise": 28, "msync": 26,
+    "mincore": 27,
+    # signals to itself
+    "rt_sigaction": 13, "rt_sigprocmask": 14, "rt_sigreturn": 15, "sigaltstack": 131,
+    "rt_sigpending": 127, "rt_sigtimedwait": 128, "rt_sigsuspend": 130,
+    # threads and waiting
+    "futex": 202, "set_robust_list": 273, "get_robust_list": 274, "set_tid_address": 218,
+    "rseq": 334, "sched_yield": 24, "sched_getaffinity": 204, "nanosleep": 35,
+    "clock_nanosleep": 230, "membarrier": 324, "futex_waitv": 449,
+    # time and identity (read only)
+    "clock_gettime": 228, "clock_getres": 229, "gettimeofday": 96, "time": 201,
+    "getrusage": 98, "times": 100, "getpid": 39, "gettid": 186, "getppid": 110,
+    "getuid": 102, "geteuid": 107, "getgid": 104, "getegid": 108, "getrandom": 318,
+    "getcwd": 79, "uname": 63, "sysinfo": 99, "getpriority": 140,
+    # leaving
+    "exit": 60, "exit_group": 231,
 }
-_CLONE, _CLONE3, _TGKILL = 56, 435, 234
+_MMAP, _CLONE, _CLONE3, _TGKILL = 9, 56, 435, 234
 
 
 class _SockFilter(ctypes.Structure):
@@ -74,8 +89,14 @@ class _SockFprog(ctypes.Structure):
     _fields_ = [("len", ctypes.c_ushort), ("filter", ctypes.POINTER(_SockFilter))]
 
 
-def _program(pid: int) -> list[tuple[int, int, int, int]]:
+def _when_arg(number: int, arg: int, test: int, value: int) -> list[tuple[int, int, int, int]]:
+    """Allow syscall `number` only if its argument passes `test` (JSET or JEQ) with `value`."""
     eperm = _RET_ERRNO | _EPERM
+    return [(_JEQ_K, 0, 4, number), (_LD_ABS_W, 0, 0, _arg(arg)), (test, 0, 1, value),
+            (_RET_K, 0, 0, _RET_ALLOW), (_RET_K, 0, 0, eperm)]
+
+
+def _program(pid: int) -> list[tuple[int, int, int, int]]:
     prog = [
         (_LD_ABS_W, 0, 0, _OFFSET_ARCH),
         (_JEQ_K, 1, 0, _AUDIT_ARCH_X86_64),
@@ -84,17 +105,15 @@ def _program(pid: int) -> list[tuple[int, int, int, int]]:
         (_JGE_K, 0, 1, _X32_SYSCALL_BIT),
         (_RET_K, 0, 0, _RET_KILL_PROCESS),
     ]
-    for number in sorted(set(DENIED_X86_64.values())):
-        prog += [(_JEQ_K, 0, 1, number), (_RET_K, 0, 0, eperm)]
-    # clone3 hides its flags behind a pointer: say "not implemented" and glibc falls back to clone.
+    for number in sorted(set(ALLOWED_X86_64.values())):
+        prog += [(_JEQ_K, 0, 1, number), (_RET_K, 0, 0, _RET_ALLOW)]
     prog += [(_JEQ_K, 0, 1, _CLONE3), (_RET_K, 0, 0, _RET_ERRNO | _ENOSYS)]
-    # clone: threads only (CLONE_THREAD set); a new process is refused.
-    prog += [(_JEQ_K, 0, 4, _CLONE), (_LD_ABS_W, 0, 0, _OFFSET_ARG0),
-             (_JSET_K, 0, 1, _CLONE_THREAD), (_RET_K, 0, 0, _RET_ALLOW), (_RET_K, 0, 0, eperm)]
-    # tgkill: only to this process's own threads (raise() and abort() use it).
-    prog += [(_JEQ_K, 0, 4, _TGKILL), (_LD_ABS_W, 0, 0, _OFFSET_ARG0),
-             (_JEQ_K, 0, 1, pid), (_RET_K, 0, 0, _RET_ALLOW), (_RET_K, 0, 0, eperm)]
-    prog.append((_RET_K, 0, 0, _RET_ALLOW))
+    # Each check below reloads the call number first: _when_arg leaves an argument loaded.
+    for number, arg, test, value in ((_MMAP, 3, _JSET_K, _MAP_ANONYMOUS),
+                                     (_CLONE, 0, _JSET_K, _CLONE_THREAD),
+                                     (_TGKILL, 0, _JEQ_K, pid)):
+        prog += [(_LD_ABS_W, 0, 0, _OFFSET_NR), *_when_arg(number, arg, test, value)]
+    prog.append((_RET_K, 0, 0, _RET_ERRNO | _EPERM))
     return prog
 
 
@@ -102,10 +121,11 @@ def supported() -> bool:
     return platform.system() == "Linux" and platform.machine() in ("x86_64", "AMD64")
 
 
-def install() -> bool:
-    """Install the filter in this process; False when the platform has no filter of ours."""
-    if not supported():
-        return False
+def install() -> None:
+    """Install the filter in this process (and so in every thread it starts from now on).
+
+    Raises OSError when the kernel refuses it; callers check `supported()` first.
+    """
     libc = ctypes.CDLL(None, use_errno=True)
     program = _program(os.getpid())
     filters = (_SockFilter * len(program))(*[_SockFilter(*ins) for ins in program])
@@ -114,4 +134,3 @@ def install() -> bool:
         raise OSError(ctypes.get_errno(), "prctl(PR_SET_NO_NEW_PRIVS) failed")
     if libc.prctl(_PR_SET_SECCOMP, _SECCOMP_MODE_FILTER, ctypes.byref(fprog), 0, 0) != 0:
         raise OSError(ctypes.get_errno(), "prctl(PR_SET_SECCOMP) failed")
-    return True

@@ -13,7 +13,13 @@ contiguous float32 tensors, and the loop does gather, forward, backward, step an
 Where it runs: every kind runs the whole loop inside one sandbox child (structure code never runs
 in the caller; the MLP gets the same single-threaded, limited process), whose progress messages
 reach the caller's `progress(batch, loss)` callback. `fit` is the loop itself, for callers that
-are already inside a sandbox child.
+are already inside a sandbox child. The child sends back weights (safetensors) and numbers
+(`_Trained`); the parent checks them (finite loss curve and weights) and writes the artefact
+itself, with the code it holds, so a structure cannot swap what gets stored.
+
+Budgets: the loop stops at the first non-finite loss, at a batch slower than `batch_budget_s`,
+and as soon as the batches so far show that the run would outlast `time_budget_s`, each with a
+sentence that says so; the sandbox's CPU and wall-clock limits stay the last word.
 
 Options beyond the paper (off by default): `step_scale="init"` scales each parameter's step by its
 initial magnitude (Adam moves a parameter by at most ~lr per step, ~0.8 in 800 steps, so a gain
@@ -28,15 +34,19 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
+from pydantic import BaseModel, ConfigDict
+from safetensors.torch import load as load_tensors
+from safetensors.torch import save as save_tensors
 from torch import nn
 
+from interpretrt.policy import wire
 from interpretrt.policy.artifact import PolicyArtifact, save_artifact
-from interpretrt.policy.compiled_step import StepNotCompiled, compile_step
-from interpretrt.policy.errors import TrainingError
+from interpretrt.policy.compiled_step import STEP_NOTE, StepNotCompiled, compile_step
+from interpretrt.policy.errors import SandboxProtocolError, TrainingError, reportable
 from interpretrt.policy.optim import LeanAdam
 from interpretrt.policy.sandbox import SandboxLimits, report_progress, run_sandboxed
 from interpretrt.policy.validation import FEATURES_CLASS, POLICY_CLASS, validate_code
@@ -71,10 +81,18 @@ class BCConfig:
     compiled_step: bool = True
     """Record forward and backward once and run them as a flat op list (policy/compiled_step.py,
     bit-identical to autograd, checked on the first two batches); False: eager autograd."""
+    time_budget_s: float = 30.0
+    """Stop early, saying so, when the batches so far show the run would take longer (a usual
+    structure takes about a second for 800 batches)."""
+    batch_budget_s: float = 2.0
+    """Stop at the first batch that takes longer than this."""
 
     def __post_init__(self) -> None:
         if not (self.lr > 0 and math.isfinite(self.lr)):
             raise TrainingError(f"lr must be a positive number, not {self.lr}.")
+        for name in ("time_budget_s", "batch_budget_s"):
+            if not getattr(self, name) > 0:
+                raise TrainingError(f"{name} must be a positive number of seconds.")
         for name in ("batch_size", "n_batches", "eval_every", "hidden"):
             if int(getattr(self, name)) < 1:
                 raise TrainingError(f"{name} must be at least 1, not {getattr(self, name)}.")
@@ -195,7 +213,8 @@ def fit(
     batches = torch.randint(0, n, (config.n_batches, config.batch_size), generator=generator)
     losses = torch.empty(config.n_batches)
     if not any(p.requires_grad for p in model.parameters()):
-        return FitOutcome(_frozen_curve(model, tiles, indicators, actions, batches, losses))
+        return FitOutcome(_frozen_curve(model, tiles, indicators, actions, batches, losses,
+                                        config))
     optimizer = _optimizer(model, config)
     best: tuple[float, int, dict[str, torch.Tensor]] | None = None
     eval_set = _eval_set(tiles, indicators, actions, config) if config.keep_best else None
@@ -206,26 +225,49 @@ def fit(
                  actions.index_select(0, index))
                 for index in (batches[:2] if config.compiled_step else [])]
     step_fn = _step_function(model, method, optimizer, config, outcome, examples)
+    clock = _Budget(config)
     for step in range(config.n_batches):
         index = batches[step]
-        losses[step] = step_fn(tuple(tensor.index_select(0, index) for tensor in inputs),
-                               actions.index_select(0, index))
+        loss = step_fn(tuple(tensor.index_select(0, index) for tensor in inputs),
+                       actions.index_select(0, index))
+        value = float(loss)
+        if not math.isfinite(value):
+            raise reportable("training.diverged", batch=step + 1)
+        losses[step] = value
+        clock.check(step + 1)
         if progress is not None and ((step + 1) % progress_every == 0
                                      or step + 1 == config.n_batches):
-            progress(step + 1, float(losses[step]))
+            progress(step + 1, value)
         if eval_set is not None and ((step + 1) % config.eval_every == 0
                                      or step + 1 == config.n_batches):
             best = _keep_if_best(model, eval_set, step + 1, best)
-    curve = losses.tolist()
-    if not all(math.isfinite(value) for value in curve):
-        first = next(i for i, value in enumerate(curve) if not math.isfinite(value))
-        raise TrainingError(f"Training diverged: the loss became NaN or infinite at batch "
-                            f"{first + 1}; the structure's output may blow up.")
-    outcome.curve = curve
+    outcome.curve = losses.tolist()
     if best is not None:
         model.load_state_dict(best[2])
         outcome.best_batch = best[1]
     return outcome
+
+
+class _Budget:
+    """The time budgets of one `fit`: per batch, and the whole run as projected so far."""
+
+    def __init__(self, config: BCConfig) -> None:
+        self.config = config
+        self.start = self.last = time.perf_counter()
+
+    def check(self, done: int) -> None:
+        now = time.perf_counter()
+        batch_s, self.last = now - self.last, now
+        if batch_s > self.config.batch_budget_s:
+            raise reportable("training.batch_too_slow", seconds=batch_s,
+                             limit_s=self.config.batch_budget_s)
+        per_batch = (now - self.start) / done
+        projected = per_batch * self.config.n_batches
+        # Three batches first: the first one also records the compiled step.
+        if done >= 3 and projected > self.config.time_budget_s:
+            raise reportable("training.too_slow", seconds_per_batch=per_batch,
+                             n_batches=self.config.n_batches, projected_s=projected,
+                             budget_s=self.config.time_budget_s)
 
 
 StepFn = Callable[[tuple[torch.Tensor, ...], torch.Tensor], torch.Tensor]
@@ -284,12 +326,14 @@ def _prepared(model: nn.Module, tiles: torch.Tensor, indicators: torch.Tensor
 
 
 def _frozen_curve(model: nn.Module, tiles: torch.Tensor, indicators: torch.Tensor,
-                  actions: torch.Tensor, batches: torch.Tensor,
-                  losses: torch.Tensor) -> list[float]:
+                  actions: torch.Tensor, batches: torch.Tensor, losses: torch.Tensor,
+                  config: BCConfig) -> list[float]:
+    clock = _Budget(config)
     with torch.no_grad():
         for step, index in enumerate(batches):
             out = model(tiles[index], indicators[index])
             losses[step] = nn.functional.mse_loss(out, actions[index])
+            clock.check(step + 1)
     return losses.tolist()
 
 
@@ -321,7 +365,7 @@ def build_model(kind: str, config: BCConfig, code: str | None = None,
         model = MLPPolicy(inputs=config.mlp_inputs, hidden=config.hidden, seed=config.seed)
         return model, "batched", {"mlp_inputs": config.mlp_inputs, "hidden": str(config.hidden)}
     if code is None:
-        raise TrainingError(f"Training a {kind} policy needs its structure code.")
+        raise reportable("training.needs_code", kind=kind)
     if kind == "structured":
         core = load_structure(code, POLICY_CLASS, validate=validate)
         policy = PolicyModel(core)
@@ -337,40 +381,109 @@ def build_model(kind: str, config: BCConfig, code: str | None = None,
     return model, mode, {"n_features": str(n_features), "hidden": str(config.hidden)}
 
 
+class _Trained(BaseModel):
+    """What a training child sends back: weights and numbers, checked in the parent."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, arbitrary_types_allowed=True)
+
+    weights: bytes
+    """The trained state dict, as safetensors bytes (no metadata)."""
+    initial: bytes
+    """The parameters before training, as safetensors bytes."""
+    parameters: list[wire.Name]
+    """Which entries of the state dict are parameters (the rest are buffers)."""
+    loss_curve: wire.array("float32", (None,))  # type: ignore[valid-type]
+    call_mode: Literal["batched", "vmap", "loop"]
+    best_batch: int | None
+    seconds: float
+    step_mode: Literal["compiled", "eager"]
+    step_note: str | None
+    n_features: int | None
+    """The feature layer's width (feature_mlp only)."""
+
+
 def _run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.ndarray],
-         config_dict: dict[str, Any], sections: dict[str, Any] | None,
-         progress: ProgressFn | None, progress_every: int = 1) -> dict[str, Any]:
-    """Build, fit and package one model; the body of both the local and the sandboxed run."""
+         config_dict: dict[str, Any], progress: ProgressFn | None,
+         progress_every: int = 1) -> dict[str, Any]:
+    """Build and fit one model; the body of the sandboxed run (a `_Trained` as plain values)."""
     start = time.perf_counter()
     config = BCConfig.from_dict(config_dict)
     model, mode, options = build_model(kind, config, code)
-    initial = named_params(model)
+    initial = {name: p.detach().clone() for name, p in model.named_parameters()}
     outcome = fit(model, arrays, config, progress, progress_every)
-    curve = outcome.curve
-    learned = named_params(model)
-    artifact = PolicyArtifact(
-        kind=kind, weights=dict(model.state_dict()), code=code or "",
-        class_name={"structured": POLICY_CLASS, "feature_mlp": FEATURES_CLASS}.get(kind, ""),
-        call_mode=mode, sections=sections or {}, config=config.to_dict(), loss_curve=curve,
-        initial_params=initial, learned_params=learned, options=options,
-    )
+    note = outcome.step_note
     return {
-        "kind": kind, "loss_curve": curve, "artifact": save_artifact(artifact),
-        "initial_params": initial, "learned_params": learned, "call_mode": mode,
-        "best_batch": outcome.best_batch, "seconds": time.perf_counter() - start,
-        "step_mode": outcome.step_mode, "step_note": outcome.step_note,
+        "weights": save_tensors(_contiguous(model.state_dict())),
+        "initial": save_tensors(_contiguous(initial)),
+        "parameters": [name for name, _ in model.named_parameters()],
+        "loss_curve": np.asarray(outcome.curve, dtype=np.float32),
+        "call_mode": mode, "best_batch": outcome.best_batch,
+        "seconds": time.perf_counter() - start, "step_mode": outcome.step_mode,
+        "step_note": note if note is None or STEP_NOTE.fullmatch(note) else None,
+        "n_features": int(options["n_features"]) if "n_features" in options else None,
     }
 
 
+def _contiguous(tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    return {name: t.detach().contiguous().clone() for name, t in tensors.items()}
+
+
 def _sandboxed_run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.ndarray],
-                   config_dict: dict[str, Any], sections: dict[str, Any] | None,
-                   every: int) -> dict[str, Any]:
+                   config_dict: dict[str, Any], every: int) -> dict[str, Any]:
     """The sandbox child's body; `every` 0 means nobody listens to progress."""
 
     def send(batch: int, loss: float) -> None:
-        report_progress((batch, loss))
+        report_progress([batch, loss])
 
-    return _run(kind, code, arrays, config_dict, sections, send if every else None, max(1, every))
+    return _run(kind, code, arrays, config_dict, send if every else None, max(1, every))
+
+
+def _package(kind: str, code: str | None, config: BCConfig, sections: dict[str, Any] | None,
+             options: dict[str, str], raw: _Trained) -> tuple[bytes, dict[str, Any],
+                                                          dict[str, Any]]:
+    """Check what the child sent and write the artefact: (bytes, initial, learned params)."""
+    weights = _tensors(raw.weights)
+    initial = _tensors(raw.initial)
+    curve = [float(value) for value in raw.loss_curve]
+    if not all(math.isfinite(value) for value in curve) or len(curve) != config.n_batches:
+        raise TrainingError("Training returned a loss curve that is not finite or not whole; "
+                            "the structure's output may blow up.")
+    bad = [name for name, t in weights.items() if not bool(torch.isfinite(t).all())]
+    if bad or set(raw.parameters) - set(weights) or set(initial) != set(raw.parameters):
+        raise TrainingError("Training produced weights that are not finite or do not match "
+                            "the structure's parameters; the structure's output may blow up.")
+    learned = {_short(name): weights[name].tolist() for name in raw.parameters}
+    before = {_short(name): tensor.tolist() for name, tensor in initial.items()}
+    artifact = PolicyArtifact(
+        kind=kind, weights=weights, code=code or "",
+        class_name={"structured": POLICY_CLASS, "feature_mlp": FEATURES_CLASS}.get(kind, ""),
+        call_mode=raw.call_mode, sections=sections or {}, config=config.to_dict(),
+        loss_curve=curve, initial_params=before, learned_params=learned, options=options,
+    )
+    return save_artifact(artifact), before, learned
+
+
+def _tensors(data: bytes) -> dict[str, torch.Tensor]:
+    try:
+        return dict(load_tensors(data))
+    except Exception:  # noqa: BLE001 - any malformed file is the same protocol error
+        raise SandboxProtocolError("The training process sent back weights that are not a "
+                                   "valid safetensors file.") from None
+
+
+def _short(name: str) -> str:
+    return name.removeprefix("core.")
+
+
+def _options(kind: str, config: BCConfig, raw: _Trained) -> dict[str, str]:
+    """The artefact's model options: the parent's own, and the feature width it checked."""
+    if kind == "mlp":
+        return {"mlp_inputs": config.mlp_inputs, "hidden": str(config.hidden)}
+    if kind == "structured":
+        return {}
+    if raw.n_features is None or not 1 <= raw.n_features <= 4096:
+        raise SandboxProtocolError("The training process sent back no valid feature width.")
+    return {"n_features": str(raw.n_features), "hidden": str(config.hidden)}
 
 
 def train(
@@ -400,24 +513,25 @@ def train(
         validate_code(code, POLICY_CLASS if kind == "structured" else FEATURES_CLASS)
 
     def forward_progress(payload: Any) -> None:
-        if progress is not None:
+        if progress is not None and isinstance(payload, list) and len(payload) == 2:
             progress(int(payload[0]), float(payload[1]))
 
     # The MLP runs in a sandbox child too: it gets one torch thread there (two threads on a
     # shared two-core machine made it 20x slower) and the same code path as a structure.
     raw = run_sandboxed(
         _sandboxed_run, kind, code if kind != "mlp" else None, arrays, config.to_dict(),
-        sections, max(1, progress_every) if progress is not None else 0, limits=limits,
+        max(1, progress_every) if progress is not None else 0, result=_Trained, limits=limits,
         progress=forward_progress,
     )
+    artifact, initial, learned = _package(kind, code, config, sections,
+                                          _options(kind, config, raw), raw)
     notes = []
-    if raw["call_mode"] == "loop":
+    if raw.call_mode == "loop":
         notes.append("The structure only works one sample at a time and could not be "
                      "vectorised; training it is slow.")
     return TrainResult(
-        kind=kind, loss_curve=raw["loss_curve"], artifact=raw["artifact"],
-        initial_params=raw["initial_params"], learned_params=raw["learned_params"],
-        seconds=time.perf_counter() - start, call_mode=raw["call_mode"],
-        best_batch=raw["best_batch"], notes=notes, step_mode=raw["step_mode"],
-        step_note=raw["step_note"],
+        kind=kind, loss_curve=[float(v) for v in raw.loss_curve], artifact=artifact,
+        initial_params=initial, learned_params=learned, seconds=time.perf_counter() - start,
+        call_mode=raw.call_mode, best_batch=raw.best_batch, notes=notes,
+        step_mode=raw.step_mode, step_note=raw.step_note,
     )

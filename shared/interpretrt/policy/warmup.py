@@ -51,21 +51,22 @@ def _import_environment() -> None:
 
 
 def _exercise_policy_paths() -> None:
-    """One tiny MLP training run, artefact round trip and act: the children's common path."""
-    import pickle
-
+    """One tiny MLP training run through the wire format, artefact round trip and act."""
     import numpy as np
     import numpy.ctypeslib  # noqa: F401 - numpy imports it lazily on some array paths
 
+    from interpretrt.policy import wire
     from interpretrt.policy.artifact import load_artifact, model_from_artifact
     from interpretrt.policy.runtime import as_batch_policy
-    from interpretrt.policy.training import BCConfig, _run
+    from interpretrt.policy.training import BCConfig, _options, _package, _run, _Trained
 
     arrays = (np.zeros((4, 8, 7), np.float32), np.zeros((4, 7), np.float32),
               np.zeros((4, 3), np.float32))
-    pickle.loads(pickle.dumps(arrays))
-    raw = _run("mlp", None, arrays, BCConfig(n_batches=2, batch_size=4).to_dict(), None, None)
-    policy = as_batch_policy(model_from_artifact(load_artifact(raw["artifact"])))
+    config = BCConfig(n_batches=2, batch_size=4)
+    _, body = wire.decode(wire.encode("result", _run("mlp", None, arrays, config.to_dict(), None)))
+    trained = wire.parse(_Trained, body)
+    artifact, _, _ = _package("mlp", None, config, None, _options("mlp", config, trained), trained)
+    policy = as_batch_policy(model_from_artifact(load_artifact(artifact)))
     policy(arrays[0], arrays[1])
 
 

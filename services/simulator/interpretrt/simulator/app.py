@@ -25,7 +25,6 @@ from interpretrt.simulator.live import drive
 from interpretrt.simulator.policies import (
     UnknownTeacher,
     artifacts_supported,
-    rollout_artifact,
     teacher_policy,
 )
 from interpretrt.simulator.protocol import PROTOCOL_VERSION
@@ -113,10 +112,10 @@ def _rollout(body: RolloutRequest) -> dict[str, Any]:
             return rollout(policy, body.track_seed, start, body.noise, body.max_steps,
                            noise_seed=body.noise_seed).to_dict()
         _require_artifacts()
-        from interpretrt.policy.sandbox import run_sandboxed
+        from interpretrt.policy.drives import drive_in_sandbox
 
-        return run_sandboxed(rollout_artifact, body.policy.artifact_bytes(), body.track_seed,
-                             start.to_dict(), body.noise, body.noise_seed, body.max_steps)
+        return drive_in_sandbox(body.policy.artifact_bytes(), body.track_seed, start,
+                                body.noise, body.noise_seed, body.max_steps).to_dict()
     except PolicyOutputError as error:
         raise unprocessable(("body", "policy"), str(error)) from error
     except Exception as error:

@@ -1,8 +1,8 @@
-"""The sandbox body of the nominal test drive, in a module of its own.
+"""The nominal test drive of a trained policy, and its trajectory as the store keeps it.
 
-A sandbox child imports the module of the function it runs; this one imports only what the fork
-server has loaded already (numpy, the environment, the policy runtime), never the job system's
-Celery and Redis clients, which have no place in a process that runs untrusted code.
+The drive itself runs in a sandbox child (`interpretrt.policy.drives`), which sends back numbers
+only; this module turns the checked result into the npz the store keeps. It never imports the job
+system's Celery and Redis clients into the sandbox child.
 """
 
 from __future__ import annotations
@@ -16,12 +16,10 @@ import numpy as np
 def nominal_drive(artifact: bytes, track_seed: int, max_steps: int) -> tuple[dict[str, Any],
                                                                                bytes]:
     """Drive the nominal start; returns the episode metrics and the trajectory as npz bytes."""
-    from interpretrt.carracing.rollout import rollout
     from interpretrt.carracing.start import NOMINAL_START
-    from interpretrt.policy.runtime import load_batch_policy
+    from interpretrt.policy.drives import drive_in_sandbox
 
-    trajectory = rollout(load_batch_policy(artifact), track_seed, NOMINAL_START,
-                         max_steps=max_steps)
+    trajectory = drive_in_sandbox(artifact, track_seed, NOMINAL_START, max_steps=max_steps)
     arrays = {"x": trajectory.x, "y": trajectory.y, "angle": trajectory.angle,
               "speed": trajectory.speed, "actions": trajectory.actions,
               **{f"readout_{name}": values for name, values in trajectory.readouts.items()}}

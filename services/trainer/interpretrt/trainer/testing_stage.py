@@ -45,14 +45,13 @@ def _existing_rollout(run: StageRun, policy_id: int) -> s.Rollout | None:
 
 def _drive(run: StageRun, policy: s.Policy) -> s.Rollout:
     from interpretrt.carracing.start import NOMINAL_START
-    from interpretrt.policy.sandbox import run_sandboxed
 
     track_seed = _track_seed(run, policy)
     max_steps = int(run.payload.get("max_steps") or 1000)
     run.report(0.05, message=f"test drive on track {track_seed}")
     try:
-        metrics, trajectory = run_sandboxed(nominal_drive, run.store.policy_weights(policy.id),
-                                            track_seed, max_steps)
+        metrics, trajectory = nominal_drive(run.store.policy_weights(policy.id), track_seed,
+                                            max_steps)
     except PolicyError as exc:
         if isinstance(exc, SandboxCrashed):
             raise  # killed from outside: worth another attempt
