@@ -17,7 +17,11 @@ from __future__ import annotations
 
 import io
 import json
+import math
+import struct
+import tokenize
 import zipfile
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -25,6 +29,12 @@ from typing import Any
 import numpy as np
 
 from interpretrt.carracing.start import StartConfig
+from interpretrt.input_rules import (
+    check_json_value,
+    loads_json,
+    plain_text_problem,
+    short_repr,
+)
 
 FORMAT_NAME = "interpretrt.demonstration"
 FORMAT_VERSION = 1
@@ -44,6 +54,15 @@ _ACTION_LOW = np.array([-1.0, 0.0, 0.0], dtype=np.float32)
 _ACTION_HIGH = np.array([1.0, 1.0, 1.0], dtype=np.float32)
 _ARRAYS = ("tiles", "indicators", "actions")
 _MAX_SOURCE_LENGTH = 100
+#: Largest track seed (the simulator's range, and what a 32-bit column holds).
+MAX_TRACK_SEED = 2**31 - 1
+#: Deepest nesting of the JSON metadata (its `metrics` are a flat object of numbers).
+MAX_METADATA_DEPTH = 8
+#: What reading a broken or hostile archive may raise, besides `ValueError` and `OSError`.
+#: (numpy parses a header with `tokenize` and `ast.literal_eval`: SyntaxError, TokenError.)
+_ARCHIVE_ERRORS = (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, struct.error,
+                   NotImplementedError, RuntimeError, TypeError, OverflowError, KeyError,
+                   SyntaxError, tokenize.TokenError, RecursionError)
 
 
 class DemonstrationError(ValueError):
@@ -167,10 +186,10 @@ def stack_demonstrations(
 
 def _read_archive(data: bytes) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Open the npz safely and return its three arrays and the parsed metadata."""
-    _check_uncompressed_size(data)
+    _check_members(data)
     try:
         archive = np.load(io.BytesIO(data), allow_pickle=False)
-    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as error:
+    except _ARCHIVE_ERRORS as error:
         raise DemonstrationError(
             f"not a readable npz archive ({error}); send the bytes of numpy.savez with arrays "
             "tiles, indicators, actions and a JSON string 'metadata'"
@@ -186,7 +205,7 @@ def _read_archive(data: bytes) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
             )
         try:
             arrays = {name: archive[name] for name in expected}
-        except (ValueError, OSError, zipfile.BadZipFile, EOFError) as error:
+        except _ARCHIVE_ERRORS as error:
             raise DemonstrationError(
                 f"an array in the npz cannot be read without pickles ({error}); "
                 "send plain float32 arrays"
@@ -194,20 +213,60 @@ def _read_archive(data: bytes) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     return arrays, _parse_metadata(arrays.pop("metadata"))
 
 
-def _check_uncompressed_size(data: bytes) -> None:
+def _check_members(data: bytes) -> None:
+    """Refuse an archive that expands too far, or whose `.npy` headers declare arrays larger than
+    the bytes they come with: numpy allocates the declared shape before it reads a byte, so a
+    40-byte header asking for (2**40, 8, 7) must be refused here, unread."""
     try:
         with zipfile.ZipFile(io.BytesIO(data)) as archive:
-            total = sum(info.file_size for info in archive.infolist())
-    except zipfile.BadZipFile as error:
+            members = archive.infolist()
+            total = sum(info.file_size for info in members)
+            if total > MAX_UNCOMPRESSED_BYTES:
+                raise DemonstrationError(
+                    f"npz members expand to {total} bytes; send at most "
+                    f"{MAX_UNCOMPRESSED_BYTES} (at most {MAX_DEMONSTRATION_STEPS} steps)"
+                )
+            for info in members:
+                if info.filename.endswith(".npy"):
+                    _check_npy_header(archive, info)
+    except DemonstrationError:
+        raise
+    except _ARCHIVE_ERRORS as error:
         raise DemonstrationError(
-            f"not an npz archive ({error}); send the bytes written by numpy.savez with arrays "
-            "tiles, indicators, actions and a JSON string 'metadata'"
+            f"not a readable npz archive ({error}); send the bytes written by numpy.savez with "
+            "arrays tiles, indicators, actions and a JSON string 'metadata'"
         ) from error
-    if total > MAX_UNCOMPRESSED_BYTES:
+
+
+def _check_npy_header(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> None:
+    name = info.filename[: -len(".npy")]
+    with archive.open(info) as member:
+        version = np.lib.format.read_magic(member)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(member)
+        elif version == (2, 0):
+            shape, _, dtype = np.lib.format.read_array_header_2_0(member)
+        else:
+            raise DemonstrationError(
+                f"array '{name}' is in .npy format {version[0]}.{version[1]}; send what "
+                "numpy.savez writes (format 1.0)"
+            )
+    if dtype.hasobject:
+        raise DemonstrationError(f"array '{name}' holds Python objects, which cannot be read "
+                                 "without pickles; send plain float32 arrays and a unicode "
+                                 "metadata string")
+    declared = math.prod(int(size) for size in shape) * dtype.itemsize
+    if declared > info.file_size:
         raise DemonstrationError(
-            f"npz members expand to {total} bytes; send at most {MAX_UNCOMPRESSED_BYTES} "
-            f"(at most {MAX_DEMONSTRATION_STEPS} steps)"
+            f"array '{name}' declares shape {_short_shape(shape)} of {dtype} "
+            f"({declared} bytes) but its member holds {info.file_size} bytes; send the arrays "
+            "numpy.savez wrote, unchanged"
         )
+
+
+def _short_shape(shape: tuple[int, ...]) -> str:
+    text = str(tuple(shape))
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def _parse_metadata(raw: np.ndarray) -> dict[str, Any]:
@@ -217,8 +276,8 @@ def _parse_metadata(raw: np.ndarray) -> dict[str, Any]:
             f"{raw.dtype} shape {raw.shape}"
         )
     try:
-        metadata = json.loads(str(raw))
-    except json.JSONDecodeError as error:
+        metadata = loads_json(str(raw), max_depth=MAX_METADATA_DEPTH)
+    except ValueError as error:
         raise DemonstrationError(f"'metadata' is not valid JSON: {error}") from error
     if not isinstance(metadata, dict):
         raise DemonstrationError("'metadata' must be a JSON object")
@@ -256,16 +315,22 @@ def _as_float32(name: str, value: object) -> np.ndarray:
 
 
 def _check_track_seed(seed: object) -> None:
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or int(seed) < 0:
-        raise DemonstrationError(f"track_seed must be a non-negative integer, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) \
+            or not 0 <= int(seed) <= MAX_TRACK_SEED:
+        raise DemonstrationError(
+            f"track_seed must be an integer in [0, {MAX_TRACK_SEED}], got {short_repr(seed)}"
+        )
 
 
 def _check_source(source: object) -> None:
     if not isinstance(source, str) or not source.strip() or len(source) > _MAX_SOURCE_LENGTH:
         raise DemonstrationError(
             f"source must be a non-empty string of at most {_MAX_SOURCE_LENGTH} characters "
-            f"such as 'human' or 'teacher:expert', got {source!r}"
+            f"such as 'human' or 'teacher:expert', got {short_repr(source)}"
         )
+    problem = plain_text_problem(source)
+    if problem is not None:
+        raise DemonstrationError(f"source {problem}")
 
 
 def _check_metrics(metrics: object) -> None:
@@ -277,9 +342,10 @@ def _check_metrics(metrics: object) -> None:
         )
     try:
         json.dumps(metrics, allow_nan=False)
-    except (TypeError, ValueError) as error:
+        check_json_value(metrics, max_depth=MAX_METADATA_DEPTH - 1, plain_strings=True)
+    except (TypeError, ValueError, RecursionError) as error:
         raise DemonstrationError(
-            f"metrics must be JSON-serialisable with finite numbers: {error}"
+            f"metrics must be JSON-serialisable with finite numbers and plain strings: {error}"
         ) from error
 
 

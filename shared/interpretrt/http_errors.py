@@ -17,6 +17,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 log = logging.getLogger(__name__)
 
@@ -59,9 +60,54 @@ def validation_message(details: list[dict[str, Any]], docs_path: str) -> str:
     return f"{where or 'request'}: {first['msg']}"
 
 
+def crash_response(service: str) -> JSONResponse:
+    return error_response(500, "internal_error",
+                          f"the {service} failed on this request; the error is in its log")
+
+
+class CrashGuard:
+    """Answer an unhandled exception with the 500 envelope and keep the connection usable.
+
+    Starlette's outermost middleware sends the 500 and then raises the exception again, and
+    uvicorn answers an exception by closing the connection: a keep-alive client (the gateway's
+    pool to the store, a browser) that sends its next request on that connection gets a reset
+    instead of an answer. This middleware ends the request itself, so nothing reaches uvicorn.
+    Only an exception after the response started still closes the connection: a half-sent
+    response cannot be finished any other way.
+    """
+
+    def __init__(self, app: ASGIApp, service: str) -> None:
+        self.app = app
+        self.service = service
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = False
+
+        async def tracking_send(message: Message) -> None:
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, receive, tracking_send)
+        except Exception as exc:
+            if started:
+                raise
+            log.exception("unhandled error in the %s", self.service, exc_info=exc)
+            await crash_response(self.service)(scope, receive, send)
+
+
 def install_error_handlers(app: FastAPI, *, service: str, docs_path: str,
                            invalid_code: str = "invalid_request") -> None:
-    """Give `app` the one error shape for routing, validation and unhandled errors."""
+    """Give `app` the one error shape for routing, validation and unhandled errors.
+
+    Call it after adding the app's other middleware: the crash guard it adds must be the
+    outermost one, so that it also sees what they raise.
+    """
 
     async def http_error(_: Request, exc: Exception) -> JSONResponse:
         assert isinstance(exc, StarletteHTTPException)
@@ -81,9 +127,9 @@ def install_error_handlers(app: FastAPI, *, service: str, docs_path: str,
 
     async def unhandled_error(_: Request, exc: Exception) -> JSONResponse:
         log.exception("unhandled error in the %s", service, exc_info=exc)
-        return error_response(500, "internal_error",
-                              f"the {service} failed on this request; the error is in its log")
+        return crash_response(service)
 
     app.add_exception_handler(StarletteHTTPException, http_error)
     app.add_exception_handler(RequestValidationError, validation_error)
     app.add_exception_handler(Exception, unhandled_error)
+    app.add_middleware(CrashGuard, service=service)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import json
 import struct
+import zipfile
 import zlib
 
 import numpy as np
@@ -62,3 +63,56 @@ def png(width: int = 4, height: int = 3) -> bytes:
     pixels = b"".join(b"\x00" + bytes([128] * width) for _ in range(height))
     return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(pixels))
             + chunk(b"IEND", b""))
+
+
+# --- hostile archives: each is what a fuzzer or an attacker sends, built byte by byte ----------
+
+
+def _npy(array: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    np.save(buffer, array)
+    return buffer.getvalue()
+
+
+def _npy_header_only(descr: str, shape: tuple[int, ...]) -> bytes:
+    """A `.npy` member whose header declares `shape` of `descr`, followed by 64 bytes only."""
+    buffer = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buffer, {"descr": descr, "fortran_order": False,
+                                                  "shape": shape})
+    return buffer.getvalue() + bytes(64)
+
+
+def archive(metadata_text: str | None = None, **members: bytes) -> bytes:
+    """A valid demonstration's npz with some members (`tiles.npy`, `metadata.npy`, ...) swapped
+    for raw bytes, or its metadata for raw JSON text."""
+    demo = demonstration(12)
+    parts = {"tiles.npy": _npy(demo.tiles), "indicators.npy": _npy(demo.indicators),
+             "actions.npy": _npy(demo.actions),
+             "metadata.npy": _npy(np.array(metadata_text or json.dumps(demo.metadata())))}
+    parts.update({f"{name}.npy": data for name, data in members.items()})
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as zipped:
+        for name, data in parts.items():
+            zipped.writestr(name, data)
+    return buffer.getvalue()
+
+
+def huge_shape_npz() -> bytes:
+    """Tiles whose header declares (2**40, 8, 7) floats (9 TB) in a 200-byte member."""
+    return archive(tiles=_npy_header_only("<f4", (2**40, 8, 7)))
+
+
+def huge_string_npz() -> bytes:
+    """Metadata whose header declares one string of 50 million characters (200 MB)."""
+    return archive(metadata=_npy_header_only("<U50000000", ()))
+
+
+def metadata_with(**changes: object) -> str:
+    """The JSON metadata of a valid demonstration, with `changes` applied."""
+    return json.dumps({**demonstration(12).metadata(), **changes})
+
+
+def deep_metadata_npz(depth: int = 100_000) -> bytes:
+    """Metadata JSON nested `depth` levels deep (Python's parser gives up near 1000)."""
+    text = metadata_with()[:-1] + ', "deep": ' + "[" * depth + "]" * depth + "}"
+    return archive(metadata_text=text)

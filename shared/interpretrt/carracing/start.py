@@ -12,6 +12,8 @@ import numbers
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from interpretrt.input_rules import short_repr
+
 #: Largest lateral offset a start may ask for, in track units (the road is 0.4 wide, so this is
 #: one road half-width onto the grass on either side).
 MAX_LATERAL_OFFSET = 0.4
@@ -19,6 +21,9 @@ MAX_LATERAL_OFFSET = 0.4
 MAX_START_SPEED = 150.0
 #: Largest heading offset, radians (half a turn: a start facing backwards is allowed).
 MAX_HEADING_OFFSET = math.pi
+#: Largest tile index a start may name before the track is known: CarRacing's tracks have about
+#: 300 tiles, so anything larger is a mistake (the exact bound is checked at reset).
+MAX_TILE_INDEX = 9_999
 
 _FIELDS = ("tile", "fraction", "lateral_offset", "heading_offset", "speed")
 
@@ -55,11 +60,11 @@ class StartConfig:
             if (
                 isinstance(self.tile, bool)
                 or not isinstance(self.tile, numbers.Integral)
-                or self.tile < 0
+                or not 0 <= self.tile <= MAX_TILE_INDEX
             ):
                 raise ValueError(
-                    "StartConfig: 'tile' must be a non-negative integer tile index, "
-                    f"got {self.tile!r}"
+                    f"StartConfig: 'tile' must be an integer tile index in [0, {MAX_TILE_INDEX}], "
+                    f"got {short_repr(self.tile)}"
                 )
             object.__setattr__(self, "tile", int(self.tile))
         if self.fraction is not None:
@@ -123,11 +128,14 @@ def _check_range(
     closing = ")" if upper_open else "]"
     allowed = f"a finite number in [{low:g}, {high:g}{closing}"
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"StartConfig: '{name}' must be {allowed}, got {value!r}")
-    number = float(value)  # type: ignore[arg-type]
+        raise ValueError(f"StartConfig: '{name}' must be {allowed}, got {short_repr(value)}")
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except OverflowError:  # an integer too large for a float
+        number = math.inf
     too_high = number >= high if upper_open else number > high
     if not math.isfinite(number) or number < low or too_high:
-        raise ValueError(f"StartConfig: '{name}' must be {allowed}, got {value!r}")
+        raise ValueError(f"StartConfig: '{name}' must be {allowed}, got {short_repr(value)}")
 
 
 #: The paper's nominal condition: the start line, centred, aligned with the road, speed 40.

@@ -20,6 +20,7 @@ import json
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Any, TypeVar
+from urllib.parse import quote
 
 import httpx
 from pydantic import BaseModel, TypeAdapter, ValidationError
@@ -61,6 +62,22 @@ def _models(model: type[T]) -> Parse:
 
 def _bytes(response: httpx.Response) -> bytes:
     return response.content
+
+
+#: The `code` of an `Unavailable` raised because no answer came (nothing from the store itself).
+UNREACHABLE = "store_unreachable"
+
+
+def _unreachable(base_url: httpx.URL, exc: httpx.TransportError) -> Unavailable:
+    when = " in time" if isinstance(exc, httpx.TimeoutException) else ""
+    return Unavailable(f"cannot reach the store at {base_url}{when}: {exc or exc!r}",
+                       code=UNREACHABLE)
+
+
+def _segment(value: str) -> str:
+    """A string id as one path segment, percent-encoded: a job id holding `?`, `/` or `#`
+    stays one segment (the store answers 404 or 422) instead of changing the request."""
+    return quote(str(value), safe="")
 
 
 def _raise_for_error(response: httpx.Response) -> None:
@@ -324,7 +341,7 @@ class _Endpoints(ABC):
         return self._call("POST", "/jobs", _model(s.Job), json=body)
 
     def get_job(self, job_id: str) -> s.Job:
-        return self._call("GET", f"/jobs/{job_id}", _model(s.Job))
+        return self._call("GET", f"/jobs/{_segment(job_id)}", _model(s.Job))
 
     def list_jobs(self, *, state: s.JobState | None = None, kind: s.JobKind | None = None,
                   participant_id: int | None = None, parent_id: str | None = None,
@@ -335,7 +352,7 @@ class _Endpoints(ABC):
 
     def claim_job(self, job_id: str, worker: str) -> s.Job:
         """`queued` (or `running` past its lease) -> `running`; `Conflict` if someone holds it."""
-        return self._call("POST", f"/jobs/{job_id}/claim", _model(s.Job),
+        return self._call("POST", f"/jobs/{_segment(job_id)}/claim", _model(s.Job),
                           json={"worker": worker})
 
     def report_progress(self, job_id: str, fraction: float, stage: str | None = None,
@@ -344,23 +361,23 @@ class _Endpoints(ABC):
         timing. `attempt` (from the claim) makes a report from a superseded attempt a `Conflict`."""
         body = _clean({"fraction": fraction, "stage": stage, "message": message,
                        "attempt": attempt})
-        return self._call("POST", f"/jobs/{job_id}/progress", _model(s.Job), json=body)
+        return self._call("POST", f"/jobs/{_segment(job_id)}/progress", _model(s.Job), json=body)
 
     def complete_job(self, job_id: str, result: dict[str, Any] | None = None,
                      timings: dict[str, float] | None = None) -> s.Job:
         """`running` -> `succeeded`; completing a succeeded job again is a no-op."""
         body = {"result": result or {}, "timings": timings or {}}
-        return self._call("POST", f"/jobs/{job_id}/complete", _model(s.Job), json=body)
+        return self._call("POST", f"/jobs/{_segment(job_id)}/complete", _model(s.Job), json=body)
 
     def fail_job(self, job_id: str, error: str, retryable: bool = False,
                  attempt: int | None = None) -> s.Job:
         """Record a failure: back to `queued` if retryable and attempts remain, else `failed`."""
         body = _clean({"error": error, "retryable": retryable, "attempt": attempt})
-        return self._call("POST", f"/jobs/{job_id}/fail", _model(s.Job), json=body)
+        return self._call("POST", f"/jobs/{_segment(job_id)}/fail", _model(s.Job), json=body)
 
     def requeue_job(self, job_id: str) -> s.Job:
         """The reconciler's mark that it sent the job again (resets the queued clock)."""
-        return self._call("POST", f"/jobs/{job_id}/requeue", _model(s.Job))
+        return self._call("POST", f"/jobs/{_segment(job_id)}/requeue", _model(s.Job))
 
     def reconcile_listing(self, queued_older_than_s: float = 60.0) -> s.ReconcileListing:
         """Jobs `running` past their deadline and jobs `queued` longer than the given seconds."""
@@ -393,7 +410,7 @@ class StoreClient(_Endpoints):
         try:
             response = self._http.request(method, path, **kwargs)
         except httpx.TransportError as exc:
-            raise Unavailable(f"cannot reach the store at {self._http.base_url}: {exc}") from exc
+            raise _unreachable(self._http.base_url, exc) from exc
         _raise_for_error(response)
         return parse(response)
 
@@ -445,7 +462,7 @@ class AsyncStoreClient(_Endpoints):
         try:
             response = await self._http.request(method, path, **kwargs)
         except httpx.TransportError as exc:
-            raise Unavailable(f"cannot reach the store at {self._http.base_url}: {exc}") from exc
+            raise _unreachable(self._http.base_url, exc) from exc
         _raise_for_error(response)
         return parse(response)
 

@@ -17,10 +17,11 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Annotated, Any, TypeVar
 
-from fastapi import Depends, Request
+from fastapi import Depends, Path, Request
 from sqlalchemy import Engine, and_, select
 from sqlalchemy.orm import Session, sessionmaker
 
+from interpretrt.store import schemas as s
 from interpretrt.store.client import TOKEN_HEADER
 from interpretrt.store.database import make_sessionmaker, read_only_engine
 from interpretrt.store.errors import NotFound, Unauthorized
@@ -63,6 +64,11 @@ async def get_settings(request: Request) -> StoreSettings:
 
 DbDep = Annotated[Database, Depends(get_db)]
 SettingsDep = Annotated[StoreSettings, Depends(get_settings)]
+#: A row id in a path: an id the columns cannot hold is a 422 here, never a database error.
+IdPath = Annotated[int, Path(ge=1, le=s.MAX_ROW_ID)]
+#: A job id in a path: what `JobCreate.id` allows (NUL, `?` or 200 characters never reach SQL).
+JobIdPath = Annotated[str, Path(min_length=1, max_length=s.MAX_JOB_ID_CHARS,
+                                pattern=s.JOB_ID_PATTERN)]
 
 
 async def require_token(request: Request) -> None:

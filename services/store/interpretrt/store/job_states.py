@@ -26,6 +26,7 @@ from sqlalchemy import and_, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from interpretrt.input_rules import check_json_value
 from interpretrt.store import schemas as s
 from interpretrt.store.errors import Conflict, InvalidInput, NotFound
 from interpretrt.store.models import JobRow, ParticipantRow
@@ -39,6 +40,10 @@ def _json_or_422(name: str, value: Any) -> None:
         json.dumps(value, allow_nan=False)
     except ValueError as exc:
         raise InvalidInput(f"{name} holds NaN or infinity; send finite numbers") from exc
+    try:
+        check_json_value(value)
+    except ValueError as exc:  # nested too deeply, or a string PostgreSQL cannot hold
+        raise InvalidInput(f"{name}: {exc}") from exc
 
 
 def load(session: Session, job_id: str) -> JobRow:
@@ -169,6 +174,7 @@ def progress(session: Session, job_id: str, body: s.JobProgress, now: datetime) 
 
 def complete(session: Session, job_id: str, body: s.JobComplete, now: datetime) -> JobRow:
     _json_or_422("result", body.result)
+    _json_or_422("timings", body.timings)
     row = load(session, job_id)
     if row.state == "succeeded":
         return row  # completing twice is a no-op: the first result stands

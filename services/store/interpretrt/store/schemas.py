@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import math
 from datetime import datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
+
+from interpretrt.input_rules import check_plain_text
 
 Condition = Literal["interpret", "baseline"]
 CONDITIONS: tuple[Condition, ...] = ("interpret", "baseline")
@@ -33,6 +35,23 @@ MAX_INSTRUCTION_CHARS = 500
 MAX_TEXT_CHARS = 4000
 #: Longest code or section text of a structure, in characters.
 MAX_SECTION_CHARS = 100_000
+#: Largest row id: ids are 32-bit INTEGER columns on PostgreSQL (SQLite's hold 64 bits).
+MAX_ROW_ID = 2**31 - 1
+#: Largest track seed (the simulator's range).
+MAX_TRACK_SEED = 2**31 - 1
+#: What a job id may hold (the Celery task id, so also the idempotency key of a create).
+JOB_ID_PATTERN = r"^[A-Za-z0-9_-]+$"
+MAX_JOB_ID_CHARS = 64
+
+#: A row id: what the id columns can hold, so a larger number is a 422, never a database error.
+RowId = Annotated[int, Field(ge=1, le=MAX_ROW_ID)]
+TrackSeed = Annotated[int, Field(ge=0, le=MAX_TRACK_SEED)]
+#: A reference to a job by id (parent ids, the job that produced a record).
+JobRef = Annotated[str, Field(min_length=1, max_length=MAX_JOB_ID_CHARS, pattern=JOB_ID_PATTERN)]
+#: Text on one line (names, labels, codes): no control characters at all.
+Line = Annotated[str, AfterValidator(check_plain_text)]
+#: Text that may span lines (descriptions, reasons, code): tab and newline allowed.
+Prose = Annotated[str, AfterValidator(lambda text: check_plain_text(text, multiline=True))]
 
 
 class Input(BaseModel):
@@ -66,8 +85,8 @@ class Health(Output):
 
 
 class StudyCreate(Input):
-    name: str = Field(min_length=1, max_length=200)
-    description: str = Field("", max_length=MAX_TEXT_CHARS)
+    name: Line = Field(min_length=1, max_length=200)
+    description: Prose = Field("", max_length=MAX_TEXT_CHARS)
     #: `alternate`: interpret, baseline, interpret, ... ; `blocked`: a random order inside each
     #: block of `block_size` participants, half of each condition.
     assignment: AssignmentScheme = "blocked"
@@ -110,7 +129,7 @@ class Study(Output):
 
 
 class ParticipantCreate(Input):
-    label: str | None = Field(None, max_length=100)
+    label: Line | None = Field(None, max_length=100)
     #: Set only to override the balanced assignment (an override takes no assignment slot).
     condition: Condition | None = None
 
@@ -140,11 +159,15 @@ class ParticipantStatus(Participant):
 
 
 class JoinRequest(Input):
-    join_code: str = Field(min_length=1, max_length=64)
+    join_code: Line = Field(min_length=1, max_length=64)
+
+
+#: Longest participant token the store checks (the tokens it issues are 43 characters).
+MAX_TOKEN_CHARS = 256
 
 
 class TokenCheck(Input):
-    token: str = Field(min_length=1, max_length=256)
+    token: Line = Field(min_length=1, max_length=MAX_TOKEN_CHARS)
 
 
 class ParticipantCredentials(Output):
@@ -157,21 +180,21 @@ class ParticipantCredentials(Output):
 class StructureRecord(Input):
     """A policy structure as the restructurer produced it (see `interpretrt.policy.structure`)."""
 
-    variables: str = Field("", max_length=MAX_SECTION_CHARS)
-    description: str = Field("", max_length=MAX_SECTION_CHARS)
-    connections: str = Field("", max_length=MAX_SECTION_CHARS)
-    code: str = Field(min_length=1, max_length=MAX_SECTION_CHARS)
-    provider: str = Field("", max_length=200)
-    model: str = Field("", max_length=200)
-    instructions: list[str] = Field(default_factory=list, max_length=1000)
-    unmapped: list[str] = Field(default_factory=list, max_length=1000)
-    notes: list[str] = Field(default_factory=list, max_length=1000)
+    variables: Prose = Field("", max_length=MAX_SECTION_CHARS)
+    description: Prose = Field("", max_length=MAX_SECTION_CHARS)
+    connections: Prose = Field("", max_length=MAX_SECTION_CHARS)
+    code: Prose = Field(min_length=1, max_length=MAX_SECTION_CHARS)
+    provider: Line = Field("", max_length=200)
+    model: Line = Field("", max_length=200)
+    instructions: list[Prose] = Field(default_factory=list, max_length=1000)
+    unmapped: list[Prose] = Field(default_factory=list, max_length=1000)
+    notes: list[Prose] = Field(default_factory=list, max_length=1000)
 
 
 class AgentStructureSet(Input):
     structure: StructureRecord
     #: The restructure job that produced it, if any.
-    job_id: str | None = Field(None, max_length=64)
+    job_id: JobRef | None = None
 
 
 class Agent(Output):
@@ -195,6 +218,7 @@ class InstructionCreate(Input):
     @field_validator("text")
     @classmethod
     def _check_text(cls, value: str) -> str:
+        check_plain_text(value, multiline=True)  # tabs and newlines fold into spaces below
         value = " ".join(value.split())
         if not value:
             raise ValueError("text is empty: send one short driving instruction")
@@ -212,14 +236,14 @@ class UsedUpdate(Input):
 
 class InstructionOrder(Input):
     #: Every instruction id of the participant, in the new order.
-    ids: list[int] = Field(max_length=10_000)
+    ids: list[RowId] = Field(max_length=10_000)
 
 
 class InstructionRef(Input):
     """An instruction as a policy remembers it: id and the text at training time."""
 
-    id: int
-    text: str = Field(max_length=MAX_INSTRUCTION_CHARS)
+    id: RowId
+    text: Prose = Field(max_length=MAX_INSTRUCTION_CHARS)
 
 
 class Instruction(Output):
@@ -260,15 +284,15 @@ class PolicyCreate(Input):
     """A trained policy's metadata; its safetensors weights travel next to it."""
 
     kind: PolicyKind
-    job_id: str | None = Field(None, max_length=64)
+    job_id: JobRef | None = None
     #: The instructions used for this train-and-test, as the worker read them.
     instructions: list[InstructionRef] = Field(default_factory=list, max_length=10_000)
-    demonstration_ids: list[int] = Field(default_factory=list, max_length=100_000)
-    variables: str = Field("", max_length=MAX_SECTION_CHARS)
-    description: str = Field("", max_length=MAX_SECTION_CHARS)
-    connections: str = Field("", max_length=MAX_SECTION_CHARS)
-    code: str = Field("", max_length=MAX_SECTION_CHARS)
-    summary: str = Field("", max_length=MAX_SECTION_CHARS)
+    demonstration_ids: list[RowId] = Field(default_factory=list, max_length=100_000)
+    variables: Prose = Field("", max_length=MAX_SECTION_CHARS)
+    description: Prose = Field("", max_length=MAX_SECTION_CHARS)
+    connections: Prose = Field("", max_length=MAX_SECTION_CHARS)
+    code: Prose = Field("", max_length=MAX_SECTION_CHARS)
+    summary: Prose = Field("", max_length=MAX_SECTION_CHARS)
     loss_curve: list[float] = Field(default_factory=list, max_length=100_000)
     nominal_eas: float | None = None
 
@@ -288,7 +312,7 @@ class PolicyCreate(Input):
 
 class PolicyUpdate(Input):
     nominal_eas: float | None = None
-    summary: str | None = Field(None, max_length=MAX_SECTION_CHARS)
+    summary: Prose | None = Field(None, max_length=MAX_SECTION_CHARS)
 
     @field_validator("nominal_eas")
     @classmethod
@@ -321,8 +345,8 @@ class Policy(Output):
 
 class RolloutCreate(Input):
     purpose: RolloutPurpose
-    job_id: str | None = Field(None, max_length=64)
-    track_seed: int
+    job_id: JobRef | None = None
+    track_seed: TrackSeed
     start: dict[str, Any] = Field(default_factory=dict)
     #: The episode metrics (`info["episode"]`): eas, progress, steps, completed, ...
     metrics: dict[str, Any] = Field(default_factory=dict)
@@ -350,8 +374,8 @@ class Rollout(Output):
 
 
 class EvaluationCreate(Input):
-    job_id: str | None = Field(None, max_length=64)
-    suite: str = Field(min_length=1, max_length=200)
+    job_id: JobRef | None = None
+    suite: Line = Field(min_length=1, max_length=200)
     #: Aggregates per evaluation condition, e.g. `{"unseen_tracks": {"mean_eas": 31.2}}`.
     summary: dict[str, Any] = Field(default_factory=dict)
     #: One row per rollout: condition, track_seed, start, eas, ...
@@ -369,10 +393,10 @@ class Evaluation(Output):
 
 
 class HistoryCreate(Input):
-    policy_id: int
+    policy_id: RowId
     nominal_eas: float | None = None
     #: The nominal rollout whose thumbnail and trajectory illustrate the entry.
-    rollout_id: int | None = None
+    rollout_id: RowId | None = None
 
     @field_validator("nominal_eas")
     @classmethod
@@ -390,7 +414,7 @@ class HistoryEntry(Output):
 
 
 class SubmissionCreate(Input):
-    policy_id: int
+    policy_id: RowId
 
 
 # --- jobs -----------------------------------------------------------------------------------
@@ -400,9 +424,10 @@ class JobCreate(Input):
     kind: JobKind
     #: Optional client-chosen id (the Celery task id and idempotency key): creating a job with an
     #: id that exists returns the existing job if kind and participant match, 409 otherwise.
-    id: str | None = Field(None, min_length=8, max_length=64, pattern=r"^[A-Za-z0-9_-]+$")
-    participant_id: int | None = None
-    parent_id: str | None = Field(None, max_length=64)
+    id: str | None = Field(None, min_length=8, max_length=MAX_JOB_ID_CHARS,
+                           pattern=JOB_ID_PATTERN)
+    participant_id: RowId | None = None
+    parent_id: JobRef | None = None
     payload: dict[str, Any] = Field(default_factory=dict)
     #: Seconds a claim holds the job; a running job whose lease ran out may be claimed again.
     lease_seconds: float = Field(300.0, gt=0, le=86_400)
@@ -410,15 +435,15 @@ class JobCreate(Input):
 
 
 class JobClaim(Input):
-    worker: str = Field(min_length=1, max_length=200)
+    worker: Line = Field(min_length=1, max_length=200)
 
 
 class JobProgress(Input):
     fraction: float = Field(ge=0.0, le=1.0)
-    stage: str | None = Field(None, min_length=1, max_length=100)
-    message: str | None = Field(None, max_length=MAX_TEXT_CHARS)
+    stage: Line | None = Field(None, min_length=1, max_length=100)
+    message: Prose | None = Field(None, max_length=MAX_TEXT_CHARS)
     #: The attempt reporting (from the claim); a report from an older attempt is refused.
-    attempt: int | None = Field(None, ge=1)
+    attempt: int | None = Field(None, ge=1, le=MAX_ROW_ID)
 
 
 class JobComplete(Input):
@@ -436,10 +461,10 @@ class JobComplete(Input):
 
 
 class JobFail(Input):
-    error: str = Field(min_length=1, max_length=MAX_TEXT_CHARS)
+    error: Prose = Field(min_length=1, max_length=MAX_TEXT_CHARS)
     #: A retryable failure goes back to `queued` while attempts remain; otherwise `failed`.
     retryable: bool = False
-    attempt: int | None = Field(None, ge=1)
+    attempt: int | None = Field(None, ge=1, le=MAX_ROW_ID)
 
 
 class Job(Output):
@@ -480,8 +505,8 @@ class ReconcileListing(Output):
 
 class DeletionRequest(Input):
     #: Who deletes (the experimenter's name or id, as the gateway knows it).
-    actor: str = Field(min_length=1, max_length=200)
-    reason: str = Field("", max_length=MAX_TEXT_CHARS)
+    actor: Line = Field(min_length=1, max_length=200)
+    reason: Prose = Field("", max_length=MAX_TEXT_CHARS)
 
 
 class AuditEntry(Output):

@@ -9,7 +9,7 @@ from sqlalchemy import select
 
 from interpretrt.store import job_states
 from interpretrt.store import schemas as s
-from interpretrt.store.deps import DbDep
+from interpretrt.store.deps import DbDep, JobIdPath
 from interpretrt.store.models import JobRow, utcnow
 from interpretrt.store.views import job_view
 
@@ -28,7 +28,9 @@ def create_job(body: s.JobCreate, db: DbDep, response: Response) -> s.Job:
 
 @router.get("")
 def list_jobs(db: DbDep, state: s.JobState | None = None, kind: s.JobKind | None = None,
-              participant_id: int | None = None, parent_id: str | None = None,
+              participant_id: Annotated[int | None, Query(ge=1, le=s.MAX_ROW_ID)] = None,
+              parent_id: Annotated[str | None, Query(max_length=s.MAX_JOB_ID_CHARS,
+                                                     pattern=s.JOB_ID_PATTERN)] = None,
               limit: Annotated[int, Query(ge=1, le=1000)] = 100) -> list[s.Job]:
     query = select(JobRow)
     if state is not None:
@@ -45,7 +47,7 @@ def list_jobs(db: DbDep, state: s.JobState | None = None, kind: s.JobKind | None
 
 
 @router.get("/reconcile")
-def reconcile_listing(db: DbDep, queued_older_than_s: Annotated[float, Query(ge=0)] = 60.0
+def reconcile_listing(db: DbDep, queued_older_than_s: Annotated[float, Query(ge=0, le=1e9)] = 60.0
                       ) -> s.ReconcileListing:
     with db.read() as session:
         running, queued = job_states.reconcile(session, queued_older_than_s, utcnow())
@@ -54,36 +56,36 @@ def reconcile_listing(db: DbDep, queued_older_than_s: Annotated[float, Query(ge=
 
 
 @router.get("/{job_id}")
-def get_job(job_id: str, db: DbDep) -> s.Job:
+def get_job(job_id: JobIdPath, db: DbDep) -> s.Job:
     with db.read() as session:
         return job_view(job_states.load(session, job_id))
 
 
 @router.post("/{job_id}/claim")
-def claim_job(job_id: str, body: s.JobClaim, db: DbDep) -> s.Job:
+def claim_job(job_id: JobIdPath, body: s.JobClaim, db: DbDep) -> s.Job:
     with db.transaction() as session:
         return job_view(job_states.claim(session, job_id, body.worker, utcnow()))
 
 
 @router.post("/{job_id}/progress")
-def report_progress(job_id: str, body: s.JobProgress, db: DbDep) -> s.Job:
+def report_progress(job_id: JobIdPath, body: s.JobProgress, db: DbDep) -> s.Job:
     with db.transaction() as session:
         return job_view(job_states.progress(session, job_id, body, utcnow()))
 
 
 @router.post("/{job_id}/complete")
-def complete_job(job_id: str, body: s.JobComplete, db: DbDep) -> s.Job:
+def complete_job(job_id: JobIdPath, body: s.JobComplete, db: DbDep) -> s.Job:
     with db.transaction() as session:
         return job_view(job_states.complete(session, job_id, body, utcnow()))
 
 
 @router.post("/{job_id}/fail")
-def fail_job(job_id: str, body: s.JobFail, db: DbDep) -> s.Job:
+def fail_job(job_id: JobIdPath, body: s.JobFail, db: DbDep) -> s.Job:
     with db.transaction() as session:
         return job_view(job_states.fail(session, job_id, body, utcnow()))
 
 
 @router.post("/{job_id}/requeue")
-def requeue_job(job_id: str, db: DbDep) -> s.Job:
+def requeue_job(job_id: JobIdPath, db: DbDep) -> s.Job:
     with db.transaction() as session:
         return job_view(job_states.requeue(session, job_id, utcnow()))

@@ -12,7 +12,7 @@ from sqlalchemy.orm import Session
 
 from interpretrt.store import schemas as s
 from interpretrt.store.assignment import condition_for
-from interpretrt.store.deps import DbDep, get_or_404, rows_of_participant
+from interpretrt.store.deps import DbDep, IdPath, get_or_404, rows_of_participant
 from interpretrt.store.errors import Conflict, InvalidInput, NotFound, Unauthorized
 from interpretrt.store.join_codes import hash_token, new_join_code, new_token, normalise_join_code
 from interpretrt.store.models import (
@@ -68,7 +68,7 @@ def list_studies(db: DbDep) -> list[s.Study]:
 
 
 @router.get("/studies/{study_id}")
-def get_study(study_id: int, db: DbDep) -> s.Study:
+def get_study(study_id: IdPath, db: DbDep) -> s.Study:
     with db.read() as session:
         return study_view(session, get_or_404(session, StudyRow, study_id, "study"))
 
@@ -101,7 +101,7 @@ def _unused_join_code(session: Session) -> str:
 
 
 @router.post("/studies/{study_id}/participants", status_code=status.HTTP_201_CREATED)
-def create_participant(study_id: int, body: s.ParticipantCreate, db: DbDep) -> s.Participant:
+def create_participant(study_id: IdPath, body: s.ParticipantCreate, db: DbDep) -> s.Participant:
     with db.transaction() as session:
         study = get_or_404(session, StudyRow, study_id, "study")
         index: int | None = None
@@ -120,14 +120,14 @@ def create_participant(study_id: int, body: s.ParticipantCreate, db: DbDep) -> s
 
 
 @router.get("/studies/{study_id}/participants")
-def list_participants(study_id: int, db: DbDep) -> list[s.Participant]:
+def list_participants(study_id: IdPath, db: DbDep) -> list[s.Participant]:
     with db.read() as session:
         get_or_404(session, StudyRow, study_id, "study")
         return participant_views(session, ParticipantRow.study_id == study_id)
 
 
 @router.get("/participants/{participant_id}")
-def get_participant(participant_id: int, db: DbDep) -> s.Participant:
+def get_participant(participant_id: IdPath, db: DbDep) -> s.Participant:
     with db.read() as session:
         found = participant_views(session, ParticipantRow.id == participant_id)
     if not found:
@@ -136,7 +136,7 @@ def get_participant(participant_id: int, db: DbDep) -> s.Participant:
 
 
 @router.get("/participants/{participant_id}/status")
-def get_participant_status(participant_id: int, db: DbDep) -> s.ParticipantStatus:
+def get_participant_status(participant_id: IdPath, db: DbDep) -> s.ParticipantStatus:
     """The participant with its agent's current policy and its study's minimum of tests."""
     with db.read() as session:
         status = participant_status_view(session, participant_id)
@@ -183,13 +183,13 @@ def _agent(session: Session, participant_id: int) -> AgentRow:
 
 
 @router.get("/participants/{participant_id}/agent")
-def get_agent(participant_id: int, db: DbDep) -> s.Agent:
+def get_agent(participant_id: IdPath, db: DbDep) -> s.Agent:
     with db.read() as session:
         return agent_view(session, _agent(session, participant_id))
 
 
 @router.put("/participants/{participant_id}/agent/structure")
-def set_structure(participant_id: int, body: s.AgentStructureSet, db: DbDep) -> s.Agent:
+def set_structure(participant_id: IdPath, body: s.AgentStructureSet, db: DbDep) -> s.Agent:
     with db.transaction() as session:
         agent = _agent(session, participant_id)
         if agent.kind != "structured":
@@ -215,7 +215,7 @@ def _own_policy(session: Session, participant_id: int, policy_id: int) -> Policy
 
 
 @router.post("/participants/{participant_id}/history", status_code=status.HTTP_201_CREATED)
-def add_history(participant_id: int, body: s.HistoryCreate, db: DbDep) -> s.HistoryEntry:
+def add_history(participant_id: IdPath, body: s.HistoryCreate, db: DbDep) -> s.HistoryEntry:
     with db.transaction() as session:
         get_or_404(session, ParticipantRow, participant_id, "participant")
         _own_policy(session, participant_id, body.policy_id)
@@ -232,7 +232,7 @@ def add_history(participant_id: int, body: s.HistoryCreate, db: DbDep) -> s.Hist
 
 
 @router.get("/participants/{participant_id}/history")
-def list_history(participant_id: int, db: DbDep) -> list[s.HistoryEntry]:
+def list_history(participant_id: IdPath, db: DbDep) -> list[s.HistoryEntry]:
     with db.read() as session:
         rows = rows_of_participant(session, participant_id, HistoryRow,
                                    order_by=(HistoryRow.id,))
@@ -240,7 +240,7 @@ def list_history(participant_id: int, db: DbDep) -> list[s.HistoryEntry]:
 
 
 @router.post("/participants/{participant_id}/submission")
-def submit(participant_id: int, body: s.SubmissionCreate, db: DbDep) -> s.Participant:
+def submit(participant_id: IdPath, body: s.SubmissionCreate, db: DbDep) -> s.Participant:
     try:
         return _submit(participant_id, body, db)
     except IntegrityError:

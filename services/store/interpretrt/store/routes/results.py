@@ -16,8 +16,9 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
+from interpretrt.input_rules import check_json_value, loads_json
 from interpretrt.store import schemas as s
-from interpretrt.store.deps import DbDep, SettingsDep, get_or_404, rows_of_participant
+from interpretrt.store.deps import DbDep, IdPath, SettingsDep, get_or_404, rows_of_participant
 from interpretrt.store.errors import InvalidInput, NotFound
 from interpretrt.store.models import (
     DemonstrationRow,
@@ -40,10 +41,12 @@ ModelT = TypeVar("ModelT", bound=BaseModel)
 def parse_meta(raw: str, model: type[ModelT]) -> ModelT:
     """The JSON `meta` form field of a multipart upload, validated like a JSON body."""
     try:
-        return model.model_validate(json.loads(raw))
-    except json.JSONDecodeError as exc:
+        data = loads_json(raw)
+    except ValueError as exc:  # not JSON, or nested too deeply
         raise InvalidInput(f"meta is not JSON ({exc}); send the {model.__name__} fields as a "
                            "JSON object", code="invalid_input") from exc
+    try:
+        return model.model_validate(data)
     except ValidationError as exc:
         first = exc.errors()[0]
         where = ".".join(str(part) for part in first["loc"]) or "meta"
@@ -75,7 +78,7 @@ def _check_owned(session: Session, model: Any, ids: list[int], participant_id: i
 
 
 @router.post("/participants/{participant_id}/policies", status_code=status.HTTP_201_CREATED)
-async def create_policy(participant_id: int, db: DbDep, settings: SettingsDep,
+async def create_policy(participant_id: IdPath, db: DbDep, settings: SettingsDep,
                         meta: Annotated[str, Form()],
                         weights: Annotated[UploadFile, File()]) -> s.Policy:
     body = parse_meta(meta, s.PolicyCreate)
@@ -110,20 +113,20 @@ def _store_policy(db: DbDep, participant_id: int, body: s.PolicyCreate,
 
 
 @router.get("/participants/{participant_id}/policies")
-def list_policies(participant_id: int, db: DbDep) -> list[s.Policy]:
+def list_policies(participant_id: IdPath, db: DbDep) -> list[s.Policy]:
     with db.read() as session:
         rows = rows_of_participant(session, participant_id, PolicyRow, order_by=(PolicyRow.id,))
         return [policy_view(row) for row in rows]
 
 
 @router.get("/policies/{policy_id}")
-def get_policy(policy_id: int, db: DbDep) -> s.Policy:
+def get_policy(policy_id: IdPath, db: DbDep) -> s.Policy:
     with db.read() as session:
         return policy_view(get_or_404(session, PolicyRow, policy_id, "policy"))
 
 
 @router.patch("/policies/{policy_id}")
-def update_policy(policy_id: int, body: s.PolicyUpdate, db: DbDep) -> s.Policy:
+def update_policy(policy_id: IdPath, body: s.PolicyUpdate, db: DbDep) -> s.Policy:
     with db.transaction() as session:
         row = get_or_404(session, PolicyRow, policy_id, "policy")
         if "nominal_eas" in body.model_fields_set:
@@ -136,7 +139,7 @@ def update_policy(policy_id: int, body: s.PolicyUpdate, db: DbDep) -> s.Policy:
 
 @router.get("/policies/{policy_id}/weights", response_class=Response,
             responses={200: {"content": {BINARY: {}}}})
-def policy_weights(policy_id: int, db: DbDep) -> Response:
+def policy_weights(policy_id: IdPath, db: DbDep) -> Response:
     with db.read() as session:
         data = session.scalar(select(PolicyRow.weights).where(PolicyRow.id == policy_id))
     if data is None:
@@ -148,7 +151,7 @@ def policy_weights(policy_id: int, db: DbDep) -> Response:
 
 
 @router.post("/policies/{policy_id}/rollouts", status_code=status.HTTP_201_CREATED)
-async def create_rollout(policy_id: int, db: DbDep, settings: SettingsDep,
+async def create_rollout(policy_id: IdPath, db: DbDep, settings: SettingsDep,
                          meta: Annotated[str, Form()],
                          trajectory: Annotated[UploadFile | None, File()] = None,
                          thumbnail: Annotated[UploadFile | None, File()] = None) -> s.Rollout:
@@ -188,10 +191,14 @@ def _check_json(name: str, value: Any) -> None:
     except ValueError as exc:
         raise InvalidInput(f"{name} holds NaN or infinity; send finite numbers",
                            code="invalid_input") from exc
+    try:
+        check_json_value(value)
+    except ValueError as exc:  # nested too deeply, or a string PostgreSQL cannot hold
+        raise InvalidInput(f"{name}: {exc}", code="invalid_input") from exc
 
 
 @router.get("/policies/{policy_id}/rollouts")
-def list_rollouts(policy_id: int, db: DbDep) -> list[s.Rollout]:
+def list_rollouts(policy_id: IdPath, db: DbDep) -> list[s.Rollout]:
     with db.read() as session:
         get_or_404(session, PolicyRow, policy_id, "policy")
         rows = session.scalars(select(RolloutRow).where(RolloutRow.policy_id == policy_id)
@@ -200,7 +207,7 @@ def list_rollouts(policy_id: int, db: DbDep) -> list[s.Rollout]:
 
 
 @router.get("/rollouts/{rollout_id}")
-def get_rollout(rollout_id: int, db: DbDep) -> s.Rollout:
+def get_rollout(rollout_id: IdPath, db: DbDep) -> s.Rollout:
     with db.read() as session:
         return rollout_view(get_or_404(session, RolloutRow, rollout_id, "rollout"))
 
@@ -216,13 +223,13 @@ def _rollout_blob(db: DbDep, rollout_id: int, column: Any, what: str, media: str
 
 @router.get("/rollouts/{rollout_id}/trajectory", response_class=Response,
             responses={200: {"content": {BINARY: {}}}})
-def rollout_trajectory(rollout_id: int, db: DbDep) -> Response:
+def rollout_trajectory(rollout_id: IdPath, db: DbDep) -> Response:
     return _rollout_blob(db, rollout_id, RolloutRow.trajectory, "trajectory", BINARY)
 
 
 @router.get("/rollouts/{rollout_id}/thumbnail", response_class=Response,
             responses={200: {"content": {"image/png": {}}}})
-def rollout_thumbnail(rollout_id: int, db: DbDep) -> Response:
+def rollout_thumbnail(rollout_id: IdPath, db: DbDep) -> Response:
     return _rollout_blob(db, rollout_id, RolloutRow.thumbnail, "thumbnail", "image/png")
 
 
@@ -230,7 +237,7 @@ def rollout_thumbnail(rollout_id: int, db: DbDep) -> Response:
 
 
 @router.post("/policies/{policy_id}/evaluations", status_code=status.HTTP_201_CREATED)
-def create_evaluation(policy_id: int, body: s.EvaluationCreate, db: DbDep) -> s.Evaluation:
+def create_evaluation(policy_id: IdPath, body: s.EvaluationCreate, db: DbDep) -> s.Evaluation:
     _check_json("summary", body.summary)
     _check_json("results", body.results)
     with db.transaction() as session:
@@ -244,7 +251,7 @@ def create_evaluation(policy_id: int, body: s.EvaluationCreate, db: DbDep) -> s.
 
 
 @router.get("/policies/{policy_id}/evaluations")
-def list_evaluations(policy_id: int, db: DbDep) -> list[s.Evaluation]:
+def list_evaluations(policy_id: IdPath, db: DbDep) -> list[s.Evaluation]:
     with db.read() as session:
         get_or_404(session, PolicyRow, policy_id, "policy")
         rows = session.scalars(select(EvaluationRow).where(EvaluationRow.policy_id == policy_id)
@@ -253,6 +260,6 @@ def list_evaluations(policy_id: int, db: DbDep) -> list[s.Evaluation]:
 
 
 @router.get("/evaluations/{evaluation_id}")
-def get_evaluation(evaluation_id: int, db: DbDep) -> s.Evaluation:
+def get_evaluation(evaluation_id: IdPath, db: DbDep) -> s.Evaluation:
     with db.read() as session:
         return evaluation_view(get_or_404(session, EvaluationRow, evaluation_id, "evaluation"))

@@ -27,7 +27,8 @@ def health(db: DbDep) -> s.Health:
 
 @router.get("/audit")
 def audit_log(db: DbDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-              target_type: str | None = None) -> list[s.AuditEntry]:
+              target_type: Annotated[str | None, Query(max_length=50, pattern=r"^[a-z_]+$")]
+              = None) -> list[s.AuditEntry]:
     query = select(AuditRow)
     if target_type is not None:
         query = query.where(AuditRow.target_type == target_type)

@@ -18,7 +18,7 @@ from starlette.concurrency import run_in_threadpool
 from interpretrt.demonstration import MAX_NPZ_BYTES
 from interpretrt.store import audit
 from interpretrt.store import schemas as s
-from interpretrt.store.deps import DbDep, SettingsDep, get_or_404, rows_of_participant
+from interpretrt.store.deps import DbDep, IdPath, SettingsDep, get_or_404, rows_of_participant
 from interpretrt.store.errors import Conflict, InvalidInput, NotFound
 from interpretrt.store.models import DemonstrationRow, InstructionRow, ParticipantRow, utcnow
 from interpretrt.store.payloads import check_png, check_size, read_demonstration, read_upload
@@ -46,7 +46,7 @@ def _ordered_instructions(session: Session, participant_id: int,
 
 
 @router.post("/participants/{participant_id}/instructions", status_code=status.HTTP_201_CREATED)
-def add_instruction(participant_id: int, body: s.InstructionCreate, db: DbDep) -> s.Instruction:
+def add_instruction(participant_id: IdPath, body: s.InstructionCreate, db: DbDep) -> s.Instruction:
     with db.transaction() as session:
         participant = _participant(session, participant_id)
         if participant.condition != "interpret":
@@ -62,7 +62,7 @@ def add_instruction(participant_id: int, body: s.InstructionCreate, db: DbDep) -
 
 
 @router.get("/participants/{participant_id}/instructions")
-def list_instructions(participant_id: int, db: DbDep,
+def list_instructions(participant_id: IdPath, db: DbDep,
                       used: bool | None = None) -> list[s.Instruction]:
     where = () if used is None else (InstructionRow.used == used,)
     with db.read() as session:
@@ -72,7 +72,7 @@ def list_instructions(participant_id: int, db: DbDep,
 
 
 @router.put("/participants/{participant_id}/instructions/order")
-def reorder_instructions(participant_id: int, body: s.InstructionOrder,
+def reorder_instructions(participant_id: IdPath, body: s.InstructionOrder,
                          db: DbDep) -> list[s.Instruction]:
     with db.transaction() as session:
         _participant(session, participant_id)
@@ -90,7 +90,7 @@ def reorder_instructions(participant_id: int, body: s.InstructionOrder,
 
 
 @router.patch("/instructions/{instruction_id}")
-def set_instruction_used(instruction_id: int, body: s.UsedUpdate, db: DbDep) -> s.Instruction:
+def set_instruction_used(instruction_id: IdPath, body: s.UsedUpdate, db: DbDep) -> s.Instruction:
     with db.transaction() as session:
         row = get_or_404(session, InstructionRow, instruction_id, "instruction")
         if row.used != body.used:
@@ -101,7 +101,7 @@ def set_instruction_used(instruction_id: int, body: s.UsedUpdate, db: DbDep) -> 
 
 
 @router.delete("/instructions/{instruction_id}")
-def delete_instruction(instruction_id: int, body: s.DeletionRequest, db: DbDep) -> s.AuditEntry:
+def delete_instruction(instruction_id: IdPath, body: s.DeletionRequest, db: DbDep) -> s.AuditEntry:
     with db.transaction() as session:
         row = get_or_404(session, InstructionRow, instruction_id, "instruction")
         snapshot = instruction_view(row).model_dump(mode="json")
@@ -117,7 +117,7 @@ def delete_instruction(instruction_id: int, body: s.DeletionRequest, db: DbDep) 
 
 @router.post("/participants/{participant_id}/demonstrations",
              status_code=status.HTTP_201_CREATED)
-async def add_demonstration(participant_id: int, db: DbDep, settings: SettingsDep,
+async def add_demonstration(participant_id: IdPath, db: DbDep, settings: SettingsDep,
                             demonstration: Annotated[UploadFile, File()],
                             thumbnail: Annotated[UploadFile | None, File()] = None,
                             used: Annotated[bool, Form()] = True) -> s.Demonstration:
@@ -146,7 +146,7 @@ def _store_demonstration(db: DbDep, participant_id: int, npz: bytes, png: bytes 
 
 
 @router.get("/participants/{participant_id}/demonstrations")
-def list_demonstrations(participant_id: int, db: DbDep,
+def list_demonstrations(participant_id: IdPath, db: DbDep,
                         used: bool | None = None) -> list[s.Demonstration]:
     where = () if used is None else (DemonstrationRow.used == used,)
     with db.read() as session:
@@ -156,7 +156,7 @@ def list_demonstrations(participant_id: int, db: DbDep,
 
 
 @router.get("/demonstrations/{demonstration_id}")
-def get_demonstration(demonstration_id: int, db: DbDep) -> s.Demonstration:
+def get_demonstration(demonstration_id: IdPath, db: DbDep) -> s.Demonstration:
     with db.read() as session:
         return demonstration_view(get_or_404(session, DemonstrationRow, demonstration_id,
                                              "demonstration"))
@@ -164,7 +164,7 @@ def get_demonstration(demonstration_id: int, db: DbDep) -> s.Demonstration:
 
 @router.get("/demonstrations/{demonstration_id}/npz", response_class=Response,
             responses={200: {"content": {NPZ: {}}}})
-def demonstration_npz(demonstration_id: int, db: DbDep) -> Response:
+def demonstration_npz(demonstration_id: IdPath, db: DbDep) -> Response:
     with db.read() as session:
         data = session.scalar(select(DemonstrationRow.npz)
                               .where(DemonstrationRow.id == demonstration_id))
@@ -176,7 +176,7 @@ def demonstration_npz(demonstration_id: int, db: DbDep) -> Response:
 
 @router.get("/demonstrations/{demonstration_id}/thumbnail", response_class=Response,
             responses={200: {"content": {PNG: {}}}})
-def demonstration_thumbnail(demonstration_id: int, db: DbDep) -> Response:
+def demonstration_thumbnail(demonstration_id: IdPath, db: DbDep) -> Response:
     with db.read() as session:
         row = get_or_404(session, DemonstrationRow, demonstration_id, "demonstration")
         data = session.scalar(select(DemonstrationRow.thumbnail)
@@ -188,7 +188,7 @@ def demonstration_thumbnail(demonstration_id: int, db: DbDep) -> Response:
 
 
 @router.put("/demonstrations/{demonstration_id}/thumbnail")
-async def set_demonstration_thumbnail(demonstration_id: int, request: Request, db: DbDep,
+async def set_demonstration_thumbnail(demonstration_id: IdPath, request: Request, db: DbDep,
                                       settings: SettingsDep) -> s.Demonstration:
     png = check_png(check_size(await request.body(), settings.max_blob_bytes, "thumbnail"))
     return await run_in_threadpool(_store_thumbnail, db, demonstration_id, png)
@@ -209,7 +209,7 @@ def _store_thumbnail(db: DbDep, demonstration_id: int, png: bytes) -> s.Demonstr
 
 
 @router.patch("/demonstrations/{demonstration_id}")
-def set_demonstration_used(demonstration_id: int, body: s.UsedUpdate,
+def set_demonstration_used(demonstration_id: IdPath, body: s.UsedUpdate,
                            db: DbDep) -> s.Demonstration:
     with db.transaction() as session:
         row = get_or_404(session, DemonstrationRow, demonstration_id, "demonstration")
@@ -221,7 +221,7 @@ def set_demonstration_used(demonstration_id: int, body: s.UsedUpdate,
 
 
 @router.delete("/demonstrations/{demonstration_id}")
-def delete_demonstration(demonstration_id: int, body: s.DeletionRequest,
+def delete_demonstration(demonstration_id: IdPath, body: s.DeletionRequest,
                          db: DbDep) -> s.AuditEntry:
     with db.transaction() as session:
         row = get_or_404(session, DemonstrationRow, demonstration_id, "demonstration")
