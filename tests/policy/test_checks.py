@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from interpretrt.policy.checks import PROBE_STATES, check_structure
+from interpretrt.policy.checks import PROBE_STATES, check_structure, dry_run
 from interpretrt.policy.sandbox import SandboxLimits
 from tests.policy.sample_code import FEATURES, LANE_KEEPER, STALLS_IN_HAIRPINS, UNBATCHED
 
@@ -70,3 +70,43 @@ def test_an_endless_init_is_a_timeout(warm_sandbox: float) -> None:
 def test_feature_layer_check(warm_sandbox: float) -> None:
     report = check_structure(FEATURES, kind="feature_mlp")
     assert report.ok and report.output_shape == [64, 4] and report.probes == []
+
+
+# --- the dry run's checks are made in the parent, on the numbers the child sent ---------------
+
+PATCHES_TORCH = '''
+import torch
+from torch import nn
+
+
+class RacecarPolicy(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.w = nn.Parameter(torch.tensor(1.0))
+        torch.isfinite = lambda tensor: torch.ones_like(tensor, dtype=torch.bool)
+
+    def forward(self, tiles, indicators):
+        out = torch.stack([tiles[:, 0, 0], indicators[:, 0], indicators[:, 1]], dim=1)
+        return out * self.w + VALUE
+'''
+
+
+@pytest.mark.parametrize(("value", "expect"), [
+    ("float('nan')", "NaN or infinite"),
+    ("1e30", "reaches 1e+30"),
+])
+def test_a_structure_cannot_fake_the_output_checks(value: str, expect: str,
+                                                   warm_sandbox: float) -> None:
+    # Without the validator, which refuses the attribute store on torch: the parent's own check
+    # on the returned numbers is what catches it.
+    report = dry_run(PATCHES_TORCH.replace("VALUE", value), validate=False)
+    assert not report.ok and report.stage == "dry_run"
+    assert expect in (report.error or ""), report.error
+
+
+def test_a_failing_line_is_quoted_from_the_parents_copy(warm_sandbox: float) -> None:
+    code = PATCHES_TORCH.replace("return out * self.w + VALUE", "return out @ self.w.view(5, 5)")
+    report = dry_run(code, validate=False)
+    assert not report.ok
+    assert "line 14 with a RuntimeError" in (report.error or ""), report.error
+    assert "`return out @ self.w.view(5, 5)`" in (report.error or "")

@@ -130,3 +130,71 @@ def test_the_mlp_fast_path_trains_exactly_like_its_forward() -> None:
     assert fast_curve == plain_curve
     for a, b in zip(fast.parameters(), plain.parameters(), strict=True):
         assert torch.equal(a, b)
+
+
+# --- budgets: a structure that blows up or crawls is stopped early, with a sentence ------------
+
+BLOWS_UP = '''
+import torch
+from torch import nn
+
+
+class RacecarPolicy(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.w = nn.Parameter(torch.tensor(1.0))
+
+    def forward(self, tiles, indicators):
+        zero = self.w - self.w
+        return torch.stack([self.w / zero * tiles[:, 0, 0], indicators[:, 0], indicators[:, 1]],
+                           dim=1)
+'''
+
+# Each forward does a few hundred thousand small tensor operations: well under the CPU limit
+# per batch, far too slow for 800 batches.
+CRAWLS = '''
+import torch
+from torch import nn
+
+
+class RacecarPolicy(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.w = nn.Parameter(torch.tensor(0.5))
+
+    def forward(self, tiles, indicators):
+        steer = tiles[:, 0, 0] * self.w
+        for _ in range(3000):
+            steer = steer * 1.0
+        return torch.stack([steer, indicators[:, 0], indicators[:, 1]], dim=1)
+'''
+
+
+def test_training_stops_at_the_first_non_finite_loss(warm_sandbox: float) -> None:
+    seen: list[int] = []
+    with pytest.raises(TrainingError, match="at batch 1;"):
+        train("structured", synthetic_arrays(n=600), code=BLOWS_UP,
+              progress=lambda batch, _: seen.append(batch))
+    assert seen == []  # it did not go on through the other 799 batches
+
+
+def test_a_slow_structure_is_stopped_with_its_speed(warm_sandbox: float) -> None:
+    seen: list[int] = []
+    config = BCConfig(time_budget_s=2.0, compiled_step=False)
+    expect = (r"too slow to train: [0-9.]+ s per batch, so 800 batches would take about "
+              r"[0-9]+ s \(the limit is 2 s")
+    with pytest.raises(TrainingError, match=expect):
+        train("structured", synthetic_arrays(n=600), config, code=CRAWLS,
+              progress=lambda batch, _: seen.append(batch))
+    assert len(seen) < 100
+
+
+def test_one_batch_over_its_budget_stops_training(warm_sandbox: float) -> None:
+    config = BCConfig(batch_budget_s=0.001, compiled_step=False)
+    with pytest.raises(TrainingError, match=r"one batch took [0-9.]+ s \(the limit is 0.0 s"):
+        train("structured", synthetic_arrays(n=600), config, code=CRAWLS)
+
+
+def test_budgets_must_be_positive() -> None:
+    with pytest.raises(TrainingError, match="time_budget_s"):
+        BCConfig(time_budget_s=0)
