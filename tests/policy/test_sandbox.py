@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import os
 import resource
+import shutil
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -264,3 +268,37 @@ def test_required_isolation_refuses_to_run_without_it(warm_sandbox: float) -> No
     if os.geteuid() == 0:
         assert run_sandboxed(tasks.add, 1, 1, result=int,
                              limits=SandboxLimits(require_isolation=True)) == 2
+
+
+NOT_ROOT_SCRIPT = '''
+import json, os
+from interpretrt.policy.sandbox import SandboxLimits, run_sandboxed
+from tests.policy import tasks
+if __name__ == "__main__":
+    info = run_sandboxed(tasks.where_am_i_really, result=dict,
+                         limits=SandboxLimits(require_isolation=True))
+    print(json.dumps({"outer_uid": os.geteuid(), **info}))
+'''
+
+
+def test_a_worker_that_is_not_root_gets_a_user_namespace(tmp_path: Path) -> None:
+    """A worker as an ordinary user (uid 1000 here, in a user namespace of the test's own):
+    its children enter a user namespace of their own with the same empty root."""
+    unshare = shutil.which("unshare")
+    if unshare is None:
+        pytest.skip("util-linux's unshare is not installed")
+    script = tmp_path / "not_root.py"
+    script.write_text(NOT_ROOT_SCRIPT)
+    root = Path(__file__).resolve().parents[2]
+    done = subprocess.run(
+        [unshare, "--user", "--map-user=1000", "--map-group=1000", sys.executable, str(script)],
+        capture_output=True, text=True, timeout=180, cwd=root,
+        env={**os.environ, "PYTHONPATH": str(root)})
+    if done.returncode != 0 and "unshare failed" in done.stderr:
+        pytest.skip(f"this kernel refuses user namespaces: {done.stderr.strip()}")
+    assert done.returncode == 0, done.stderr[-2000:]
+    info = json.loads(done.stdout.strip().splitlines()[-1])
+    assert info["outer_uid"] == 1000
+    for name in ("listdir_root", "read_passwd", "stat_passwd"):
+        assert info[name] == "PermissionError", (name, info)
+    assert len(info["fds"]) == 4, info
