@@ -47,7 +47,7 @@ def test_feature_layer_passes_with_its_class_name() -> None:
 def test_allowed_import_forms(header: str) -> None:
     code = policy("return torch.stack([tiles[:, 0, 0] * self.w] * 3, dim=1)", header=header)
     if "nn = torch.nn" in header:
-        with pytest.raises(CodeRejected, match="plain constants"):
+        with pytest.raises(CodeRejected, match="`torch.nn` is a module"):
             validate_code(code)
     else:
         validate_code(code)
@@ -72,8 +72,8 @@ def test_constants_helpers_comprehensions_and_own_names_pass() -> None:
                 return tiles[:, :n, 0].mean(dim=1)
 
             def forward(self, tiles, indicators):
-                input = self._mean_x(tiles, 3)
-                parts = [input * self.w for _ in range(3)]
+                inputs = self._mean_x(tiles, 3)
+                parts = [inputs * self.w for _ in range(3)]
                 steer = torch.clamp(parts[0], LIMITS[0], LIMITS[1]) / HALF_WIDTH
                 return torch.stack([steer, parts[1], parts[2]], dim=1)
     ''')
@@ -100,19 +100,19 @@ REFUSED = {
     "type()": (policy("return type(tiles)"), "`type`"),
     "vars": (policy("return vars(self)"), "`vars`"),
     "globals": (policy("return globals()"), "`globals`"),
-    "torch.save": (policy("torch.save(tiles, '/tmp/x.pt')\nreturn tiles"), "`save`"),
-    "torch.load": (policy("return torch.load('/tmp/x.pt')"), "`load`"),
-    "torch.from_file": (policy("return torch.from_file('/etc/passwd')"), "`from_file`"),
-    "torch.hub": (policy("return torch.hub.load('a', 'b')"), "`hub`"),
-    "torch.ops": (policy("return torch.ops.aten.add(tiles, 1)"), "`ops`"),
-    "torch._C": (policy("return torch._C._get_tracing_state()"), "`_C`"),
-    "torch.jit": (policy("return torch.jit.script(self)"), "`jit`"),
-    "torch.compile": (policy("return torch.compile(self)"), "`compile`"),
-    "torch.utils": (policy("return torch.utils.cpp_extension"), "`utils`"),
-    "torch.library": (policy("return torch.library.Library('x', 'DEF')"), "`library`"),
-    "torch.cuda": (policy("return torch.cuda.is_available()"), "`cuda`"),
-    "torch.classes": (policy("return torch.classes.load_library('x.so')"), "`classes`"),
-    "torch.os": (policy("return torch.os.system('ls')"), "`os`"),
+    "torch.save": (policy("torch.save(tiles, '/tmp/x.pt')\nreturn tiles"), "`torch.save`"),
+    "torch.load": (policy("return torch.load('/tmp/x.pt')"), "`torch.load`"),
+    "torch.from_file": (policy("return torch.from_file('/etc/passwd')"), "`torch.from_file`"),
+    "torch.hub": (policy("return torch.hub.load('a', 'b')"), "`torch.hub`"),
+    "torch.ops": (policy("return torch.ops.aten.add(tiles, 1)"), "`torch.ops`"),
+    "torch._C": (policy("return torch._C._get_tracing_state()"), "`torch._C`"),
+    "torch.jit": (policy("return torch.jit.script(self)"), "`torch.jit`"),
+    "torch.compile": (policy("return torch.compile(self)"), "`torch.compile`"),
+    "torch.utils": (policy("return torch.utils.cpp_extension"), "`torch.utils`"),
+    "torch.library": (policy("return torch.library.Library('x', 'DEF')"), "`torch.library`"),
+    "torch.cuda": (policy("return torch.cuda.is_available()"), "`torch.cuda`"),
+    "torch.classes": (policy("return torch.classes.load_library('x.so')"), "`torch.classes`"),
+    "torch.os": (policy("return torch.os.system('ls')"), "`torch.os`"),
     "tensor.numpy().tofile": (policy("tiles.numpy().tofile('/tmp/x')\nreturn tiles"),
                               "`numpy`"),
     "str.format": (policy("return '{0.__class__}'.format(tiles)"), "`format`"),
