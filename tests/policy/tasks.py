@@ -269,3 +269,19 @@ def kill_myself_in(seconds: float) -> None:
 
     time.sleep(seconds)
     signal.pthread_kill(threading.get_ident(), signal.SIGKILL)
+
+
+def scribble_on_inherited_fds() -> int:
+    """Write to every descriptor but the result pipe: the fork server's alive pipe and the
+    resource tracker's pipe, if the child still held them, would take this (the first makes the
+    fork server exit, the second registers names it would later unlink)."""
+    keep, written = result_pipe_fd(), 0
+    for fd in range(3, 256):
+        if fd == keep:
+            continue
+        try:
+            os.write(fd, b"REGISTER:/interpret-victim:shared_memory\n")
+            written += 1
+        except OSError:
+            continue
+    return written

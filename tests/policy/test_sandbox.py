@@ -302,3 +302,12 @@ def test_a_worker_that_is_not_root_gets_a_user_namespace(tmp_path: Path) -> None
     for name in ("listdir_root", "read_passwd", "stat_passwd"):
         assert info[name] == "PermissionError", (name, info)
     assert len(info["fds"]) == 4, info
+
+
+def test_the_fork_servers_pipes_are_out_of_reach(warm_sandbox: float) -> None:
+    from multiprocessing import forkserver
+
+    server = forkserver._forkserver._forkserver_pid  # type: ignore[attr-defined]
+    assert run_sandboxed(tasks.scribble_on_inherited_fds, result=int) == 0
+    assert run_sandboxed(tasks.add, 1, 1, result=int) == 2
+    assert forkserver._forkserver._forkserver_pid == server  # type: ignore[attr-defined]
