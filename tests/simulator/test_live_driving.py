@@ -145,3 +145,29 @@ def test_a_finished_episode_refuses_actions_until_reset(simulator: RunningSimula
         assert ready["type"] == "ready" and ready["state"]["step"] == 0
         stopped = send(ws, {"type": "stop"})
         assert stopped["demonstration"] is None and stopped["demonstrations"] == []
+
+
+def test_frames_it_cannot_use_get_an_error_and_the_session_goes_on(
+    simulator: RunningSimulator,
+) -> None:
+    with connect(simulator.ws_url) as ws:
+        ws.send(b"\x00\x01not text")
+        refused = receive(ws)
+        assert refused["type"] == "error" and refused["code"] == "bad_message"
+        assert "binary frames" in refused["message"]
+        for frame, code in (("[" * 100_000 + "]" * 100_000, "bad_json"),
+                            ('{"type": "open", "x": ' + "[" * 40 + "]" * 40 + "}", "bad_json"),
+                            ('{"type": "open", "track_seed": 1' + "0" * 5000 + "}", "bad_json"),
+                            (json.dumps({"type": "open", "track_seed": TRACK,
+                                         "start": {"speed": 10**400}}), "bad_start"),
+                            (json.dumps({"type": "open", "track_seed": TRACK,
+                                         "start": {"tile": 2**63}}), "bad_start"),
+                            (json.dumps({"type": "open", "track_seed": 2**63}),
+                             "bad_track_seed")):
+            ws.send(frame)
+            refused = receive(ws)
+            assert refused["type"] == "error" and refused["code"] == code, (frame[:40], refused)
+        ready = _open(ws)
+        state, _ = drive(ws, ready["state"], 3)
+        assert state["recorded"] == 3
+        assert send(ws, {"type": "stop"})["type"] == "stopped"

@@ -1,7 +1,8 @@
 """The live-driving WebSocket endpoint: moves protocol messages between a client and its session.
 
-A message the session refuses gets an `error` reply and the session goes on. A connection that
-drops mid-drive still saves what it recorded, so a browser tab closed by accident loses nothing.
+A message the session refuses gets an `error` reply and the session goes on; so does a binary
+frame, and a message the service fails on. A connection that drops mid-drive still saves what it
+recorded, so a browser tab closed by accident loses nothing.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from fastapi import WebSocket, WebSocketDisconnect
 
 from interpretrt.simulator.protocol import (
     ProtocolError,
+    error_message,
     parse_action,
     parse_message,
     parse_open,
@@ -23,6 +25,10 @@ from interpretrt.simulator.sinks import DemonstrationSink
 
 log = logging.getLogger(__name__)
 
+BINARY_FRAME = ProtocolError("bad_message", "binary frames are not part of the live-driving "
+                             "protocol: send each message as a text frame holding one JSON "
+                             "object")
+
 
 async def drive(websocket: WebSocket, registry: SessionRegistry, sink: DemonstrationSink) -> None:
     """Serve one connection until the client stops or goes away."""
@@ -30,8 +36,14 @@ async def drive(websocket: WebSocket, registry: SessionRegistry, sink: Demonstra
     session = DrivingSession(registry.new(), sink)
     try:
         while True:
-            text = await websocket.receive_text()
-            replies, finished = _handle(session, text)
+            frame = await websocket.receive()
+            if frame["type"] == "websocket.disconnect":
+                raise WebSocketDisconnect(frame.get("code", 1000))
+            text = frame.get("text")
+            if text is None:  # a binary frame: refused, the session goes on
+                replies, finished = [BINARY_FRAME.to_message()], False
+            else:
+                replies, finished = _handle(session, text)
             for reply in replies:
                 await websocket.send_json(reply)
             if finished:
@@ -61,3 +73,8 @@ def _handle(session: DrivingSession, text: str) -> tuple[list[dict[str, Any]], b
         return [session.stop()], True
     except ProtocolError as error:
         return [error.to_message()], False
+    except Exception:  # a bug of ours: say so, keep the session (and its recording) alive
+        log.exception("session %s: a message failed", session.record.session_id)
+        return [error_message("internal_error", "the simulator failed on this message; the "
+                              "error is in its log. Send 'reset' or 'stop' if the drive "
+                              "misbehaves")], False

@@ -18,6 +18,7 @@ from typing import Any
 
 from interpretrt.carracing.start import NOMINAL_START, StartConfig
 from interpretrt.carracing.suite_conditions import check_track_seed
+from interpretrt.input_rules import loads_json, short_repr
 
 PROTOCOL_VERSION = 1
 CLIENT_TYPES = ("open", "action", "reset", "stop")
@@ -57,10 +58,10 @@ class OpenRequest:
 def parse_message(text: str | bytes) -> dict[str, Any]:
     """The JSON object of a client message, with a known `type`."""
     try:
-        message = json.loads(text)
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise ProtocolError("bad_json", f"message is not JSON ({error}); send one JSON object "
-                            "per message") from error
+        message = loads_json(text)
+    except ValueError as error:  # not JSON, not UTF-8, or nested too deeply
+        raise ProtocolError("bad_json", f"message is not usable JSON ({error}); send one JSON "
+                            "object per message") from error
     if not isinstance(message, dict):
         raise ProtocolError("bad_message", "send a JSON object with a 'type' field")
     kind = message.get("type")
@@ -134,13 +135,15 @@ def parse_action(message: dict[str, Any]) -> tuple[float, float, float]:
 
 
 def _short(value: object) -> str:
-    text = json.dumps(value) if _jsonable(value) else repr(value)
+    if not _jsonable(value):
+        return short_repr(value)
+    text = json.dumps(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _jsonable(value: object) -> bool:
     try:
         json.dumps(value, allow_nan=True)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, RecursionError):
         return False
     return True
