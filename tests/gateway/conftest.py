@@ -24,10 +24,17 @@ MAX_BODY_BYTES = 1_000_000
 
 
 class System:
-    """Addresses of the running services and the environment they were started with."""
+    """Addresses of the running services and the environment they were started with.
 
-    def __init__(self, tmp: Path) -> None:
+    `gateway_env` adds gateway settings (a stack with small limits, say); `database_url`
+    replaces the SQLite file in `tmp` (a PostgreSQL database of `tests.store.databases`).
+    """
+
+    def __init__(self, tmp: Path, gateway_env: dict[str, str] | None = None,
+                 database_url: str | None = None) -> None:
         self.tmp = tmp
+        self.gateway_env = gateway_env or {}
+        self.database_url = database_url or f"sqlite:///{tmp / 'store.db'}"
         self.store_port, self.gateway_port, self.simulator_port = free_ports(3)
         self.prefix = f"test-gateway-{uuid.uuid4().hex[:8]}:"
         self.env = {
@@ -46,7 +53,7 @@ class System:
 
     def store(self) -> ServiceProcess:
         env = {**self.env, "INTERPRET_STORE_PORT": str(self.store_port),
-               "INTERPRET_DATABASE_URL": f"sqlite:///{self.tmp / 'store.db'}"}
+               "INTERPRET_DATABASE_URL": self.database_url}
         return ServiceProcess("store", ["-m", "interpretrt.store"], env, self.store_port,
                               self.tmp)
 
@@ -55,7 +62,7 @@ class System:
                "INTERPRET_GATEWAY_EXPERIMENTER_KEY": EXPERIMENTER_KEY,
                "INTERPRET_GATEWAY_SIMULATOR_URL": self.simulator_url,
                "INTERPRET_GATEWAY_MAX_BODY_BYTES": str(MAX_BODY_BYTES),
-               "INTERPRET_GATEWAY_LOG_LEVEL": "warning"}
+               "INTERPRET_GATEWAY_LOG_LEVEL": "warning", **self.gateway_env}
         return ServiceProcess("gateway", ["-m", "interpretrt.gateway"], env, self.gateway_port,
                               self.tmp)
 

@@ -71,8 +71,8 @@ def create_app(settings: GatewaySettings | None = None) -> FastAPI:
         openapi_tags=_TAGS, lifespan=lifespan,
         openapi_url=f"{API_PREFIX}/openapi.json", docs_url=f"{API_PREFIX}/docs", redoc_url=None,
     )
-    install_error_handlers(app)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    install_error_handlers(app)  # after the other middleware: its crash guard goes outermost
     app.include_router(health.router)
     for module in (experimenter, study_admin, participant, instructions, demonstrations, jobs,
                    policy, drive):

@@ -18,7 +18,9 @@ from fastapi import Depends, Request
 
 from interpretrt.gateway.errors import ApiError
 from interpretrt.gateway.state import GatewayState, get_state
-from interpretrt.store.errors import NotFound, Unauthorized
+from interpretrt.input_rules import plain_text_problem
+from interpretrt.store.errors import InvalidInput, NotFound, Unauthorized
+from interpretrt.store.schemas import MAX_TOKEN_CHARS
 from interpretrt.store.schemas import Participant as StoreParticipant
 
 _BEARER = "bearer "
@@ -43,19 +45,28 @@ def _unauthorized(message: str) -> ApiError:
 
 
 def is_experimenter_key(state: GatewayState, secret: str) -> bool:
-    return hmac.compare_digest(secret.encode(), state.settings.experimenter_key.encode())
+    return hmac.compare_digest(secret.encode(errors="surrogatepass"),
+                               state.settings.experimenter_key.encode())
+
+
+def _could_be_token(token: str) -> bool:
+    """Whether `token` has the shape of a token at all; anything else is refused unasked."""
+    return len(token) <= MAX_TOKEN_CHARS and plain_text_problem(token) is None
 
 
 async def participant_for_token(state: GatewayState, token: str) -> StoreParticipant:
     """The participant a token belongs to, or a 401 saying the token is not valid."""
+    invalid = _unauthorized("this participant token is not valid: join again with your join "
+                            "code (POST /api/v1/join)")
+    if not _could_be_token(token):
+        raise invalid  # a 300-character "token" is no token, not a malformed request
     cached = state.tokens.get(token)
     if cached is not None:
         return cached
     try:
         participant = await state.store.authenticate(token)
-    except (NotFound, Unauthorized):
-        raise _unauthorized("this participant token is not valid: join again with your join "
-                            "code (POST /api/v1/join)") from None
+    except (NotFound, Unauthorized, InvalidInput):
+        raise invalid from None
     state.tokens.put(token, participant)
     return participant
 

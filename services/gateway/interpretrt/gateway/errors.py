@@ -17,6 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from interpretrt.http_errors import STATUS_CODES, error_response
 from interpretrt.http_errors import install_error_handlers as install_common_handlers
+from interpretrt.store.client import UNREACHABLE
 from interpretrt.store.errors import StoreError, Unauthorized, Unavailable
 
 log = logging.getLogger(__name__)
@@ -52,7 +53,7 @@ class ApiError(Exception):
 ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
     status: {"model": ErrorResponse, "description": code.replace("_", " ")}
     for status, code in STATUS_CODES.items()
-    if status in (401, 403, 404, 409, 413, 422)
+    if status in (401, 403, 404, 409, 413, 422, 429, 502, 503)
 }
 
 
@@ -61,17 +62,37 @@ async def _api_error(_: Request, exc: Exception) -> JSONResponse:
     return error_response(exc.status, exc.code, exc.message, exc.details)
 
 
+def store_failure(exc: StoreError) -> ApiError | None:
+    """What the client is told when the store could not serve the gateway (None: the store
+    refused the request itself, and its 4xx and message are the client's to read).
+
+    A store that does not answer is a 503 that says so; a store that answered with a 5xx failed
+    on this request (a 502 saying that, the error being in the store's log); a store that refuses
+    the gateway's own token is a deployment mistake (503, named as such). Each tells the truth,
+    none of them blames the client, and none passes the store's internals on.
+    """
+    if isinstance(exc, Unauthorized):
+        log.error("the store refuses the gateway's token: %s", exc.message)
+        return ApiError(503, "unavailable", "the gateway is not allowed into the session store "
+                        "(its INTERPRET_STORE_TOKEN is wrong): tell the experimenter")
+    if isinstance(exc, Unavailable) and exc.code == UNREACHABLE:
+        log.error("store unreachable: %s", exc.message)
+        return ApiError(503, "unavailable", "the session store does not answer the gateway; "
+                        "try again in a moment")
+    if exc.status >= 500 or not 400 <= exc.status < 500:
+        log.error("store failed (HTTP %s, %s): %s", exc.status, exc.code, exc.message)
+        return ApiError(502, "store_error", f"the session store failed on this request (HTTP "
+                        f"{exc.status}); its log has the error. Try again, and tell the "
+                        "experimenter if it keeps failing", {"store_status": exc.status})
+    return None
+
+
 async def _store_error(_: Request, exc: Exception) -> JSONResponse:
-    # The store's refusals reach the client with their own message; a store that refuses the
-    # gateway's token, or does not answer, is the deployment's fault, not the client's.
     assert isinstance(exc, StoreError)
-    if isinstance(exc, Unauthorized | Unavailable):
-        log.error("store error: %s", exc.message)
-        return error_response(503, "unavailable",
-                              "the session store is not reachable from the gateway; try again "
-                              "in a moment")
-    status = exc.status if 400 <= exc.status < 500 else 502
-    return error_response(status, exc.code, exc.message, exc.details)
+    failure = store_failure(exc)
+    if failure is not None:
+        return error_response(failure.status, failure.code, failure.message, failure.details)
+    return error_response(exc.status, exc.code, exc.message, exc.details)
 
 
 def install_error_handlers(app: FastAPI) -> None:

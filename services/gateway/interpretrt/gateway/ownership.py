@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Protocol, TypeVar
 
 from interpretrt.gateway.errors import ApiError
+from interpretrt.input_rules import short_repr
 
 
 class Owned(Protocol):
@@ -20,6 +21,8 @@ T = TypeVar("T", bound=Owned)
 
 
 def not_found(kind: str, record_id: object) -> ApiError:
+    if isinstance(record_id, str) and len(record_id) > 64:
+        record_id = short_repr(record_id)  # a 10 000-character id is not echoed whole
     return ApiError(404, "not_found", f"you have no {kind} with id {record_id}",
                     {"kind": kind, "id": record_id})
 

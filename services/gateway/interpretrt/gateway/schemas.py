@@ -13,6 +13,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from interpretrt.carracing.start import MAX_TILE_INDEX
 from interpretrt.store import schemas as store
 
 Condition = store.Condition
@@ -43,7 +44,7 @@ class DeletionBody(RequestModel):
     """Why an experimenter deletes a record for good (kept in the audit log)."""
 
     model_config = _examples({"reason": "the participant typed personal data into it"})
-    reason: str = Field(min_length=1, max_length=2000)
+    reason: store.Prose = Field(min_length=1, max_length=2000)
 
 
 class EvaluationRequest(RequestModel):
@@ -52,8 +53,9 @@ class EvaluationRequest(RequestModel):
     model_config = _examples({"profile": "quick"}, {"profile": "paper", "policy_id": 3})
     profile: Literal["quick", "paper"] = Field(
         "paper", description="`paper`: the study's 518 rollouts; `quick`: a few per condition.")
-    policy_id: int | None = Field(None, description="Defaults to the submitted policy, else the "
-                                                    "current one.")
+    policy_id: int | None = Field(None, ge=1, le=store.MAX_ROW_ID,
+                                  description="Defaults to the submitted policy, else the "
+                                              "current one.")
 
 
 # --- participant -------------------------------------------------------------------------------
@@ -102,7 +104,7 @@ class StartBody(RequestModel):
 
     model_config = _examples({"tile": 40, "lateral_offset": 0.05, "heading_offset": 0.0,
                               "speed": 0.0})
-    tile: int | None = Field(None, ge=0)
+    tile: int | None = Field(None, ge=0, le=MAX_TILE_INDEX)
     fraction: float | None = Field(None, ge=0.0, lt=1.0)
     lateral_offset: float = Field(0.0, ge=-0.4, le=0.4)
     heading_offset: float = Field(0.0, ge=-3.141592653589793, le=3.141592653589793)
@@ -112,7 +114,8 @@ class StartBody(RequestModel):
 class RolloutRequest(RequestModel):
     model_config = _examples({"start": {"tile": 40, "speed": 0.0}}, {})
     start: StartBody = Field(default_factory=StartBody)
-    policy_id: int | None = Field(None, description="Defaults to the current policy.")
+    policy_id: int | None = Field(None, ge=1, le=store.MAX_ROW_ID,
+                                  description="Defaults to the current policy.")
     max_steps: int = Field(1000, ge=1, le=1000,
                            description="Steps before the drive is cut off (the metric's 1000).")
 
@@ -161,7 +164,8 @@ class Strategy(BaseModel):
 
 class SubmitRequest(RequestModel):
     model_config = _examples({}, {"policy_id": 3})
-    policy_id: int | None = Field(None, description="Defaults to the current policy.")
+    policy_id: int | None = Field(None, ge=1, le=store.MAX_ROW_ID,
+                                  description="Defaults to the current policy.")
 
 
 class SubmitResponse(BaseModel):

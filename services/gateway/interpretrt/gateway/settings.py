@@ -61,6 +61,42 @@ class GatewaySettings(BaseSettings):
     auth_cache_seconds: float = Field(30.0, ge=0.0, le=3600.0)
     #: Seconds an SSE stream stays open waiting for a job that does not finish.
     sse_max_seconds: float = 900.0
+    #: Test drives (`POST /rollouts`) one participant may have running at once; another one
+    #: gets a 429 until the first has finished (a drive is seconds of simulator time).
+    max_concurrent_test_drives: int = Field(1, ge=1, le=64)
+    #: Live-driving sockets (`/drive`) one participant may have open at once; each holds a
+    #: simulator environment. Another one is refused with close code 4429.
+    max_live_drives: int = Field(2, ge=1, le=64)
+    #: Demonstrations one participant may have stored (used or not: a participant never deletes
+    #: one). An upload past it gets a 409. The study's participants gave a few dozen.
+    max_demonstrations: int = Field(200, ge=1, le=1_000_000)
+    #: Total npz bytes of one participant's stored demonstrations (a full 1000-step drive is
+    #: about 1 MB). An upload that would pass it gets a 413.
+    max_demonstration_bytes: int = Field(256 * 1024 * 1024, ge=1024)
+    #: Whether live driving may open practice tracks (the practice page's random layouts) as
+    #: well as the study's track. Practice drives are never stored as demonstrations.
+    practice_tracks: bool = True
+    #: Lowest practice track seed. The practice page draws 1000 + a random number below a
+    #: million, so the default range is exactly what it opens.
+    practice_track_seed_min: int = Field(1000, ge=0, le=2**31 - 1)
+    #: Highest practice track seed (inclusive).
+    practice_track_seed_max: int = Field(1_000_999, ge=0, le=2**31 - 1)
+
+    def is_practice_track(self, seed: int) -> bool:
+        """Whether live driving may open `seed` as a practice track."""
+        return self.practice_tracks and self.practice_track_seed_min <= seed \
+            <= self.practice_track_seed_max and seed != self.track_seed
+
+    @model_validator(mode="after")
+    def _practice_range_is_a_range(self) -> GatewaySettings:
+        if self.practice_track_seed_min > self.practice_track_seed_max:
+            raise ValueError(
+                f"INTERPRET_GATEWAY_PRACTICE_TRACK_SEED_MIN ({self.practice_track_seed_min}) is "
+                f"above INTERPRET_GATEWAY_PRACTICE_TRACK_SEED_MAX "
+                f"({self.practice_track_seed_max}): give the lowest seed first, or set "
+                "INTERPRET_GATEWAY_PRACTICE_TRACKS=false"
+            )
+        return self
 
     @model_validator(mode="after")
     def _refuse_default_key_outside_development(self) -> GatewaySettings:

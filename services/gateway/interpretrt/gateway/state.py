@@ -13,6 +13,7 @@ import httpx
 import redis.asyncio as aioredis
 from fastapi import Request
 
+from interpretrt.gateway.limits import InFlight, UploadLocks
 from interpretrt.gateway.settings import GatewaySettings
 from interpretrt.gateway.strategy_text import StrategyText
 from interpretrt.gateway.token_cache import TokenCache
@@ -32,6 +33,10 @@ class GatewayState:
     tokens: TokenCache = field(default_factory=lambda: TokenCache(0.0))
     #: Strategy summaries by policy id (a stored policy never changes, so neither does its text).
     strategies: dict[int, StrategyText] = field(default_factory=dict)
+    #: Per-participant limits (`interpretrt.gateway.limits`).
+    test_drives: InFlight = field(default_factory=lambda: InFlight(1, "", "", ""))
+    live_drives: InFlight = field(default_factory=lambda: InFlight(1, "", "", ""))
+    upload_locks: UploadLocks = field(default_factory=UploadLocks)
 
     @classmethod
     def open(cls, settings: GatewaySettings) -> GatewayState:
@@ -51,8 +56,13 @@ class GatewayState:
         redis = aioredis.Redis.from_url(jobs_settings.redis_url)
         jobs = JobContext.create(jobs_settings,
                                  store=StoreClient.from_settings(store_settings))
+        test_drives = InFlight(settings.max_concurrent_test_drives, "test_drive_running",
+                               "test drive", "wait for it to finish, then start the next one")
+        live_drives = InFlight(settings.max_live_drives, "drive_open", "live drive",
+                               "stop one (or close its tab) before opening another")
         return cls(settings, jobs_settings, store, simulator, redis, jobs,
-                   tokens=TokenCache(settings.auth_cache_seconds))
+                   tokens=TokenCache(settings.auth_cache_seconds), test_drives=test_drives,
+                   live_drives=live_drives)
 
     def remember_strategy(self, policy_id: int, strategy: StrategyText) -> None:
         if len(self.strategies) >= 4096:

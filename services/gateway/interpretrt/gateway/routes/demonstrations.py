@@ -1,9 +1,9 @@
 """A participant's demonstrations: upload (npz), list, read, move (used / not used), remove.
 
 An upload is read whole (the body-size middleware caps it), checked by
-`Demonstration.from_npz` — shapes, dtypes, finite values, action ranges, metadata — and only then
-sent to the store, so a refused upload leaves nothing behind. Live driving, which records
-demonstrations too, is `routes.drive`.
+`Demonstration.from_npz` — shapes, dtypes, finite values, action ranges, metadata — and against
+the participant's quota (`limits`), and only then sent to the store, so a refused upload leaves
+nothing behind. Live driving, which records demonstrations too, is `routes.drive`.
 """
 
 from __future__ import annotations
@@ -13,7 +13,9 @@ from fastapi import APIRouter, Request, Response
 from interpretrt.demonstration import Demonstration, DemonstrationError
 from interpretrt.gateway.auth import ParticipantDep
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
+from interpretrt.gateway.limits import check_demonstration_quota
 from interpretrt.gateway.ownership import not_found, owned_by
+from interpretrt.gateway.path_params import RecordId
 from interpretrt.gateway.schemas import ItemMove
 from interpretrt.gateway.state import GatewayState, get_state
 from interpretrt.store import schemas as store
@@ -46,9 +48,15 @@ def check_npz(data: bytes) -> Demonstration:
 
 async def save_demonstration(state: GatewayState, participant_id: int, data: bytes,
                              used: bool = True) -> store.Demonstration:
-    """Check, then store, one demonstration for the participant (the upload and the drive)."""
+    """Check, then store, one demonstration for the participant (the upload and the drive):
+    its content, then the participant's quota, one upload of theirs at a time."""
     check_npz(data)
-    return await state.store.add_demonstration(participant_id, data, used=used)
+    settings = state.settings
+    async with state.upload_locks.of(participant_id):
+        existing = await state.store.list_demonstrations(participant_id)
+        check_demonstration_quota(existing, len(data), settings.max_demonstrations,
+                                  settings.max_demonstration_bytes)
+        return await state.store.add_demonstration(participant_id, data, used=used)
 
 
 async def _own(state: GatewayState, participant_id: int,
@@ -75,14 +83,14 @@ async def upload_demonstration(participant: ParticipantDep, request: Request,
 
 
 @router.get("/{demonstration_id}", response_model=store.Demonstration)
-async def get_demonstration(demonstration_id: int, participant: ParticipantDep,
+async def get_demonstration(demonstration_id: RecordId, participant: ParticipantDep,
                             request: Request) -> store.Demonstration:
     return await _own(get_state(request), participant.id, demonstration_id)
 
 
 @router.get("/{demonstration_id}/npz", response_class=Response,
             responses={200: {"content": {"application/octet-stream": {}}}})
-async def get_demonstration_npz(demonstration_id: int, participant: ParticipantDep,
+async def get_demonstration_npz(demonstration_id: RecordId, participant: ParticipantDep,
                                 request: Request) -> Response:
     state = get_state(request)
     await _own(state, participant.id, demonstration_id)
@@ -91,7 +99,8 @@ async def get_demonstration_npz(demonstration_id: int, participant: ParticipantD
 
 
 @router.patch("/{demonstration_id}", response_model=store.Demonstration)
-async def move_demonstration(demonstration_id: int, body: ItemMove, participant: ParticipantDep,
+async def move_demonstration(demonstration_id: RecordId, body: ItemMove,
+                             participant: ParticipantDep,
                              request: Request) -> store.Demonstration:
     """Move between used and not used for training."""
     if body.position is not None:
@@ -105,7 +114,7 @@ async def move_demonstration(demonstration_id: int, body: ItemMove, participant:
 
 
 @router.delete("/{demonstration_id}", response_model=store.Demonstration)
-async def remove_demonstration(demonstration_id: int, participant: ParticipantDep,
+async def remove_demonstration(demonstration_id: RecordId, participant: ParticipantDep,
                                request: Request) -> store.Demonstration:
     """Mark the demonstration not used (it stays in the 'not used' list)."""
     state = get_state(request)

@@ -9,7 +9,9 @@ session itself and stores what was recorded.
 
 Authentication: `Authorization: Bearer <token>`, or `?token=<token>` for browsers (which cannot
 set headers on a WebSocket). A refused token gets an `error` message and close code 4401; the
-experimenter key gets 4403.
+experimenter key gets 4403; a participant already at `max_live_drives` open sockets gets 4429.
+Which frames the gateway answers itself (binary frames, tracks the study does not drive on) is
+`interpretrt.gateway.drive_messages`; recordings of practice tracks are never stored.
 """
 
 from __future__ import annotations
@@ -19,24 +21,33 @@ import contextlib
 import json
 import logging
 from typing import Any
+from urllib.parse import quote
 
 import httpx
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed
 
-from interpretrt.gateway.auth import is_experimenter_key
-from interpretrt.gateway.errors import ApiError
+from interpretrt.gateway.auth import is_experimenter_key, participant_for_token
+from interpretrt.gateway.drive_messages import (
+    BINARY_FRAME_ERROR,
+    is_reply_with_recording,
+    read_reply,
+    ready_track,
+    rewrite_open,
+)
+from interpretrt.gateway.errors import ApiError, store_failure
 from interpretrt.gateway.routes.demonstrations import save_demonstration
 from interpretrt.gateway.state import GatewayState
 from interpretrt.store import schemas as store
-from interpretrt.store.errors import NotFound, Unauthorized
+from interpretrt.store.errors import StoreError
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["demonstrations"])
 
 CLOSE_UNAUTHORIZED = 4401
 CLOSE_FORBIDDEN = 4403
+CLOSE_TOO_MANY = 4429
 CLOSE_UPSTREAM = 4502
 
 
@@ -55,9 +66,13 @@ async def _authenticate(websocket: WebSocket, state: GatewayState) -> store.Part
         return None
     if token is not None:
         try:
-            return await state.store.authenticate(token)
-        except (NotFound, Unauthorized):
-            pass
+            return await participant_for_token(state, token)
+        except ApiError:
+            pass  # not a valid token: refused below
+        except StoreError as error:
+            failure = store_failure(error) or ApiError(503, "unavailable", error.message)
+            await _refuse(websocket, CLOSE_UPSTREAM, failure.code, failure.message)
+            return None
     await _refuse(websocket, CLOSE_UNAUTHORIZED, "unauthorized",
                   "send a valid participant token ('Authorization: Bearer <token>' or "
                   "'?token=<token>')")
@@ -84,6 +99,18 @@ async def drive(websocket: WebSocket) -> None:
     if participant is None:
         return
     try:
+        state.live_drives.acquire(participant.id)
+    except ApiError as refusal:
+        await _refuse(websocket, CLOSE_TOO_MANY, refusal.code, refusal.message)
+        return
+    try:
+        await _drive(websocket, state, participant.id)
+    finally:
+        state.live_drives.release(participant.id)
+
+
+async def _drive(websocket: WebSocket, state: GatewayState, participant_id: int) -> None:
+    try:
         upstream = await connect(_simulator_ws_url(state.settings.simulator_url),
                                  open_timeout=10, max_size=2**22)
     except (OSError, TimeoutError, ConnectionClosed) as error:
@@ -91,7 +118,7 @@ async def drive(websocket: WebSocket) -> None:
                       f"the simulator does not answer: {error}")
         return
     await websocket.accept()
-    relay = _Relay(websocket, upstream, state, participant.id)
+    relay = _Relay(websocket, upstream, state, participant_id)
     try:
         await relay.run()
     finally:
@@ -113,6 +140,10 @@ class _Relay:
         self.participant_id = participant_id
         self.stored: set[str] = set()
         self.client_gone = False
+        #: The track the session drives on, from the simulator's `ready`.
+        self.track_seed: int | None = None
+        #: Both relays write to the client: one frame at a time.
+        self._client_lock = asyncio.Lock()
 
     async def run(self) -> None:
         to_sim = asyncio.create_task(self._client_to_simulator())
@@ -141,43 +172,52 @@ class _Relay:
     async def _client_to_simulator(self) -> None:
         try:
             while True:
-                text = await self.client.receive_text()
-                await self.upstream.send(self._rewrite_open(text))
+                frame = await self.client.receive()
+                if frame["type"] == "websocket.disconnect":
+                    self.client_gone = True
+                    return
+                text = frame.get("text")
+                if text is None:  # a binary frame
+                    if not await self._send_client(BINARY_FRAME_ERROR):
+                        return
+                    continue
+                forward, refusal = rewrite_open(text, self.state.settings)
+                if refusal is not None:
+                    if not await self._send_client(refusal):
+                        return
+                    continue
+                assert forward is not None
+                await self.upstream.send(forward)
         except WebSocketDisconnect:
             self.client_gone = True
         except ConnectionClosed:
             return
 
-    def _rewrite_open(self, text: str) -> str:
+    async def _send_client(self, text: str) -> bool:
+        """Send one frame to the client; False once the client is gone."""
         try:
-            message = json.loads(text)
-        except ValueError:
-            return text  # the simulator answers a bad message with its own error
-        if isinstance(message, dict) and message.get("type") == "open" \
-                and "track_seed" not in message:
-            message["track_seed"] = self.state.settings.track_seed
-            return json.dumps(message)
-        return text
+            async with self._client_lock:
+                await self.client.send_text(text)
+        except (WebSocketDisconnect, RuntimeError):
+            self.client_gone = True
+            return False
+        return True
 
     async def _simulator_to_client(self) -> None:
         try:
             async for raw in self.upstream:
-                reply = await self._with_storage(raw)
-                try:
-                    await self.client.send_text(reply)
-                except (WebSocketDisconnect, RuntimeError):
-                    self.client_gone = True
+                if not await self._send_client(await self._with_storage(raw)):
                     return
         except ConnectionClosed:
             return
 
     async def _with_storage(self, raw: str | bytes) -> str:
-        text = raw if isinstance(raw, str) else raw.decode()
-        try:
-            message: Any = json.loads(text)
-        except ValueError:
-            return text
-        if not isinstance(message, dict) or message.get("type") not in ("saved", "stopped"):
+        text = raw if isinstance(raw, str) else raw.decode(errors="replace")
+        message = read_reply(text)
+        track = ready_track(message)
+        if track is not None:
+            self.track_seed = track
+        if not is_reply_with_recording(message):
             return text
         sim_id = message.get("demonstration")
         if isinstance(sim_id, str) and sim_id not in self.stored:
@@ -187,13 +227,22 @@ class _Relay:
 
     async def _store(self, sim_id: str) -> dict[str, Any]:
         self.stored.add(sim_id)
+        study_track = self.state.settings.track_seed
+        if self.track_seed is not None and self.track_seed != study_track:
+            return {"stored_demonstration": None,
+                    "store_error": f"this was a practice drive (track {self.track_seed}); "
+                                   "practice drives are never stored as demonstrations: drive "
+                                   f"on the study's track ({study_track}) to record one"}
         try:
-            response = await self.state.simulator.get(f"/v1/demonstrations/{sim_id}")
+            response = await self.state.simulator.get(
+                f"/v1/demonstrations/{quote(sim_id, safe='')}")
             response.raise_for_status()
             record = await save_demonstration(self.state, self.participant_id, response.content)
-        except (httpx.HTTPError, ApiError) as error:
+        except (httpx.HTTPError, ApiError, StoreError) as error:
             log.warning("demonstration %s of participant %s not stored: %s", sim_id,
                         self.participant_id, error)
+            if isinstance(error, StoreError):
+                error = store_failure(error) or ApiError(error.status, error.code, error.message)
             return {"stored_demonstration": None, "store_error": str(error)}
         return {"stored_demonstration": record.model_dump(mode="json")}
 

@@ -12,6 +12,7 @@ from fastapi import APIRouter, Request
 from interpretrt.gateway.auth import ExperimenterDep
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
 from interpretrt.gateway.job_views import job_view
+from interpretrt.gateway.path_params import RecordId, is_job_id
 from interpretrt.gateway.schemas import (
     DeletionBody,
     EvaluationRequest,
@@ -20,6 +21,7 @@ from interpretrt.gateway.schemas import (
     StudyCreate,
 )
 from interpretrt.gateway.state import GatewayState, get_state
+from interpretrt.input_rules import short_repr
 from interpretrt.store import schemas as store
 from interpretrt.store.errors import NotFound
 
@@ -43,7 +45,7 @@ async def list_studies(request: Request, _: ExperimenterDep) -> list[store.Study
 
 
 @router.get("/studies/{study_id}", response_model=store.Study)
-async def get_study(study_id: int, request: Request, _: ExperimenterDep) -> store.Study:
+async def get_study(study_id: RecordId, request: Request, _: ExperimenterDep) -> store.Study:
     try:
         return await get_state(request).store.get_study(study_id)
     except NotFound:
@@ -52,7 +54,7 @@ async def get_study(study_id: int, request: Request, _: ExperimenterDep) -> stor
 
 @router.post("/studies/{study_id}/participants", response_model=store.Participant,
              status_code=201)
-async def create_participant(study_id: int, body: ParticipantCreate, request: Request,
+async def create_participant(study_id: RecordId, body: ParticipantCreate, request: Request,
                              _: ExperimenterDep) -> store.Participant:
     """Enrol a participant; hand them the `join_code` of the answer."""
     try:
@@ -63,7 +65,7 @@ async def create_participant(study_id: int, body: ParticipantCreate, request: Re
 
 
 @router.get("/studies/{study_id}/participants", response_model=list[store.Participant])
-async def list_participants(study_id: int, request: Request,
+async def list_participants(study_id: RecordId, request: Request,
                             _: ExperimenterDep) -> list[store.Participant]:
     try:
         return await get_state(request).store.list_participants(study_id)
@@ -72,7 +74,7 @@ async def list_participants(study_id: int, request: Request,
 
 
 @router.get("/participants/{participant_id}", response_model=store.Participant)
-async def get_participant(participant_id: int, request: Request,
+async def get_participant(participant_id: RecordId, request: Request,
                           _: ExperimenterDep) -> store.Participant:
     try:
         return await get_state(request).store.get_participant(participant_id)
@@ -81,7 +83,7 @@ async def get_participant(participant_id: int, request: Request,
 
 
 @router.delete("/admin/instructions/{instruction_id}", response_model=store.AuditEntry)
-async def delete_instruction(instruction_id: int, body: DeletionBody, request: Request,
+async def delete_instruction(instruction_id: RecordId, body: DeletionBody, request: Request,
                              experimenter: ExperimenterDep) -> store.AuditEntry:
     """Delete an instruction for good; the audit entry keeps a snapshot and the reason."""
     try:
@@ -92,7 +94,7 @@ async def delete_instruction(instruction_id: int, body: DeletionBody, request: R
 
 
 @router.delete("/admin/demonstrations/{demonstration_id}", response_model=store.AuditEntry)
-async def delete_demonstration(demonstration_id: int, body: DeletionBody, request: Request,
+async def delete_demonstration(demonstration_id: RecordId, body: DeletionBody, request: Request,
                                experimenter: ExperimenterDep) -> store.AuditEntry:
     """Delete a demonstration for good; the audit entry keeps a snapshot and the reason."""
     try:
@@ -104,7 +106,7 @@ async def delete_demonstration(demonstration_id: int, body: DeletionBody, reques
 
 @router.post("/admin/participants/{participant_id}/evaluations", response_model=JobView,
              status_code=202)
-async def evaluate_participant(participant_id: int, body: EvaluationRequest, request: Request,
+async def evaluate_participant(participant_id: RecordId, body: EvaluationRequest, request: Request,
                                _: ExperimenterDep) -> JobView:
     """Queue the evaluation suite on the participant's policy (as the study did after the
     submission); follow it at `/admin/jobs/{id}`."""
@@ -139,14 +141,16 @@ async def _policy_to_evaluate(state: GatewayState, participant_id: int,
 
 @router.get("/admin/jobs/{job_id}", response_model=JobView)
 async def get_any_job(job_id: str, request: Request, _: ExperimenterDep) -> JobView:
+    if not is_job_id(job_id):  # no job can have that id
+        raise ApiError(404, "not_found", f"there is no job with id {short_repr(job_id)}")
     try:
         return job_view(await get_state(request).store.get_job(job_id))
     except NotFound:
-        raise ApiError(404, "not_found", f"there is no job with id {job_id}") from None
+        raise ApiError(404, "not_found", f"there is no job with id {job_id!r}") from None
 
 
 @router.get("/admin/policies/{policy_id}/evaluations", response_model=list[store.Evaluation])
-async def list_evaluations(policy_id: int, request: Request,
+async def list_evaluations(policy_id: RecordId, request: Request,
                            _: ExperimenterDep) -> list[store.Evaluation]:
     try:
         return await get_state(request).store.list_evaluations(policy_id)

@@ -15,8 +15,10 @@ from interpretrt.gateway.auth import require_participant
 from interpretrt.gateway.conditions import require_interpret_condition
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
 from interpretrt.gateway.ownership import not_found
+from interpretrt.gateway.path_params import RecordId
 from interpretrt.gateway.schemas import InstructionCreate, ItemMove
 from interpretrt.gateway.state import GatewayState, get_state
+from interpretrt.input_rules import plain_text_problem
 from interpretrt.store import schemas as store
 from interpretrt.store.errors import NotFound
 
@@ -33,6 +35,10 @@ InstructingParticipant = Annotated[store.Participant, Depends(_instructing_parti
 
 
 def _clean_text(text: str, limit: int) -> str:
+    problem = plain_text_problem(text, multiline=True)
+    if problem is not None:  # NUL and the like; tabs and newlines fold into spaces below
+        raise ApiError(422, "invalid_instruction", f"the instruction {problem}",
+                       {"field": "text"})
     cleaned = " ".join(text.split())
     if not cleaned:
         raise ApiError(422, "invalid_instruction",
@@ -70,7 +76,7 @@ async def add_instruction(body: InstructionCreate, participant: InstructingParti
 
 
 @router.patch("/{instruction_id}", response_model=store.Instruction)
-async def move_instruction(instruction_id: int, body: ItemMove,
+async def move_instruction(instruction_id: RecordId, body: ItemMove,
                            participant: InstructingParticipant,
                            request: Request) -> store.Instruction:
     """Move between used and not used (`used`), and/or to another place (`position`)."""
@@ -90,7 +96,7 @@ async def move_instruction(instruction_id: int, body: ItemMove,
 
 
 @router.delete("/{instruction_id}", response_model=store.Instruction)
-async def remove_instruction(instruction_id: int, participant: InstructingParticipant,
+async def remove_instruction(instruction_id: RecordId, participant: InstructingParticipant,
                              request: Request) -> store.Instruction:
     """Mark the instruction not used (it stays in the 'not used' list)."""
     state = get_state(request)

@@ -27,6 +27,7 @@ from interpretrt.gateway.auth import ParticipantDep
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
 from interpretrt.gateway.job_views import TERMINAL_STATES, job_view, sse_comment, sse_event
 from interpretrt.gateway.ownership import not_found, owned_by
+from interpretrt.gateway.path_params import is_job_id
 from interpretrt.gateway.schemas import JobView, TrainAndTestRequest
 from interpretrt.gateway.state import GatewayState, get_state
 from interpretrt.jobs.events import job_channel
@@ -41,6 +42,8 @@ _QUIET_S = 3.0
 
 
 async def _own_job(state: GatewayState, participant_id: int, job_id: str) -> store.Job:
+    if not is_job_id(job_id):
+        raise not_found("job", job_id)  # no job can have that id
     try:
         job = await state.store.get_job(job_id)
     except NotFound:

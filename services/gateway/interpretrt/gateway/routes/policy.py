@@ -21,6 +21,7 @@ from interpretrt.gateway.auth import ParticipantDep
 from interpretrt.gateway.conditions import require_interpret_condition
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
 from interpretrt.gateway.ownership import not_found, owned_by
+from interpretrt.gateway.path_params import OptionalRecordId, RecordId
 from interpretrt.gateway.schemas import (
     RolloutRequest,
     RolloutView,
@@ -75,7 +76,7 @@ async def strategy(participant: ParticipantDep, request: Request) -> Strategy:
 
 
 @router.get("/policies/{policy_id}", response_model=store.Policy)
-async def get_policy(policy_id: int, participant: ParticipantDep,
+async def get_policy(policy_id: RecordId, participant: ParticipantDep,
                      request: Request) -> store.Policy:
     return await _policy(get_state(request), participant, policy_id)
 
@@ -83,12 +84,14 @@ async def get_policy(policy_id: int, participant: ParticipantDep,
 @router.post("/rollouts", response_model=RolloutView, status_code=201)
 async def test_drive(body: RolloutRequest, participant: ParticipantDep,
                      request: Request) -> RolloutView:
-    """Let the agent drive from the start configuration given; counts as one test."""
+    """Let the agent drive from the start configuration given; counts as one test. A
+    participant runs at most `INTERPRET_GATEWAY_MAX_CONCURRENT_TEST_DRIVES` at once (429)."""
     state = get_state(request)
     policy = await _policy(state, participant, body.policy_id)
-    weights = await state.store.policy_weights(policy.id)
     start = body.start.model_dump()
-    trajectory = await _simulate(state, weights, start, body.max_steps)
+    async with state.test_drives.hold(participant.id):
+        weights = await state.store.policy_weights(policy.id)
+        trajectory = await _simulate(state, weights, start, body.max_steps)
     metrics = dict(trajectory.get("metrics") or {})
     eas = metrics.get("eas")
     record = await state.store.create_rollout(policy.id, {
@@ -103,7 +106,7 @@ async def test_drive(body: RolloutRequest, participant: ParticipantDep,
 
 @router.get("/rollouts", response_model=list[store.Rollout])
 async def list_rollouts(participant: ParticipantDep, request: Request,
-                        policy_id: int | None = None) -> list[store.Rollout]:
+                        policy_id: OptionalRecordId = None) -> list[store.Rollout]:
     """The drives of one of your policies (default: the current one), oldest first."""
     state = get_state(request)
     policy = await _policy(state, participant, policy_id)
@@ -113,7 +116,7 @@ async def list_rollouts(participant: ParticipantDep, request: Request,
 @router.get("/rollouts/{rollout_id}/trajectory", response_class=Response,
             responses={200: {"content": {"application/octet-stream": {}},
                              "description": "npz: x, y, angle, speed, actions, readout_*"}})
-async def rollout_trajectory(rollout_id: int, participant: ParticipantDep,
+async def rollout_trajectory(rollout_id: RecordId, participant: ParticipantDep,
                              request: Request) -> Response:
     """The per-step record of a drive, for a replay."""
     state = get_state(request)

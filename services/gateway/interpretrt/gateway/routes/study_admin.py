@@ -30,6 +30,8 @@ from pydantic import BaseModel
 from interpretrt.demonstration import Demonstration
 from interpretrt.gateway.auth import ExperimenterDep
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
+from interpretrt.gateway.path_params import RecordId
+from interpretrt.gateway.spreadsheet_cells import cell
 from interpretrt.gateway.state import GatewayState, get_state
 from interpretrt.store import schemas as store
 from interpretrt.store.errors import NotFound
@@ -208,7 +210,7 @@ def _overview(participant: store.Participant, study: store.Study,
 
 
 @router.get("/studies/{study_id}/overview", response_model=StudyOverview)
-async def study_overview(study_id: int, request: Request, _: ExperimenterDep) -> StudyOverview:
+async def study_overview(study_id: RecordId, request: Request, _: ExperimenterDep) -> StudyOverview:
     """Every participant's live state: stage, counts, tests, last nominal EAS, current job."""
     state = get_state(request)
     study, participants = await _study_and_participants(state, study_id)
@@ -260,17 +262,9 @@ COLUMNS: dict[str, list[str]] = {
 }
 
 
-def _cell(value: Any) -> Any:
-    if isinstance(value, dict | list):
-        return json.dumps(value, sort_keys=True, separators=(",", ":"))
-    if isinstance(value, datetime):
-        return value.isoformat()
-    return "" if value is None else value
-
-
 def _csv_line(values: Iterable[Any]) -> str:
     buffer = io.StringIO()
-    csv.writer(buffer, lineterminator="\n").writerow([_cell(v) for v in values])
+    csv.writer(buffer, lineterminator="\n").writerow([cell(v) for v in values])
     return buffer.getvalue()
 
 
@@ -304,7 +298,7 @@ async def _csv_stream(state: GatewayState, table: str, study: store.Study,
 
 @router.get("/studies/{study_id}/export/{table}.csv",
             responses={200: {"content": {"text/csv": {}}}})
-async def export_table(study_id: int, table: Table, request: Request,
+async def export_table(study_id: RecordId, table: Table, request: Request,
                        _: ExperimenterDep) -> StreamingResponse:
     """One table of the study as CSV (header row, then one row per record, by participant)."""
     state = get_state(request)
@@ -452,7 +446,7 @@ async def _zip_stream(state: GatewayState, study: store.Study,
 
 @router.get("/studies/{study_id}/export/demonstrations.zip",
             responses={200: {"content": {"application/zip": {}}}})
-async def export_demonstrations(study_id: int, request: Request, _: ExperimenterDep,
+async def export_demonstrations(study_id: RecordId, request: Request, _: ExperimenterDep,
                                 used: bool | None = None) -> StreamingResponse:
     """The study's demonstrations as a Minari (arrow format) dataset folder, zipped; `used`
     keeps only the used (true) or set-aside (false) ones."""
