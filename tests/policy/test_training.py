@@ -198,3 +198,15 @@ def test_one_batch_over_its_budget_stops_training(warm_sandbox: float) -> None:
 def test_budgets_must_be_positive() -> None:
     with pytest.raises(TrainingError, match="time_budget_s"):
         BCConfig(time_budget_s=0)
+
+
+def test_a_step_note_of_unknown_shape_never_reaches_people() -> None:
+    from interpretrt.policy.training import _Trained
+
+    fields = {"weights": b"", "initial": b"", "parameters": [], "loss_curve":
+              np.zeros(1, np.float32), "call_mode": "batched", "best_batch": None, "seconds": 1.0,
+              "step_mode": "eager", "n_features": None}
+    leaked = _Trained(**fields, step_note="the eager step failed (root:x:0:0:root:/root)")
+    assert leaked.step_note is None
+    known = _Trained(**fields, step_note="it draws random numbers (aten::rand)")
+    assert known.step_note == "it draws random numbers (aten::rand)"

@@ -38,7 +38,7 @@ from typing import Any, Literal
 
 import numpy as np
 import torch
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, field_validator
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 from torch import nn
@@ -398,8 +398,14 @@ class _Trained(BaseModel):
     seconds: float
     step_mode: Literal["compiled", "eager"]
     step_note: str | None
+    """Checked here against `compiled_step.STEP_NOTE`: a note of any other shape is dropped."""
     n_features: int | None
     """The feature layer's width (feature_mlp only)."""
+
+    @field_validator("step_note")
+    @classmethod
+    def _known_note(cls, note: str | None) -> str | None:
+        return note if note is not None and STEP_NOTE.fullmatch(note) else None
 
 
 def _run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.ndarray],
@@ -411,7 +417,6 @@ def _run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.n
     model, mode, options = build_model(kind, config, code)
     initial = {name: p.detach().clone() for name, p in model.named_parameters()}
     outcome = fit(model, arrays, config, progress, progress_every)
-    note = outcome.step_note
     return {
         "weights": save_tensors(_contiguous(model.state_dict())),
         "initial": save_tensors(_contiguous(initial)),
@@ -419,7 +424,7 @@ def _run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.n
         "loss_curve": np.asarray(outcome.curve, dtype=np.float32),
         "call_mode": mode, "best_batch": outcome.best_batch,
         "seconds": time.perf_counter() - start, "step_mode": outcome.step_mode,
-        "step_note": note if note is None or STEP_NOTE.fullmatch(note) else None,
+        "step_note": outcome.step_note,
         "n_features": int(options["n_features"]) if "n_features" in options else None,
     }
 
