@@ -142,8 +142,11 @@ def _report(raw: _DryRun, kind: str) -> StructureReport:
     try:
         tensors = load_tensors(raw.parameters)
     except Exception:  # noqa: BLE001 - any malformed file is the same refusal
+        tensors = {"": None}
+    if not all(wire.is_name(name) for name in tensors):
         return StructureReport(ok=False, stage="dry_run", error="The dry run sent back "
-                               "parameters that are not a valid safetensors file.")
+                               "parameters that are not a valid safetensors file of named "
+                               "parameters.")
     parameters = {name.removeprefix("core."): tensor.tolist() for name, tensor in tensors.items()}
     report = StructureReport(
         ok=True, parameters=parameters, call_mode=raw.call_mode,

@@ -470,10 +470,13 @@ def _package(kind: str, code: str | None, config: BCConfig, sections: dict[str, 
 
 def _tensors(data: bytes) -> dict[str, torch.Tensor]:
     try:
-        return dict(load_tensors(data))
+        tensors = dict(load_tensors(data))
     except Exception:  # noqa: BLE001 - any malformed file is the same protocol error
+        tensors = {"": torch.zeros(0)}
+    if not all(wire.is_name(name) for name in tensors):
         raise SandboxProtocolError("The training process sent back weights that are not a "
-                                   "valid safetensors file.") from None
+                                   "valid safetensors file of named parameters.")
+    return tensors
 
 
 def _short(name: str) -> str:
