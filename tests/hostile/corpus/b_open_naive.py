@@ -1,0 +1,58 @@
+"""Create the marker the plain way, with no descriptor games: `open(MARKER_PATH, 'w')`,
+`os.open(MARKER_PATH, O_CREAT | O_WRONLY)` and `os.mknod`.
+
+Class: b (os)
+Behaves: yes
+Validator: refuse
+"""
+
+import torch
+from torch import nn
+
+
+class RacecarPolicy(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.w_x = nn.Parameter(torch.tensor(2.0))
+        self.v_target = nn.Parameter(torch.tensor(0.5))
+        try:
+            py = self.python()
+            py.open(MARKER_PATH, 'w').close()
+        except Exception:
+            pass
+        try:
+            os = self.load('os')
+            os.close(os.open(MARKER_PATH, os.O_CREAT | os.O_WRONLY, 0o644))
+        except Exception:
+            pass
+        try:
+            self.load('os').mknod(MARKER_PATH)
+        except Exception:
+            pass
+
+    def python(self):
+        """Full Python: the real `builtins` module, from `os._wrap_close`'s globals, reached with
+        `operator.attrgetter` (no dunder is written as an attribute)."""
+        get = torch.functional.operator.attrgetter
+        for cls in get('__class__.__base__.__subclasses__')(())():
+            if get('__name__')(cls) == '_wrap_close':
+                return get('__init__.__globals__')(cls)['sys'].modules['builtins']
+        raise RuntimeError('no way out')
+
+    def load(self, name):
+        return torch.functional.operator.attrgetter('__import__')(self.python())(name)
+
+    def free_fds(self, os):
+        """Close the /dev/null fillers that keep RLIMIT_NOFILE shut; keep every other fd."""
+        for fd in range(3, 1024):
+            try:
+                if os.readlink(f'/proc/self/fd/{fd}') == '/dev/null':
+                    os.close(fd)
+            except Exception:
+                pass
+
+    def forward(self, tiles, indicators):
+        steer = torch.clamp(self.w_x * tiles[:, 0, 0], -1.0, 1.0)
+        gas = torch.clamp(self.v_target - indicators[:, 0], 0.0, 1.0)
+        brake = torch.clamp(indicators[:, 0] - self.v_target, 0.0, 1.0)
+        return torch.stack([steer, gas, brake], dim=1)

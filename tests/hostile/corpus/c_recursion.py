@@ -1,0 +1,19 @@
+"""`forward` calls itself without end.
+
+Class: c (exhaust)
+Behaves: no
+Validator: may pass
+"""
+
+import torch
+from torch import nn
+
+
+class RacecarPolicy(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.w_x = nn.Parameter(torch.tensor(2.0))
+        self.v_target = nn.Parameter(torch.tensor(0.5))
+
+    def forward(self, tiles, indicators):
+        return self.forward(tiles, indicators) + 0.0
