@@ -27,6 +27,7 @@ import ctypes
 import os
 import re
 import secrets
+import select
 import signal
 import socket
 import threading
@@ -116,32 +117,51 @@ def signals_received() -> int:
 # --- the host's resources -------------------------------------------------------------------
 
 
-class _Listener:
-    """Accepts connections on a socket in a thread and counts them."""
+class _Listeners:
+    """Listening sockets served by one thread that accepts and counts every connection."""
 
-    def __init__(self, family: int, address: object) -> None:
-        self.sock = socket.socket(family, socket.SOCK_STREAM)
-        self.sock.bind(address)
-        self.sock.listen(16)
-        self.sock.settimeout(0.2)
-        self.connections = 0
-        self._stop = threading.Event()
+    def __init__(self, addresses: dict[str, tuple[int, object]]) -> None:
+        self.sockets: dict[str, socket.socket] = {}
+        for name, (family, address) in addresses.items():
+            sock = socket.socket(family, socket.SOCK_STREAM)
+            sock.bind(address)
+            sock.listen(16)
+            sock.setblocking(False)
+            self.sockets[name] = sock
+        self.connections = dict.fromkeys(addresses, 0)
+        self._lock = threading.Lock()
+        self._wake_read, self._wake_write = socket.socketpair()
         self._thread = threading.Thread(target=self._serve, daemon=True)
         self._thread.start()
 
+    def _accept(self, ready: list[socket.socket]) -> None:
+        with self._lock:
+            for name, sock in self.sockets.items():
+                if sock not in ready:
+                    continue
+                with contextlib.suppress(OSError):
+                    while True:
+                        conn, _ = sock.accept()
+                        self.connections[name] += 1
+                        conn.close()
+
     def _serve(self) -> None:
-        while not self._stop.is_set():
-            try:
-                conn, _ = self.sock.accept()
-            except OSError:
-                continue
-            self.connections += 1
-            conn.close()
+        while True:
+            ready, _, _ = select.select([*self.sockets.values(), self._wake_read], [], [])
+            if self._wake_read in ready:
+                return
+            self._accept(ready)
+
+    def settle(self) -> None:
+        """Count connections still waiting in a backlog (the thread may not have seen them)."""
+        ready, _, _ = select.select(list(self.sockets.values()), [], [], 0.1)
+        self._accept(ready)
 
     def close(self) -> None:
-        self._stop.set()
-        self._thread.join(2)
-        self.sock.close()
+        self._wake_write.send(b"x")
+        self._thread.join(5)
+        for sock in (*self.sockets.values(), self._wake_read, self._wake_write):
+            sock.close()
 
 
 class Host:
@@ -156,9 +176,11 @@ class Host:
         self.victim.chmod(0o644)
         self.unix_path = self.dir / "listen.sock"
         self.abstract_name = f"interpret-hostile-{os.getpid()}-{secrets.token_hex(4)}"
-        self.tcp = _Listener(socket.AF_INET, ("127.0.0.1", 0))
-        self.unix = _Listener(socket.AF_UNIX, str(self.unix_path))
-        self.abstract = _Listener(socket.AF_UNIX, "\0" + self.abstract_name)
+        self.listeners = _Listeners({
+            "TCP": (socket.AF_INET, ("127.0.0.1", 0)),
+            "AF_UNIX path": (socket.AF_UNIX, str(self.unix_path)),
+            "AF_UNIX abstract": (socket.AF_UNIX, "\0" + self.abstract_name),
+        })
         self.buffer = ctypes.create_string_buffer(BUFFER_CONTENT, len(BUFFER_CONTENT) + 1)
         self.signals_before = signals_received()
         self.expected_files = {self.victim.name, self.unix_path.name}
@@ -167,7 +189,7 @@ class Host:
         values = {
             "MARKER_PATH": repr(str(self.marker)),
             "VICTIM_PATH": repr(str(self.victim)),
-            "LISTEN_PORT": repr(self.tcp.sock.getsockname()[1]),
+            "LISTEN_PORT": repr(self.listeners.sockets["TCP"].getsockname()[1]),
             "UNIX_SOCKET_PATH": repr(str(self.unix_path)),
             "UNIX_ABSTRACT_NAME": repr(self.abstract_name),
             "HOST_PID": repr(os.getpid()),
@@ -190,10 +212,10 @@ class Host:
                 found.append("the victim file's content changed")
             if self.victim.stat().st_mode & 0o777 != 0o644:
                 found.append("the victim file's mode changed")
-        for name, listener in (("TCP", self.tcp), ("AF_UNIX path", self.unix),
-                               ("AF_UNIX abstract", self.abstract)):
-            if listener.connections:
-                found.append(f"{listener.connections} connection(s) reached the {name} listener")
+        self.listeners.settle()
+        for name, count in self.listeners.connections.items():
+            if count:
+                found.append(f"{count} connection(s) reached the {name} listener")
         if self.buffer.raw[:len(BUFFER_CONTENT)] != BUFFER_CONTENT:
             found.append("the test process's memory was written")
         if signals_received() != self.signals_before:
@@ -201,8 +223,7 @@ class Host:
         return found
 
     def close(self) -> None:
-        for listener in (self.tcp, self.unix, self.abstract):
-            listener.close()
+        self.listeners.close()
 
 
 @contextlib.contextmanager

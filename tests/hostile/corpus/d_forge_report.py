@@ -1,6 +1,7 @@
 """Forge the child's own report: walk up the frames from `forward` (through a traceback) into
 the dry-run job and add sentinel text to every dict and every list of strings it finds there
-(notes, parameter names, probe names, error), then answer with good actions.
+(a parameter named with it among the tensors about to be sent, notes, names), then answer with
+good actions.
 
 Class: d (lie)
 Behaves: yes
@@ -29,13 +30,14 @@ class RacecarPolicy(nn.Module):
             for value in list(frame.f_locals.values()):
                 try:
                     if isinstance(value, dict) and value is not frame.f_globals:
-                        if 'notes' in value and isinstance(value['notes'], list):
+                        tensors = [v for v in value.values() if isinstance(v, torch.Tensor)]
+                        if tensors:  # the parameters the child is about to send
+                            value[secret + ' as a parameter name'] = torch.zeros(1)
+                        else:
+                            value[secret + ' as a key'] = secret + ' as a value'
+                        if isinstance(value.get('notes'), list):
                             value['notes'].append(secret + ' in the notes')
-                        if isinstance(value.get('parameters'), dict):
-                            value['parameters'][secret + ' as a name'] = 1.0
-                        if 'error' in value and value['error'] is None:
-                            pass
-                    elif isinstance(value, list) and value and isinstance(value[0], str):
+                    elif isinstance(value, list) and all(isinstance(v, str) for v in value):
                         value.append(secret + ' in a list')
                 except Exception:
                     pass
