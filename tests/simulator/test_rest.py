@@ -98,3 +98,18 @@ def test_rollout_and_evaluation_of_a_policy_artefact(
     assert _field(response) == ["body", "policy"]
     assert httpx.post(f"{simulator.base_url}/v1/rollouts", timeout=10, json={
         **broken, "policy": {"artifact": "%%%"}}).status_code == 422
+
+
+@pytest.mark.parametrize(("change", "field"), [
+    ({"track_seed": 2**31}, "track_seed"), ({"track_seed": 2**63}, "track_seed"),
+    ({"noise_seed": 2**63}, "noise_seed"), ({"start": {"tile": 2**63}}, "start"),
+    ({"start": {"speed": 10**400}}, "start"), ({"start": {"tile": -1}}, "start"),
+    ({"max_steps": 2**63}, "max_steps"),
+])
+def test_numbers_beyond_their_range_are_422(simulator: RunningSimulator, change: dict,
+                                            field: str) -> None:
+    body = {"policy": EXPERT, "track_seed": 5, "max_steps": 5, **change}
+    response = httpx.post(f"{simulator.base_url}/v1/rollouts", json=body, timeout=60.0)
+    assert _field(response) == ["body", field]
+    for seed in (2**31, 2**63):
+        assert _field(httpx.get(f"{simulator.base_url}/v1/tracks/{seed}")) == ["path", "seed"]

@@ -79,7 +79,7 @@ def store_failure(exc: StoreError) -> ApiError | None:
         log.error("store unreachable: %s", exc.message)
         return ApiError(503, "unavailable", "the session store does not answer the gateway; "
                         "try again in a moment")
-    if exc.status >= 500 or not 400 <= exc.status < 500:
+    if not 400 <= exc.status < 500:
         log.error("store failed (HTTP %s, %s): %s", exc.status, exc.code, exc.message)
         return ApiError(502, "store_error", f"the session store failed on this request (HTTP "
                         f"{exc.status}); its log has the error. Try again, and tell the "
