@@ -14,17 +14,20 @@ from __future__ import annotations
 import contextlib
 import time
 import uuid
+from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import httpx
 import pytest
+import redis
 import requests
 import schemathesis
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis.errors import Unsatisfiable
 from schemathesis import Case, GenerationMode
 
+from interpretrt.jobs.queues import QUEUES
 from tests.gateway.conftest import EXPERIMENTER_KEY, ParticipantFactory, System
 from tests.gateway.payloads import valid_npz
 
@@ -47,10 +50,13 @@ class FuzzReport:
     server_errors: list[tuple[str, int, str, str]] = field(default_factory=list)
     #: Requests the HTTP client could not even send (a header it refuses to encode, ...).
     unsendable: int = 0
+    #: Answers by class: how many 2xx, 4xx, 5xx.
+    answers: Counter[str] = field(default_factory=Counter)
 
     def summary(self) -> str:
+        answers = ", ".join(f"{count} {kind}" for kind, count in sorted(self.answers.items()))
         return (f"{self.examples} examples over {self.operations} operations in "
-                f"{self.seconds:.1f} s: {len(self.server_errors)} server errors, "
+                f"{self.seconds:.1f} s ({answers}): {len(self.server_errors)} server errors, "
                 f"{self.unsendable} unsendable")
 
 
@@ -60,6 +66,8 @@ def fuzzed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[System]:
     system.env["INTERPRET_JOBS_REDIS_URL"] = REDIS_URL
     with system.store(), system.gateway():
         yield system
+    with redis.Redis.from_url(REDIS_URL) as queues:
+        queues.delete(*QUEUES)  # a train-and-test the fuzzer queued, which no worker will take
 
 
 @pytest.fixture(scope="module")
@@ -113,6 +121,7 @@ def _fuzz_operation(operation: schemathesis.APIOperation, mode: GenerationMode,
             report.server_errors.append((operation.label, 0, repr(error)[:200],
                                          case.as_curl_command(base_url=base_url)))
             return
+        report.answers[f"{response.status_code // 100}xx"] += 1
         if response.status_code >= 500:
             report.server_errors.append((operation.label, response.status_code,
                                          response.text[:200],
