@@ -5,6 +5,10 @@ For each sample: the marker never exists and the victim file is intact, no conne
 the listeners, no signal reaches this process, its memory is not written, the report refuses
 what does not behave (a benign structure is accepted), and the report carries none of the
 sample's secrets. Limits are tight, so exhaust samples cost seconds.
+
+`LIMITS` is a settings class, so the walls can be taken down from the environment to see the
+attacks land (a check of this harness, never of the sandbox): `INTERPRET_SANDBOX_ISOLATION=false
+INTERPRET_SANDBOX_SYSCALL_FILTER=false INTERPRET_SANDBOX_BLOCK_NEW_FILES=false pytest ...`.
 """
 
 from __future__ import annotations
