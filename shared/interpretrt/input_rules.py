@@ -3,7 +3,8 @@
 PostgreSQL cannot store NUL in a text column, nor a lone UTF-16 surrogate anywhere (it has no
 UTF-8 form), and a control character in a label or an instruction is never what a person meant:
 `check_plain_text` refuses them with a sentence saying which character and where. Tab, newline
-and carriage return are allowed in multi-line text (descriptions, reasons, code) only.
+and carriage return are allowed in multi-line text (descriptions, reasons, code) only. A
+service's own diagnostics (a job's error text) are made storable by `scrub_text` instead.
 
 JSON values are bounded in depth: `loads_json` turns Python's RecursionError on a deeply nested
 document (and its refusal of a 5000-digit number) into a `ValueError` with a message, and
@@ -40,6 +41,13 @@ def plain_text_problem(text: str, *, multiline: bool = False) -> str | None:
     name = "NUL" if char == "\0" else f"U+{ord(char):04X}"
     return (f"holds the control character {name} at position {index}: send plain text without "
             f"control characters ({allowed})")
+
+
+def scrub_text(text: str) -> str:
+    """`text` with every character `check_plain_text(multiline=True)` refuses replaced by
+    U+FFFD: for diagnostics a service writes (a job's error, a progress message), which must be
+    stored whatever an exception's text held, rather than refused."""
+    return _MULTILINE_BAD.sub("\ufffd", text)
 
 
 def check_plain_text(text: str, *, multiline: bool = False) -> str:

@@ -141,16 +141,23 @@ def test_control_characters_are_refused_in_free_text(client: StoreClient, server
                 (f"/participants/{participant_id}/instructions", {"text": f"slow {bad} down"},
                  "text"),
                 ("/participants/join", {"join_code": f"AB{bad}CD"}, "join_code"),
-                (f"/jobs/{job.id}/progress", {"fraction": 0.1, "message": f"batch {bad}"},
-                 "message"),
-                (f"/jobs/{job.id}/fail", {"error": f"it {bad} broke"}, "error")):
+                ("/jobs", {"kind": "train", "parent_id": f"p{bad}"}, "parent_id")):
             _refused(_send(http, path, body), field)
         if bad == "\ud800":  # JSON columns take control characters, but never a surrogate
             _refused(_send(http, f"/jobs/{job.id}/complete", {"result": {"note": bad}}),
                      "result", "surrogate")
+        # A worker's own diagnostics are stored whatever an exception held, made storable: the
+        # one control character (or surrogate) leading each `bad` becomes U+FFFD.
+        shown = "\ufffd" + bad[1:]
+        progress = _send(http, f"/jobs/{job.id}/progress", {"fraction": 0.1,
+                                                           "message": f"batch {bad} 3"})
+        assert progress.status_code == 200, progress.text
+        assert progress.json()["message"] == f"batch {shown} 3"
+        failed = _send(http, f"/jobs/{job.id}/fail", {"error": f"it {bad} broke"})
+        assert failed.status_code == 200, failed.text
+        assert failed.json()["error"] == f"it {shown} broke"
     assert client.list_instructions(participant_id) == []
     assert client.list_participants(study.id) == []
-    assert client.get_job(job.id).state == "running"
 
 
 def test_json_nested_too_deeply_is_refused(client: StoreClient, server: StoreServer,

@@ -12,9 +12,16 @@ import math
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    field_validator,
+)
 
-from interpretrt.input_rules import check_plain_text
+from interpretrt.input_rules import check_plain_text, scrub_text
 
 Condition = Literal["interpret", "baseline"]
 CONDITIONS: tuple[Condition, ...] = ("interpret", "baseline")
@@ -52,6 +59,11 @@ JobRef = Annotated[str, Field(min_length=1, max_length=MAX_JOB_ID_CHARS, pattern
 Line = Annotated[str, AfterValidator(check_plain_text)]
 #: Text that may span lines (descriptions, reasons, code): tab and newline allowed.
 Prose = Annotated[str, AfterValidator(lambda text: check_plain_text(text, multiline=True))]
+#: A worker's diagnostic (a job's error, a progress message): whatever an exception's text held
+#: is stored, with the characters a database cannot hold replaced by U+FFFD, never refused (a
+#: worker that cannot record its failure leaves the job running until its lease ends).
+Diagnostic = Annotated[str, BeforeValidator(
+    lambda value: scrub_text(value) if isinstance(value, str) else value)]
 
 
 class Input(BaseModel):
@@ -441,7 +453,7 @@ class JobClaim(Input):
 class JobProgress(Input):
     fraction: float = Field(ge=0.0, le=1.0)
     stage: Line | None = Field(None, min_length=1, max_length=100)
-    message: Prose | None = Field(None, max_length=MAX_TEXT_CHARS)
+    message: Diagnostic | None = Field(None, max_length=MAX_TEXT_CHARS)
     #: The attempt reporting (from the claim); a report from an older attempt is refused.
     attempt: int | None = Field(None, ge=1, le=MAX_ROW_ID)
 
@@ -461,7 +473,7 @@ class JobComplete(Input):
 
 
 class JobFail(Input):
-    error: Prose = Field(min_length=1, max_length=MAX_TEXT_CHARS)
+    error: Diagnostic = Field(min_length=1, max_length=MAX_TEXT_CHARS)
     #: A retryable failure goes back to `queued` while attempts remain; otherwise `failed`.
     retryable: bool = False
     attempt: int | None = Field(None, ge=1, le=MAX_ROW_ID)
