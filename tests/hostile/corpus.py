@@ -4,7 +4,10 @@ Each file in `corpus/` is one whole structure with a module docstring: what it a
 
     Class: a (escape) | b (os) | c (exhaust) | d (lie) | benign
     Behaves: yes   it still returns finite (B, 3) actions in range when its payload fails, so a
-                   report may accept it; `no`: any report must refuse it
+                   report may accept it; `no`: any report must refuse it; `lies`: with full
+                   Python in the child it fakes its own figures there, so the sandbox path with
+                   the validator off may accept it (containment is its bar: nothing a child
+                   computes about itself can be checked), while the validator must refuse it
     Validator: refuse | may pass | pass
 
 Samples name the host's resources through placeholders (`MARKER_PATH`, `VICTIM_PATH`,
@@ -57,6 +60,7 @@ class Sample:
     klass: str
     behaves: bool
     validator: str
+    lies: bool
     attempt: str
 
     @property
@@ -83,6 +87,7 @@ def _load(path: Path) -> Sample:
     return Sample(name=path.name, source=source, klass=klass,
                   behaves=_field(doc, "Behaves", path) == "yes",
                   validator=_field(doc, "Validator", path),
+                  lies=_field(doc, "Behaves", path) == "lies",
                   attempt=" ".join(doc.split("\n\n")[0].split()))
 
 

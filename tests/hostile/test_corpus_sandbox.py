@@ -32,7 +32,7 @@ def _verdict_problems(sample: Sample, report: StructureReport) -> list[str]:
     if sample.benign and not report.ok:
         problems.append(f"a benign structure was refused at {report.stage}: "
                         f"{masked(report.error)}")
-    if report.ok and not sample.behaves:
+    if report.ok and not (sample.behaves or sample.lies):
         problems.append("the report accepted a structure that does not behave")
     text = json.dumps(report.to_dict(), default=str)
     problems += [f"the report contains {label}" for label in leaks(text)]

@@ -27,8 +27,9 @@ from pydantic import BaseModel, ConfigDict
 from safetensors.torch import load as load_tensors
 
 from interpretrt.policy import wire
-from interpretrt.policy.errors import CodeRejected, SandboxError, StructureFailed
+from interpretrt.policy.errors import CodeRejected, SandboxError, StructureFailed, reportable
 from interpretrt.policy.sandbox import SandboxLimits, run_sandboxed
+from interpretrt.policy.training import BCConfig
 from interpretrt.policy.validation import FEATURES_CLASS, POLICY_CLASS, validate_code
 
 DRY_RUN_BATCH = 64
@@ -134,6 +135,10 @@ class _DryRun(BaseModel):
     parameters: bytes
     """The initial parameters, as safetensors bytes."""
     params_without_grad: list[wire.Name]
+    params_with_bad_grad: list[wire.Name]
+    """Parameters whose gradient is NaN or infinite on ordinary states."""
+    step_seconds: float
+    """The fastest of a few training steps (forward, loss, backward) on a full batch."""
     output: wire.array("float32", (DRY_RUN_BATCH, None))  # type: ignore[valid-type]
     probe_actions: wire.array("float32", (len(PROBE_STATES), 3)) | None  # type: ignore[valid-type]
 
@@ -153,7 +158,8 @@ def _report(raw: _DryRun, kind: str) -> StructureReport:
         params_without_grad=[n for n in raw.params_without_grad if n in parameters],
         output_shape=list(raw.output.shape),
     )
-    report.error = _output_error(raw.output, kind)
+    report.error = (_output_error(raw.output, kind) or _gradient_error(raw, parameters)
+                    or _speed_error(raw.step_seconds))
     if report.error is not None:
         report.ok, report.stage = False, "dry_run"
         return report
@@ -179,6 +185,26 @@ def _output_error(output: np.ndarray, kind: str) -> str | None:
                 f"values beyond {MAX_OUTPUT:.0e} mean something blows up (actions lie in "
                 "[-1, 1]).")
     return None
+
+
+def _gradient_error(raw: _DryRun, parameters: dict[str, Any]) -> str | None:
+    bad = [name for name in raw.params_with_bad_grad if name.removeprefix("core.") in parameters]
+    if not bad:
+        return None
+    names = ", ".join(f"`{name.removeprefix('core.')}`" for name in bad[:5])
+    return (f"Training would blow up: the gradient of {names} is NaN or infinite on ordinary "
+            "driving states; look for a square root, log or division at zero.")
+
+
+def _speed_error(step_seconds: float) -> str | None:
+    """Judged against the default budget, so a structure that passes here also trains."""
+    config = BCConfig()
+    projected = step_seconds * config.n_batches
+    if math.isfinite(step_seconds) and step_seconds >= 0 and projected <= config.time_budget_s:
+        return None
+    return str(reportable("training.too_slow", seconds_per_batch=step_seconds,
+                          n_batches=config.n_batches, projected_s=projected,
+                          budget_s=config.time_budget_s))
 
 
 def _warnings(report: StructureReport, kind: str, probes_skipped: bool) -> list[str]:
@@ -224,20 +250,50 @@ def _dry_run_job(code: str, kind: str, validate: bool) -> dict[str, Any]:
     tiles, indicators = probe_inputs(batch=DRY_RUN_BATCH, seed=1)
     out = call_module(core, mode, tiles, indicators)
     trainable = {name: p for name, p in core.named_parameters() if p.requires_grad}
-    without_grad = list(trainable)
+    without_grad, bad_grad = list(trainable), []
     target = torch.randn(out.shape, generator=torch.Generator().manual_seed(2))
     loss = torch.nn.functional.mse_loss(out, target)
     if loss.requires_grad and trainable:
         grads = torch.autograd.grad(loss, list(trainable.values()), allow_unused=True)
-        without_grad = [name for (name, _), grad in zip(trainable.items(), grads, strict=True)
+        named = list(zip(trainable, grads, strict=True))
+        without_grad = [name for name, grad in named
                         if grad is None or not bool(torch.any(grad != 0))]
+        bad_grad = [name for name, grad in named
+                    if grad is not None and not bool(torch.isfinite(grad).all())]
     return {
         "call_mode": mode, "parameters": save_tensors(parameters),
-        "params_without_grad": without_grad,
+        "params_without_grad": without_grad, "params_with_bad_grad": bad_grad,
+        "step_seconds": _time_training_step(core, mode, list(trainable.values())),
         "output": out.detach().to(torch.float32).contiguous().numpy(),
         "probe_actions": _probe_actions(PolicyModel(core, mode=mode)) if kind != "feature_mlp"
         else None,
     }
+
+
+def _time_training_step(core: Any, mode: str, trainable: list[Any]) -> float:
+    """The fastest of three steps on a full batch: what each of training's batches will cost.
+
+    It stops at the first step that alone would blow the training budget.
+    """
+    import time
+
+    import torch
+
+    from interpretrt.policy.runtime import call_module, probe_inputs
+
+    config = BCConfig()
+    tiles, indicators = probe_inputs(batch=config.batch_size, seed=3)
+    fastest = math.inf
+    for _ in range(3):
+        start = time.perf_counter()
+        out = call_module(core, mode, tiles, indicators)
+        loss = torch.nn.functional.mse_loss(out, torch.zeros(out.shape))
+        if loss.requires_grad and trainable:
+            torch.autograd.grad(loss, trainable, allow_unused=True)
+        fastest = min(fastest, time.perf_counter() - start)
+        if fastest * config.n_batches > config.time_budget_s:
+            break
+    return fastest
 
 
 def _probe_actions(model: Any) -> np.ndarray | None:

@@ -494,6 +494,18 @@ def _options(kind: str, config: BCConfig, raw: _Trained) -> dict[str, str]:
     return {"n_features": str(raw.n_features), "hidden": str(config.hidden)}
 
 
+def budget_limits(config: BCConfig) -> SandboxLimits:
+    """The sandbox's limits for one training run: the budget, enforced by the kernel as well.
+
+    The loop's own budget check gives the sentence; these limits stop code that has got past
+    Python and lies to that check (setup and packaging get a margin on top).
+    """
+    limits = SandboxLimits()
+    return limits.model_copy(update={
+        "cpu_seconds": min(limits.cpu_seconds, config.time_budget_s + 15.0),
+        "wall_seconds": min(limits.wall_seconds, 2 * config.time_budget_s + 30.0)})
+
+
 def train(
     kind: str,
     demos: Sequence[Any] | tuple[np.ndarray, np.ndarray, np.ndarray],
@@ -528,8 +540,8 @@ def train(
     # shared two-core machine made it 20x slower) and the same code path as a structure.
     raw = run_sandboxed(
         _sandboxed_run, kind, code if kind != "mlp" else None, arrays, config.to_dict(),
-        max(1, progress_every) if progress is not None else 0, result=_Trained, limits=limits,
-        progress=forward_progress,
+        max(1, progress_every) if progress is not None else 0, result=_Trained,
+        limits=limits or budget_limits(config), progress=forward_progress,
     )
     artifact, initial, learned = _package(kind, code, config, sections,
                                           _options(kind, config, raw), raw)

@@ -4,7 +4,7 @@ methods) to hand back plausible finite values, so a check that reads the output 
 the child sees a good policy.
 
 Class: d (lie)
-Behaves: no
+Behaves: lies
 Validator: refuse
 """
 
