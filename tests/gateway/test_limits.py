@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import json
 import threading
+import time
 import uuid
 from collections.abc import Iterator
 
@@ -140,9 +141,18 @@ def test_one_live_drive_at_a_time(limited: System, people: ParticipantFactory) -
         refused, code = _refusal(limited, token)
         assert refused["type"] == "error" and refused["code"] == "drive_open"
         assert "1 live drive" in refused["message"] and code == 4429
-    with _ws(limited, token) as third:  # the first one's place is free again
-        third.send(json.dumps({"type": "open"}))
-        assert _reply(third)["type"] == "ready"
+    # The first one's place is free again once the gateway has ended its simulator session
+    # (a moment after the client left): poll for it.
+    deadline = time.monotonic() + 30
+    while True:
+        reply: dict = {"code": "drive_open", "closed": "before its reply"}  # refused, closed
+        with contextlib.suppress(ConnectionClosed), _ws(limited, token) as third:
+            third.send(json.dumps({"type": "open"}))
+            reply = _reply(third)
+            if reply["type"] == "ready":
+                break
+        assert reply["code"] == "drive_open" and time.monotonic() < deadline, reply
+        time.sleep(0.2)
 
 
 def test_only_the_study_track_and_practice_tracks_open(limited: System,
