@@ -285,3 +285,7 @@ def scribble_on_inherited_fds() -> int:
         except OSError:
             continue
     return written
+
+
+def environment_names() -> list[str]:
+    return sorted(os.environ)

@@ -311,3 +311,36 @@ def test_the_fork_servers_pipes_are_out_of_reach(warm_sandbox: float) -> None:
     assert run_sandboxed(tasks.scribble_on_inherited_fds, result=int) == 0
     assert run_sandboxed(tasks.add, 1, 1, result=int) == 2
     assert forkserver._forkserver._forkserver_pid == server  # type: ignore[attr-defined]
+
+
+def test_the_children_never_hold_the_workers_secrets(tmp_path: Path) -> None:
+    """The fork server starts with a narrow environment: a secret of the worker's is neither
+    in a child's `os.environ` nor in the environment block of its memory."""
+    script = tmp_path / "worker_with_a_secret.py"
+    script.write_text(SECRET_SCRIPT)
+    root = Path(__file__).resolve().parents[2]
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=180, cwd=root,
+                          env={**os.environ, "PYTHONPATH": str(root),
+                               "INTERPRET_STORE_TOKEN": "SECRET-3e1f"})
+    assert done.returncode == 0, done.stderr[-2000:]
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["parent_still_has_it"] is True
+    assert report["child_environ"] is False and report["server_memory"] is False
+
+
+SECRET_SCRIPT = '''
+import json, os
+from multiprocessing import forkserver
+from interpretrt.policy.sandbox import run_sandboxed
+from tests.policy import tasks
+if __name__ == "__main__":
+    child = run_sandboxed(tasks.environment_names, result=list)
+    pid = forkserver._forkserver._forkserver_pid
+    with open(f"/proc/{pid}/environ", "rb") as block:
+        server = b"SECRET-3e1f" in block.read()
+    print(json.dumps({"child_environ": "INTERPRET_STORE_TOKEN" in child,
+                      "server_memory": server,
+                      "parent_still_has_it": os.environ.get("INTERPRET_STORE_TOKEN") ==
+                      "SECRET-3e1f"}))
+'''

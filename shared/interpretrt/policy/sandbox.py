@@ -36,6 +36,7 @@ import multiprocessing
 import os
 import resource
 import signal
+import threading
 import time
 import traceback
 from collections.abc import Callable
@@ -120,13 +121,60 @@ def report_progress(payload: Any) -> None:
 
 
 def _get_context() -> Any:
-    """The forkserver context, with our preload set before the server first starts."""
+    """The forkserver context, with our preload set and the server running on a clean
+    environment (see `_ensure_fork_server`)."""
     global _context
     if _context is None:
         context = multiprocessing.get_context("forkserver")
         context.set_forkserver_preload(PRELOAD)
         _context = context
+    _ensure_fork_server()
     return _context
+
+
+# What the fork server (and so every child) keeps of the worker's environment: what Python,
+# torch and numpy read. Secrets (the store token, the LLM key, database URLs) are not on it: a
+# child that got past Python could read its own memory and hide them in the numbers it returns.
+CHILD_ENVIRONMENT = frozenset({
+    "PATH", "LANG", "LANGUAGE", "LC_ALL", "LC_CTYPE", "LC_NUMERIC", "TZ", "TMPDIR", "HOME",
+    "PYTHONPATH", "PYTHONHASHSEED", "PYTHONDONTWRITEBYTECODE", "PYTHONUNBUFFERED", "VIRTUAL_ENV",
+    "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "OPENBLAS_CORETYPE",
+    "OPENBLAS_L2_SIZE",
+})
+_START_LOCK = threading.Lock()
+
+
+def _ensure_fork_server() -> None:
+    """Start the fork server, if it is not running, with only `CHILD_ENVIRONMENT`.
+
+    multiprocessing starts it with this process's environment (its `spawnv_passfds` has no
+    env argument), so the environment is narrowed for the moment of the start.
+    """
+    from multiprocessing import forkserver
+
+    with _START_LOCK:
+        if _fork_server_alive(forkserver._forkserver):  # type: ignore[attr-defined]
+            return
+        saved = dict(os.environ)
+        try:
+            for name in list(os.environ):
+                if name not in CHILD_ENVIRONMENT:
+                    del os.environ[name]
+            forkserver.ensure_running()
+        finally:
+            os.environ.clear()
+            os.environ.update(saved)
+
+
+def _fork_server_alive(server: Any) -> bool:
+    pid = getattr(server, "_forkserver_pid", None)
+    if pid is None:
+        return False
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as stat:
+            return stat.read().rsplit(b")", 1)[1].split()[0] != b"Z"
+    except OSError:
+        return False
 
 
 def warm_up() -> float:
