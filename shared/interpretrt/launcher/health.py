@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 
@@ -14,10 +15,17 @@ class StartFailed(RuntimeError):
     """A child exited or did not become ready in time; the message carries its log's tail."""
 
 
-def wait_until(ready: Callable[[], bool], child: Child, timeout_s: float, what: str) -> None:
-    """Poll `ready` until it is true; fail early if the child exits."""
+class StartCancelled(Exception):
+    """Ctrl-C or SIGTERM arrived while the system was still starting."""
+
+
+def wait_until(ready: Callable[[], bool], child: Child, timeout_s: float, what: str,
+               cancel: threading.Event | None = None) -> None:
+    """Poll `ready` until it is true; fail early if the child exits or `cancel` is set."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
+        if cancel is not None and cancel.is_set():
+            raise StartCancelled(f"stopped while waiting for {child.spec.name} to get to {what}")
         if not child.running():
             raise StartFailed(f"{child.spec.name} exited with code {child.process.returncode} "
                               f"before {what}; its log ({child.log_path}) ends:\n"

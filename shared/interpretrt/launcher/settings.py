@@ -37,3 +37,15 @@ class LauncherSettings(BaseSettings):
     reconciler: bool = True
     #: Start the gateway when it is installed (false: store, simulator and workers only).
     gateway: bool = True
+    #: Seconds before a crashed child is started again the first time; doubles per crash.
+    restart_initial_s: float = Field(1.0, gt=0)
+    #: The longest wait between two restarts of a crashing child.
+    restart_max_s: float = Field(30.0, gt=0)
+    #: A child that stayed up this long has its backoff reset to `restart_initial_s`.
+    restart_reset_after_s: float = Field(60.0, gt=0)
+    #: This many crashes within `failing_window_s` report a child as failing (still restarted,
+    #: every `restart_max_s`).
+    failing_crashes: int = Field(5, ge=1)
+    failing_window_s: float = Field(120.0, gt=0)
+    #: Seconds the watchdog gives the children SIGTERM before SIGKILL if the launcher dies.
+    orphan_grace_s: float = Field(5.0, gt=0)

@@ -4,6 +4,9 @@ Order: Redis (only when none answers at the configured URL), the store (SQLite i
 the simulator, the gateway (when installed), one Celery worker per queue, the reconciler loop.
 Each waits for the previous to be healthy. One environment serves every child, since each part
 reads only its own `INTERPRET_<PART>_*` variables. Stopping goes in reverse order.
+
+A watchdog process starts before any child and stops them all if the launcher dies; once
+everything is up, `supervision` restarts a child that exits, alone, with backoff.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from interpretrt.launcher import health, redis_server
 from interpretrt.launcher.children import Child, ChildSpec
 from interpretrt.launcher.ports import free_port
 from interpretrt.launcher.settings import LauncherSettings
+from interpretrt.launcher.supervision import RestartPolicy, Supervisor
+from interpretrt.launcher.watchdog import Watchdog
 
 Say = Callable[[str], None]
 
@@ -31,17 +36,41 @@ class Stack:
     """The running children, in start order, and the URLs people use."""
 
     settings: LauncherSettings
+    log_dir: Path
     children: list[Child] = field(default_factory=list)
     urls: dict[str, str] = field(default_factory=dict)
+    watchdog: Watchdog | None = None
+
+    def start(self, spec: ChildSpec) -> Child:
+        """Start a child and tell the watchdog about it (call from a long-lived thread)."""
+        child = Child(spec, self.log_dir)
+        if self.watchdog is not None:
+            self.watchdog.add(child.pid)
+        return child
+
+    def release(self, child: Child) -> int | None:
+        """Stop a child (and what is left of its group), and tell the watchdog it is gone."""
+        code = child.stop(self.settings.stop_timeout_s)
+        if self.watchdog is not None:
+            self.watchdog.remove(child.pid)
+        return code
+
+    def restart(self, index: int) -> Child:
+        """Start the child at `index` again, in its place in the start order."""
+        self.release(self.children[index])
+        child = self.children[index] = self.start(self.children[index].spec)
+        return child
 
     def stop(self, say: Say) -> None:
         for child in reversed(self.children):
-            code = child.stop(self.settings.stop_timeout_s)
-            say(f"stopped {child.spec.name} (exit {code})")
+            running = child.running()
+            code = self.release(child)
+            say(f"stopped {child.spec.name} (exit {code})" if running else
+                f"{child.spec.name} was not running")
         self.children.clear()
-
-    def first_exited(self) -> Child | None:
-        return next((child for child in self.children if not child.running()), None)
+        if self.watchdog is not None:
+            self.watchdog.close()
+            self.watchdog = None
 
 
 def _with_db(url: str, db: int | None = None) -> str:
@@ -130,17 +159,20 @@ def reconciler_spec(env: dict[str, str]) -> ChildSpec:
     return ChildSpec("reconciler", [sys.executable, "-m", "interpretrt.jobs.reconciler"], env)
 
 
-def _start(stack: Stack, spec: ChildSpec, log_dir: Path, say: Say) -> Child:
-    child = Child(spec, log_dir)
+def _start(stack: Stack, spec: ChildSpec, say: Say, cancel: threading.Event | None) -> Child:
+    if cancel is not None and cancel.is_set():
+        raise health.StartCancelled(f"stopped before starting {spec.name}")
+    child = stack.start(spec)
     stack.children.append(child)
     say(f"started {spec.name} (pid {child.pid}, log {child.log_path})")
     if spec.health_url:
         health.wait_until(health.http_ok(spec.health_url), child,
-                          stack.settings.start_timeout_s, f"answering {spec.health_url}")
+                          stack.settings.start_timeout_s, f"answering {spec.health_url}", cancel)
     return child
 
 
-def _wait_for_workers(stack: Stack, workers: list[Child], redis_url: str) -> None:
+def _wait_for_workers(stack: Stack, workers: list[Child], redis_url: str,
+                      cancel: threading.Event | None) -> None:
     from interpretrt.jobs.app import make_celery
     from interpretrt.jobs.settings import JobsSettings
 
@@ -154,10 +186,10 @@ def _wait_for_workers(stack: Stack, workers: list[Child], redis_url: str) -> Non
         return expected <= seen
 
     health.wait_until(all_answer, workers[0], stack.settings.start_timeout_s,
-                      f"all workers answering a ping ({sorted(expected - seen)} missing)")
+                      f"all workers answering a ping ({sorted(expected - seen)} missing)", cancel)
 
 
-def _redis(stack: Stack, log_dir: Path, data: Path, say: Say) -> str:
+def _redis(stack: Stack, data: Path, say: Say, cancel: threading.Event | None) -> str:
     url = stack.settings.redis_url
     if redis_server.redis_answers(url):
         say(f"using the Redis at {url}")
@@ -170,29 +202,35 @@ def _redis(stack: Stack, log_dir: Path, data: Path, say: Say) -> str:
     url = f"redis://{stack.settings.host}:{port}/0"
     (data / "redis").mkdir(parents=True, exist_ok=True)
     argv = redis_server.redis_server_argv(binary, port, data / "redis", stack.settings.host)
-    child = _start(stack, ChildSpec("redis", argv), log_dir, say)
+    child = _start(stack, ChildSpec("redis", argv), say, cancel)
     health.wait_until(lambda: redis_server.redis_answers(url), child,
-                      stack.settings.start_timeout_s, f"answering PING at {url}")
+                      stack.settings.start_timeout_s, f"answering PING at {url}", cancel)
     say(f"no Redis answered at {stack.settings.redis_url}: started {binary} at {url}")
     return url
 
 
-def start_stack(settings: LauncherSettings, say: Say) -> Stack:
-    """Start everything and wait until it is healthy; stops what started if anything fails."""
+def start_stack(settings: LauncherSettings, say: Say,
+                cancel: threading.Event | None = None) -> Stack:
+    """Start everything and wait until it is healthy; stops what started if anything fails.
+
+    Setting `cancel` (a signal handler does) stops the start-up at its next wait.
+    """
     data = settings.data_dir.resolve()
     log_dir = data / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
-    stack = Stack(settings)
+    stack = Stack(settings, log_dir)
     try:
-        redis_url = _redis(stack, log_dir, data, say)
+        stack.watchdog = Watchdog(log_dir / "watchdog.log", settings.orphan_grace_s)
+        say(f"started watchdog (pid {stack.watchdog.pid}, log {log_dir / 'watchdog.log'})")
+        redis_url = _redis(stack, data, say, cancel)
         env = _environment(settings, redis_url, data)
         for spec in service_specs(settings, env):
-            _start(stack, spec, log_dir, say)
+            _start(stack, spec, say, cancel)
             stack.urls[spec.name] = spec.public_url or ""
-        workers = [_start(stack, spec, log_dir, say) for spec in worker_specs(settings, env)]
-        _wait_for_workers(stack, workers, redis_url)
+        workers = [_start(stack, spec, say, cancel) for spec in worker_specs(settings, env)]
+        _wait_for_workers(stack, workers, redis_url, cancel)
         if settings.reconciler:
-            _start(stack, reconciler_spec(env), log_dir, say)
+            _start(stack, reconciler_spec(env), say, cancel)
         stack.urls["redis"] = redis_url
     except BaseException:
         stack.stop(say)
@@ -213,30 +251,29 @@ def run_stack(settings: LauncherSettings | None = None, say: Say = print) -> int
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         try:
-            stack = start_stack(settings, say)
+            stack = start_stack(settings, say, cancel=stop)
         except health.StartFailed as exc:
             say(f"could not start the system: {exc}")
             return 1
+        except health.StartCancelled as exc:
+            say(f"{exc}; everything that had started is stopped")
+            return 0
         say("InterPReT is running:")
         # The gateway is what people open; the rest is for whoever debugs.
         for name, url in sorted(stack.urls.items(), key=lambda item: item[0] != "gateway"):
             say(f"  {name:<10} {url}")
         say("Press Ctrl-C to stop.")
-        code = _watch(stack, stop, say)
-        stack.stop(say)
-        return code
+        supervisor = Supervisor(stack, say, RestartPolicy.from_settings(settings))
+        try:
+            while not stop.wait(0.5):
+                supervisor.tick()
+        finally:
+            say(f"stopping (signal {signal.Signals(received[0]).name})" if received else
+                "stopping")
+            stack.stop(say)
+        return 0
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-
-
-def _watch(stack: Stack, stop: threading.Event, say: Say) -> int:
-    while not stop.wait(0.5):
-        exited = stack.first_exited()
-        if exited is not None:
-            say(f"{exited.spec.name} exited with code {exited.process.returncode}; stopping "
-                f"everything. Its log ({exited.log_path}) ends:\n{exited.log_tail()}")
-            return 1
-    return 0
 
 
