@@ -102,11 +102,11 @@ class Supervisor:
         self.due[name] = now + delay
         self.awaiting_health.discard(name)
         self.say(f"{name} (pid {child.pid}) exited with {describe_exit(code)} after "
-                 f"{uptime:.0f} s up; restarting it in {delay:.0f} s (log {child.log_path})")
+                 f"{uptime:.0f} s up; restarting it in {delay:.3g} s (log {child.log_path})")
         if history.failing:
             self.say(f"{name} is FAILING: {len(history.crashes)} crashes within "
                      f"{self.policy.failing_window_s:.0f} s; still restarting it every "
-                     f"{self.policy.max_s:.0f} s (Ctrl-C stops everything). Its log ends:\n"
+                     f"{self.policy.max_s:.3g} s (Ctrl-C stops everything). Its log ends:\n"
                      f"{child.log_tail()}")
 
     def _restart(self, index: int) -> None:
