@@ -46,6 +46,7 @@ class LauncherSettings(BaseSettings):
     #: This many crashes within `failing_window_s` report a child as failing (still restarted,
     #: every `restart_max_s`).
     failing_crashes: int = Field(5, ge=1)
+    #: The window, in seconds, in which `failing_crashes` crashes make a child failing.
     failing_window_s: float = Field(120.0, gt=0)
     #: Seconds the watchdog gives the children SIGTERM before SIGKILL if the launcher dies.
     orphan_grace_s: float = Field(5.0, gt=0)
