@@ -14,6 +14,8 @@ from pathlib import Path
 
 import httpx
 import pytest
+import redis
+from kombu.exceptions import OperationalError
 
 from interpretrt.jobs.app import make_celery
 from interpretrt.jobs.settings import JobsSettings
@@ -40,6 +42,8 @@ def _worker_answers(redis_url: str, node: str) -> bool:
     app = make_celery(JobsSettings(redis_url=redis_url))
     try:
         replies = app.control.ping(destination=[f"{node}@{socket.gethostname()}"], timeout=1.0)
+    except (redis.RedisError, OperationalError, OSError):
+        return False  # Redis itself is being restarted
     finally:
         app.close()
     return bool(replies)
@@ -85,6 +89,12 @@ def test_a_killed_worker_and_store_come_back_alone(tmp_path: Path) -> None:
         for name in ("store", "simulator", "gateway"):
             if name in before:
                 assert _health(up.ports[name]) == 200, name
+
+        # the private Redis comes back on its port, and the workers find it again
+        os.kill(before["redis"], signal.SIGKILL)
+        up.wait_output(r"restarted redis \(pid \d+", 20)
+        wait_for(lambda: _worker_answers(redis_url.group(1), "restructure1"), 90,
+                 "a worker to answer a ping through the restarted Redis", interval_s=1)
 
         # an HTTP service comes back on its port; the gateway keeps its pid
         os.kill(before["store"], signal.SIGKILL)
@@ -135,4 +145,14 @@ def test_a_launcher_killed_while_starting_takes_every_child_with_it(tmp_path: Pa
         os.kill(up.process.pid, signal.SIGKILL)
         up.process.wait(10)
         assert "Press Ctrl-C" not in up.text()  # it really was still starting
+        _assert_all_gone(up.started(), up.marker)
+
+
+def test_sigterm_while_starting_stops_everything_at_once(tmp_path: Path) -> None:
+    with interpret_up(tmp_path, QUICK_RESTARTS) as up:
+        up.wait_output(r"started store", 120, interval_s=0.05)
+        up.process.send_signal(signal.SIGTERM)
+        assert up.process.wait(30) == 0, up.text()
+        assert "Press Ctrl-C" not in up.text()
+        assert "everything that had started is stopped" in up.text(), up.text()
         _assert_all_gone(up.started(), up.marker)
