@@ -192,6 +192,8 @@ class JobRow(Base):
 
 class PolicyRow(Base):
     __tablename__ = "policies"
+    #: One policy per train job: a retried stage gets the first one back, never a second.
+    __table_args__ = (Index("uq_policies_job_id", "job_id", unique=True),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"), index=True)
@@ -215,6 +217,9 @@ class PolicyRow(Base):
 
 class RolloutRow(Base):
     __tablename__ = "rollouts"
+    #: One rollout per (job, purpose): a stalled-and-resumed test stage cannot add a second
+    #: tested drive. Rollouts without a job (NULL) are not keyed.
+    __table_args__ = (Index("uq_rollouts_job_id_purpose", "job_id", "purpose", unique=True),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     policy_id: Mapped[int] = mapped_column(ForeignKey("policies.id"), index=True)
@@ -246,10 +251,14 @@ class EvaluationRow(Base):
 
 class HistoryRow(Base):
     __tablename__ = "history_entries"
+    #: One entry per policy (one per train-and-test).
+    __table_args__ = (Index("uq_history_entries_policy_id", "policy_id", unique=True),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"), index=True)
     policy_id: Mapped[int] = mapped_column(ForeignKey("policies.id"))
+    #: The test job that added the entry, if a job did.
+    job_id: Mapped[str | None] = mapped_column(ForeignKey("jobs.id"))
     nominal_eas: Mapped[float | None] = mapped_column(Float)
     rollout_id: Mapped[int | None] = mapped_column(ForeignKey("rollouts.id"))
     created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
