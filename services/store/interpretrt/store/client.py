@@ -313,9 +313,12 @@ class _Endpoints(ABC):
         return self._call("GET", f"/evaluations/{evaluation_id}", _model(s.Evaluation))
 
     def add_history(self, participant_id: int, policy_id: int, nominal_eas: float | None = None,
-                    rollout_id: int | None = None) -> s.HistoryEntry:
-        """One performance-history entry per train-and-test."""
-        body = {"policy_id": policy_id, "nominal_eas": nominal_eas, "rollout_id": rollout_id}
+                    rollout_id: int | None = None, *, job_id: str | None = None,
+                    attempt: int | None = None) -> s.HistoryEntry:
+        """One performance-history entry per policy (the existing one if it has it); with
+        `job_id` and `attempt`, refused (`Conflict` `claim_lost`) once that claim is void."""
+        body = _clean({"policy_id": policy_id, "nominal_eas": nominal_eas,
+                       "rollout_id": rollout_id, "job_id": job_id, "attempt": attempt})
         return self._call("POST", f"/participants/{participant_id}/history",
                           _model(s.HistoryEntry), json=body)
 

@@ -297,6 +297,9 @@ class PolicyCreate(Input):
 
     kind: PolicyKind
     job_id: JobRef | None = None
+    #: The claim's attempt (`Job.attempts` as the claim returned it). With `job_id`, the write
+    #: is refused (409 `claim_lost`) unless that attempt still holds the running job.
+    attempt: int | None = Field(None, ge=1, le=MAX_ROW_ID)
     #: The instructions used for this train-and-test, as the worker read them.
     instructions: list[InstructionRef] = Field(default_factory=list, max_length=10_000)
     demonstration_ids: list[RowId] = Field(default_factory=list, max_length=100_000)
@@ -358,6 +361,9 @@ class Policy(Output):
 class RolloutCreate(Input):
     purpose: RolloutPurpose
     job_id: JobRef | None = None
+    #: The claim's attempt (`Job.attempts` as the claim returned it). With `job_id`, the write
+    #: is refused (409 `claim_lost`) unless that attempt still holds the running job.
+    attempt: int | None = Field(None, ge=1, le=MAX_ROW_ID)
     track_seed: TrackSeed
     start: dict[str, Any] = Field(default_factory=dict)
     #: The episode metrics (`info["episode"]`): eas, progress, steps, completed, ...
@@ -409,6 +415,11 @@ class HistoryCreate(Input):
     nominal_eas: float | None = None
     #: The nominal rollout whose thumbnail and trajectory illustrate the entry.
     rollout_id: RowId | None = None
+    #: The test job adding the entry.
+    job_id: JobRef | None = None
+    #: The claim's attempt (`Job.attempts` as the claim returned it). With `job_id`, the write
+    #: is refused (409 `claim_lost`) unless that attempt still holds the running job.
+    attempt: int | None = Field(None, ge=1, le=MAX_ROW_ID)
 
     @field_validator("nominal_eas")
     @classmethod
@@ -422,6 +433,7 @@ class HistoryEntry(Output):
     policy_id: int
     nominal_eas: float | None
     rollout_id: int | None
+    job_id: str | None
     created_at: datetime
 
 

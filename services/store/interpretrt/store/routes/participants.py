@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import secrets
 
-from fastapi import APIRouter, status
+from fastapi import APIRouter, Response, status
 from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -18,6 +18,7 @@ from interpretrt.store.join_codes import hash_token, new_join_code, new_token, n
 from interpretrt.store.models import (
     AgentRow,
     HistoryRow,
+    JobRow,
     ParticipantRow,
     PolicyRow,
     RolloutRow,
@@ -25,6 +26,7 @@ from interpretrt.store.models import (
     SubmissionRow,
     utcnow,
 )
+from interpretrt.store.result_keys import check_claim, insert_once
 from interpretrt.store.views import (
     agent_view,
     history_view,
@@ -215,18 +217,28 @@ def _own_policy(session: Session, participant_id: int, policy_id: int) -> Policy
 
 
 @router.post("/participants/{participant_id}/history", status_code=status.HTTP_201_CREATED)
-def add_history(participant_id: IdPath, body: s.HistoryCreate, db: DbDep) -> s.HistoryEntry:
+def add_history(participant_id: IdPath, body: s.HistoryCreate, db: DbDep,
+                response: Response) -> s.HistoryEntry:
+    """Add the policy's history entry; its existing entry again (200) if it has one."""
     with db.transaction() as session:
         get_or_404(session, ParticipantRow, participant_id, "participant")
         _own_policy(session, participant_id, body.policy_id)
+        if body.job_id is not None and session.get(JobRow, body.job_id) is None:
+            raise InvalidInput(f"no job with id {body.job_id!r}; send the id of the test job, "
+                               "or leave job_id out", code="unknown_job")
+        check_claim(session, body.job_id, body.attempt)
         if body.rollout_id is not None:
             rollout = session.get(RolloutRow, body.rollout_id)
             if rollout is None or rollout.policy_id != body.policy_id:
                 raise InvalidInput(f"rollout {body.rollout_id} is not a rollout of policy "
                                    f"{body.policy_id}", code="rollout_mismatch")
         row = HistoryRow(participant_id=participant_id, policy_id=body.policy_id,
-                         nominal_eas=body.nominal_eas, rollout_id=body.rollout_id)
-        session.add(row)
+                         nominal_eas=body.nominal_eas, rollout_id=body.rollout_id,
+                         job_id=body.job_id)
+        row, created = insert_once(session, row, lambda: session.scalars(
+            select(HistoryRow).where(HistoryRow.policy_id == body.policy_id)).first())
+        if not created:
+            response.status_code = status.HTTP_200_OK
         session.flush()
         return history_view(row)
 

@@ -19,7 +19,7 @@ from starlette.concurrency import run_in_threadpool
 from interpretrt.input_rules import check_json_value, loads_json
 from interpretrt.store import schemas as s
 from interpretrt.store.deps import DbDep, IdPath, SettingsDep, get_or_404, rows_of_participant
-from interpretrt.store.errors import InvalidInput, NotFound
+from interpretrt.store.errors import Conflict, InvalidInput, NotFound
 from interpretrt.store.models import (
     DemonstrationRow,
     EvaluationRow,
@@ -30,6 +30,7 @@ from interpretrt.store.models import (
     RolloutRow,
 )
 from interpretrt.store.payloads import check_png, read_upload, safetensors_metadata
+from interpretrt.store.result_keys import check_claim, insert_once
 from interpretrt.store.views import evaluation_view, policy_view, rollout_view
 
 router = APIRouter()
@@ -79,15 +80,19 @@ def _check_owned(session: Session, model: Any, ids: list[int], participant_id: i
 
 @router.post("/participants/{participant_id}/policies", status_code=status.HTTP_201_CREATED)
 async def create_policy(participant_id: IdPath, db: DbDep, settings: SettingsDep,
-                        meta: Annotated[str, Form()],
+                        meta: Annotated[str, Form()], response: Response,
                         weights: Annotated[UploadFile, File()]) -> s.Policy:
+    """Store a policy; the job's policy again (200) if its `job_id` already has one."""
     body = parse_meta(meta, s.PolicyCreate)
     data = await read_upload(weights, settings.max_blob_bytes, "weights")
-    return await run_in_threadpool(_store_policy, db, participant_id, body, data)
+    policy, created = await run_in_threadpool(_store_policy, db, participant_id, body, data)
+    if not created:
+        response.status_code = status.HTTP_200_OK
+    return policy
 
 
 def _store_policy(db: DbDep, participant_id: int, body: s.PolicyCreate,
-                  data: bytes) -> s.Policy:
+                  data: bytes) -> tuple[s.Policy, bool]:
     artifact_meta = safetensors_metadata(data)
     if artifact_meta.get("kind", body.kind) != body.kind:
         raise InvalidInput(f"meta.kind is {body.kind!r} but the artefact says "
@@ -96,6 +101,7 @@ def _store_policy(db: DbDep, participant_id: int, body: s.PolicyCreate,
     with db.transaction() as session:
         get_or_404(session, ParticipantRow, participant_id, "participant")
         _check_job(session, body.job_id)
+        check_claim(session, body.job_id, body.attempt)
         _check_owned(session, InstructionRow, [i.id for i in body.instructions],
                      participant_id, "instruction")
         _check_owned(session, DemonstrationRow, body.demonstration_ids, participant_id,
@@ -107,9 +113,19 @@ def _store_policy(db: DbDep, participant_id: int, body: s.PolicyCreate,
                         connections=body.connections, code=body.code, summary=body.summary,
                         loss_curve=list(body.loss_curve), nominal_eas=body.nominal_eas,
                         weights=data, weights_bytes=len(data))
-        session.add(row)
+        row, created = insert_once(session, row, lambda: _policy_of_job(session, body.job_id))
+        if row.participant_id != participant_id:
+            raise Conflict(f"job {body.job_id} already stored policy {row.id} of participant "
+                           f"{row.participant_id}; send this participant's own job id",
+                           code="job_id_taken")
         session.flush()
-        return policy_view(row)
+        return policy_view(row), created
+
+
+def _policy_of_job(session: Session, job_id: str | None) -> PolicyRow | None:
+    if job_id is None:
+        return None
+    return session.scalars(select(PolicyRow).where(PolicyRow.job_id == job_id)).first()
 
 
 @router.get("/participants/{participant_id}/policies")
@@ -152,7 +168,7 @@ def policy_weights(policy_id: IdPath, db: DbDep) -> Response:
 
 @router.post("/policies/{policy_id}/rollouts", status_code=status.HTTP_201_CREATED)
 async def create_rollout(policy_id: IdPath, db: DbDep, settings: SettingsDep,
-                         meta: Annotated[str, Form()],
+                         meta: Annotated[str, Form()], response: Response,
                          trajectory: Annotated[UploadFile | None, File()] = None,
                          thumbnail: Annotated[UploadFile | None, File()] = None) -> s.Rollout:
     body = parse_meta(meta, s.RolloutCreate)
@@ -161,11 +177,14 @@ async def create_rollout(policy_id: IdPath, db: DbDep, settings: SettingsDep,
     png = None
     if thumbnail is not None:
         png = check_png(await read_upload(thumbnail, limit, "thumbnail"))
-    return await run_in_threadpool(_store_rollout, db, policy_id, body, npz, png)
+    rollout, created = await run_in_threadpool(_store_rollout, db, policy_id, body, npz, png)
+    if not created:  # the job's rollout of this purpose exists: it is the answer
+        response.status_code = status.HTTP_200_OK
+    return rollout
 
 
 def _store_rollout(db: DbDep, policy_id: int, body: s.RolloutCreate, npz: bytes | None,
-                   png: bytes | None) -> s.Rollout:
+                   png: bytes | None) -> tuple[s.Rollout, bool]:
     if npz is not None and not npz.startswith(b"PK"):
         raise InvalidInput("trajectory is not an npz archive; send numpy.savez bytes",
                            code="invalid_trajectory")
@@ -174,14 +193,25 @@ def _store_rollout(db: DbDep, policy_id: int, body: s.RolloutCreate, npz: bytes 
     with db.transaction() as session:
         policy = get_or_404(session, PolicyRow, policy_id, "policy")
         _check_job(session, body.job_id)
+        check_claim(session, body.job_id, body.attempt)
         row = RolloutRow(policy_id=policy.id, participant_id=policy.participant_id,
                          job_id=body.job_id, purpose=body.purpose, track_seed=body.track_seed,
                          start=body.start, metrics=body.metrics, eas=body.eas,
                          trajectory=npz, has_trajectory=npz is not None, thumbnail=png,
                          has_thumbnail=png is not None)
-        session.add(row)
+        row, created = insert_once(session, row, lambda: _rollout_of_job(session, body))
+        if row.policy_id != policy_id:
+            raise Conflict(f"job {body.job_id} already stored its {body.purpose} rollout "
+                           f"{row.id}, of policy {row.policy_id}", code="job_id_taken")
         session.flush()
-        return rollout_view(row)
+        return rollout_view(row), created
+
+
+def _rollout_of_job(session: Session, body: s.RolloutCreate) -> RolloutRow | None:
+    if body.job_id is None:
+        return None
+    return session.scalars(select(RolloutRow).where(RolloutRow.job_id == body.job_id,
+                                                    RolloutRow.purpose == body.purpose)).first()
 
 
 def _check_json(name: str, value: Any) -> None:
