@@ -10,8 +10,10 @@ This is where at-least-once delivery becomes exactly-once results:
    too; both carry the claim's attempt number and are refused once a newer attempt took over,
    and the superseded worker stops.
 3. Stage code writes its results keyed by the job id (a policy, a rollout, a history entry) and
-   looks for them first, so a stage re-run after a crash between "wrote" and "completed" finds
-   its own result instead of writing a second one.
+   the store keeps one row per key, so a stage re-run after a crash between "wrote" and
+   "completed" gets its own result back instead of writing a second one. Each write carries the
+   claim's attempt (`StageRun.attempt`) inside `StageRun.writing()`: the store refuses a write
+   from a claim a newer attempt took over (409 `claim_lost`), and the stage stops quietly.
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ log = logging.getLogger(__name__)
 STORE_REPORT_INTERVAL_S = 0.5
 EVENT_INTERVAL_S = 0.1
 #: The stage name a child of each kind reports first.
+#: The store's refusal of a write whose claim a newer attempt took over.
+CLAIM_LOST = "claim_lost"
 KIND_STAGE = {"restructure": "restructure", "train": "train", "rollout": "rollout",
               "evaluate": "evaluate"}
 
@@ -70,6 +74,25 @@ class StageRun:
     def superseded(self) -> bool:
         """A newer attempt claimed the job (seen by the heartbeat): this run's work is void."""
         return self._superseded.is_set()
+
+    @property
+    def attempt(self) -> int:
+        """The attempt of this run's claim; the store refuses writes carrying a stale one."""
+        return self.job.attempts
+
+    @contextmanager
+    def writing(self) -> Iterator[None]:
+        """Around a result write that carries `attempt`: a refusal because the claim was lost
+        becomes `Superseded`, which stops the stage quietly (its work was taken over)."""
+        if self._superseded.is_set():
+            raise Superseded(f"job {self.job.id} was claimed by a newer attempt")
+        try:
+            yield
+        except Conflict as exc:
+            if exc.code != CLAIM_LOST:
+                raise
+            self._superseded.set()
+            raise Superseded(str(exc)) from exc
 
     @property
     def payload(self) -> dict[str, Any]:

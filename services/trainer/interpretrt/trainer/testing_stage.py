@@ -2,8 +2,10 @@
 
 The drive runs in a sandbox child (the artefact may hold structure code): seen track, centre
 start at speed 40, no noise. The seen track is the one the participant demonstrated on. The
-rollout and the history entry are keyed by this job's id and the policy, so a re-run after a
-crash finds them instead of adding a second entry.
+rollout and the history entry are keyed by this job's id and the policy (the store keeps one of
+each per key) and are written under this run's claim, so a re-run after a crash finds them
+instead of adding a second entry, and a worker that stalled past its lease and resumed is refused
+and stops without writing.
 """
 
 from __future__ import annotations
@@ -57,10 +59,12 @@ def _drive(run: StageRun, policy: s.Policy) -> s.Rollout:
             raise  # killed from outside: worth another attempt
         raise StageFailed(f"the test drive failed: {exc}") from exc
     eas = metrics.get("eas")
-    meta = s.RolloutCreate(purpose="train_and_test", job_id=run.job.id, track_seed=track_seed,
+    meta = s.RolloutCreate(purpose="train_and_test", job_id=run.job.id, attempt=run.attempt,
+                           track_seed=track_seed,
                            start=NOMINAL_START.to_dict(), metrics=metrics,
                            eas=float(eas) if eas is not None else None)
-    return run.store.create_rollout(policy.id, meta, trajectory=trajectory)
+    with run.writing():
+        return run.store.create_rollout(policy.id, meta, trajectory=trajectory)
 
 
 def run_test_drive(run: StageRun) -> dict[str, Any]:
@@ -72,8 +76,10 @@ def run_test_drive(run: StageRun) -> dict[str, Any]:
     entry = next((item for item in run.store.history(run.participant_id)
                   if item.policy_id == policy.id), None)
     if entry is None:
-        entry = run.store.add_history(run.participant_id, policy.id, nominal_eas=rollout.eas,
-                                      rollout_id=rollout.id)
+        with run.writing():
+            entry = run.store.add_history(run.participant_id, policy.id, nominal_eas=rollout.eas,
+                                          rollout_id=rollout.id, job_id=run.job.id,
+                                          attempt=run.attempt)
     run.report(1.0, force=True, message="history entry added")
     return {"policy_id": policy.id, "rollout_id": rollout.id, "history_id": entry.id,
             "nominal_eas": rollout.eas}

@@ -2,8 +2,9 @@
 
 Reads the demonstrations marked used and, for a structured agent, its current structure; trains
 with `interpretrt.policy.training.train` (which runs structure code only in the sandbox);
-stores the policy with its safetensors artefact, keyed by this job's id so a re-run after a
-crash finds it instead of storing a second one.
+stores the policy with its safetensors artefact, keyed by this job's id (the store keeps one
+policy per job) and under this run's claim, so a re-run after a crash finds it instead of storing
+a second one and a worker whose claim was taken over stores nothing.
 """
 
 from __future__ import annotations
@@ -86,12 +87,13 @@ def train_stage(run: StageRun) -> dict[str, Any]:
         raise StageFailed(f"training failed: {exc}") from exc
     loss_curve = [float(value) for value in result.loss_curve]
     meta = s.PolicyCreate(
-        kind=kind, job_id=run.job.id, instructions=_instruction_refs(run),
+        kind=kind, job_id=run.job.id, attempt=run.attempt, instructions=_instruction_refs(run),
         demonstration_ids=demo_ids, variables=structure.get("variables", ""),
         description=structure.get("description", ""),
         connections=structure.get("connections", ""), code=structure.get("code", ""),
         summary=_summary(structure, result), loss_curve=loss_curve)
-    policy = run.store.create_policy(run.participant_id, meta, result.artifact)
+    with run.writing():
+        policy = run.store.create_policy(run.participant_id, meta, result.artifact)
     run.report(1.0, message="policy stored", force=True)
     return {"policy_id": policy.id, "final_loss": loss_curve[-1] if loss_curve else None,
             "train_seconds": float(result.seconds),
