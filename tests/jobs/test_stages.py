@@ -3,17 +3,25 @@ real store and a real Redis (no workers: messages that are sent stay in the queu
 
 from __future__ import annotations
 
+import io
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
+import numpy as np
 import pytest
 
-from interpretrt.jobs import chain, dispatch, queues
+from interpretrt.jobs import chain, dispatch, queues, stages
 from interpretrt.jobs.broker_inspection import jobs_in_broker
 from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.reconciler import reconcile_once
 from interpretrt.jobs.stages import StageFailed, StageRun, run_stage
+from interpretrt.store import schemas as s
+from interpretrt.store.errors import Conflict
+from interpretrt.trainer import testing_stage
 from tests.jobs.participants import enrol
+from tests.store import payloads
 
 
 @pytest.fixture(scope="module")
@@ -107,3 +115,102 @@ def test_a_stale_job_with_attempts_left_is_sent_again(context: JobContext,
     report = reconcile_once(context)
     assert report.actions[job.id] == f"re-sent stale {job.id}"
     assert job.id in jobs_in_broker(context.redis, context.settings.key_prefix)
+
+
+# --- result writes: one row per key, none from a lost claim --------------------------------
+
+
+def _fake_trajectory() -> bytes:
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, x=np.zeros(3), y=np.zeros(3))
+    return buffer.getvalue()
+
+
+def _policy(context: JobContext, participant_id: int) -> s.Policy:
+    return context.store.create_policy(participant_id, {"kind": "mlp"}, payloads.weights())
+
+
+def _test_job(context: JobContext, participant_id: int, policy_id: int,
+              lease_seconds: float = 30.0) -> s.Job:
+    return context.store.create_job("rollout", id=dispatch.new_job_id(),
+                                    participant_id=participant_id,
+                                    payload={"policy_id": policy_id, "track_seed": 3},
+                                    lease_seconds=lease_seconds)
+
+
+def test_a_stage_that_writes_twice_gets_one_row(context: JobContext, study_id: int) -> None:
+    _, child_id = _train_child(context, study_id, 7)
+
+    def stage(run: StageRun) -> dict[str, Any]:
+        meta = s.PolicyCreate(kind="mlp", job_id=run.job.id, attempt=run.attempt)
+        with run.writing():
+            first = run.store.create_policy(run.participant_id, meta, payloads.weights())
+            second = run.store.create_policy(run.participant_id, meta, payloads.weights(value=0.1))
+        return {"ids": [first.id, second.id]}
+
+    result = run_stage(context, child_id, stage)
+    assert result is not None and result["ids"][0] == result["ids"][1]
+    participant_id = context.store.get_job(child_id).participant_id
+    assert participant_id is not None
+    assert [p.job_id for p in context.store.list_policies(participant_id)] == [child_id]
+
+
+def test_a_test_stage_that_drives_twice_stores_one_rollout(context: JobContext, study_id: int,
+                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    participant = enrol(context, study_id, "baseline", 8)
+    policy = _policy(context, participant.id)
+    job = _test_job(context, participant.id, policy.id)
+    monkeypatch.setattr(testing_stage, "nominal_drive",
+                        lambda *args: ({"eas": 12.5}, _fake_trajectory()))
+    claimed = context.store.claim_job(job.id, worker="worker-a")
+    run = StageRun(context, claimed, None, "rollout")
+    # the stage's own look-up misses in both (a check-then-write race within one claim)
+    first, second = testing_stage._drive(run, policy), testing_stage._drive(run, policy)
+    assert first == second
+    assert [r.id for r in context.store.list_rollouts(policy.id)] == [first.id]
+    assert context.store.get_participant(participant.id).tested_count == 1
+
+
+def test_a_worker_whose_claim_was_taken_over_stores_nothing(
+        context: JobContext, study_id: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    participant = enrol(context, study_id, "baseline", 9)
+    policy = _policy(context, participant.id)
+    job = _test_job(context, participant.id, policy.id, lease_seconds=0.5)
+    taken_over: list[s.Job] = []
+
+    def stalled_drive(*args: Any) -> tuple[dict[str, Any], bytes]:
+        time.sleep(1.0)  # frozen past the lease (no heartbeat gets through either)
+        taken_over.append(context.store.claim_job(job.id, worker="worker-b"))
+        return {"eas": 99.0}, _fake_trajectory()
+
+    @contextmanager
+    def frozen_heartbeat(run: StageRun, lease_s: float) -> Iterator[None]:
+        yield
+
+    refusals: list[str] = []
+    create_rollout = context.store.create_rollout
+
+    def watched_create_rollout(*args: Any, **kwargs: Any) -> s.Rollout:
+        try:
+            return create_rollout(*args, **kwargs)
+        except Conflict as exc:
+            refusals.append(exc.code)
+            raise
+
+    monkeypatch.setattr(testing_stage, "nominal_drive", stalled_drive)
+    monkeypatch.setattr(stages, "heartbeats", frozen_heartbeat)
+    monkeypatch.setattr(context.store, "create_rollout", watched_create_rollout)
+    assert run_stage(context, job.id, testing_stage.run_test_drive) is None  # stops quietly
+    assert refusals == ["claim_lost"]  # the store refused the write itself
+    assert context.store.list_rollouts(policy.id) == []
+    assert context.store.history(participant.id) == []
+    current = context.store.get_job(job.id)
+    assert (current.state, current.attempts, current.worker) == ("running", 2, "worker-b")
+
+    # the attempt that took over writes the one rollout and the one history entry
+    monkeypatch.setattr(testing_stage, "nominal_drive",
+                        lambda *args: ({"eas": 21.0}, _fake_trajectory()))
+    result = testing_stage.run_test_drive(StageRun(context, taken_over[0], None, "rollout"))
+    assert [r.id for r in context.store.list_rollouts(policy.id)] == [result["rollout_id"]]
+    assert [h.id for h in context.store.history(participant.id)] == [result["history_id"]]
+    assert context.store.get_participant(participant.id).tested_count == 1
