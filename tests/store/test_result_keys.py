@@ -109,6 +109,11 @@ def test_a_write_from_a_lost_claim_is_refused_and_stores_nothing(client: StoreCl
         client.add_history(participant_id, policy.id, job_id=stalled.id,
                            attempt=stalled.attempts)
     assert refused_entry.value.code == "claim_lost"
+    with pytest.raises(Conflict) as refused_update:
+        client.update_policy(policy.id, nominal_eas=99.0, job_id=stalled.id,
+                             attempt=stalled.attempts)
+    assert refused_update.value.code == "claim_lost"
+    assert client.get_policy(policy.id).nominal_eas is None
     train = _claimed_job(client, participant_id, lease_seconds=0.5)
     time.sleep(0.8)
     client.claim_job(train.id, worker="worker-b")

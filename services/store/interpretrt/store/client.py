@@ -269,8 +269,10 @@ class _Endpoints(ABC):
         return self._call("GET", f"/policies/{policy_id}/weights", _bytes)
 
     def update_policy(self, policy_id: int, nominal_eas: float | None = None,
-                      summary: str | None = None) -> s.Policy:
-        body = _clean({"nominal_eas": nominal_eas, "summary": summary})
+                      summary: str | None = None, *, job_id: str | None = None,
+                      attempt: int | None = None) -> s.Policy:
+        body = _clean({"nominal_eas": nominal_eas, "summary": summary, "job_id": job_id,
+                       "attempt": attempt})
         return self._call("PATCH", f"/policies/{policy_id}", _model(s.Policy), json=body)
 
     # --- rollouts, evaluations, history, submission -------------------------------------------

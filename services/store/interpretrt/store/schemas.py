@@ -328,6 +328,9 @@ class PolicyCreate(Input):
 class PolicyUpdate(Input):
     nominal_eas: float | None = None
     summary: Prose | None = Field(None, max_length=MAX_SECTION_CHARS)
+    #: The claim of the job making the change (a test stage): refused once it is void.
+    job_id: JobRef | None = None
+    attempt: int | None = Field(None, ge=1, le=MAX_ROW_ID)
 
     @field_validator("nominal_eas")
     @classmethod

@@ -71,7 +71,9 @@ def run_test_drive(run: StageRun) -> dict[str, Any]:
     """Drive the nominal test and add the history entry; returns their ids and the EAS."""
     policy = run.store.get_policy(_policy_id(run))
     rollout = _existing_rollout(run, policy.id) or _drive(run, policy)
-    run.store.update_policy(policy.id, nominal_eas=rollout.eas)
+    with run.writing():
+        run.store.update_policy(policy.id, nominal_eas=rollout.eas, job_id=run.job.id,
+                                attempt=run.attempt)
     run.report(0.0, stage="history", message="adding the history entry")
     entry = next((item for item in run.store.history(run.participant_id)
                   if item.policy_id == policy.id), None)

@@ -145,6 +145,7 @@ def get_policy(policy_id: IdPath, db: DbDep) -> s.Policy:
 def update_policy(policy_id: IdPath, body: s.PolicyUpdate, db: DbDep) -> s.Policy:
     with db.transaction() as session:
         row = get_or_404(session, PolicyRow, policy_id, "policy")
+        check_claim(session, body.job_id, body.attempt)
         if "nominal_eas" in body.model_fields_set:
             row.nominal_eas = body.nominal_eas
         if body.summary is not None:
