@@ -92,6 +92,8 @@ class System:
     redis_port: int
     store_port: int
     env: dict[str, str]
+    #: The store's database; None is a SQLite file in `tmp`.
+    database_url: str | None = None
     redis_proc: Proc | None = None
     store_proc: Proc | None = None
     workers: dict[str, Proc] = field(default_factory=dict)
@@ -121,7 +123,8 @@ class System:
         wait_for(lambda: redis_server.redis_answers(self.redis_url), 20, "redis-server")
 
     def start_store(self) -> None:
-        env = {**self.env, "INTERPRET_DATABASE_URL": f"sqlite:///{self.tmp / 'store.db'}",
+        database = self.database_url or f"sqlite:///{self.tmp / 'store.db'}"
+        env = {**self.env, "INTERPRET_DATABASE_URL": database,
                "INTERPRET_STORE_PORT": str(self.store_port), "INTERPRET_STORE_HOST": "127.0.0.1",
                "INTERPRET_STORE_LOG_LEVEL": "warning"}
         self.store_proc = start_process("store", [sys.executable, "-m", "interpretrt.store"], env,
