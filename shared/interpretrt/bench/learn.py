@@ -181,10 +181,7 @@ def _untrained_nominal(kind: str, code: str | None, config_dict: dict[str, Any],
 
     model, _, _ = build_model(kind, BCConfig.from_dict(config_dict), code)
     (result,) = run_lockstep(as_batch_policy(model), [run], batch=1)
-    return {"eas": result.eas, "progress": result.progress, "tiles_covered": result.tiles,
-            "n_tiles": result.n_tiles, "time_s": result.time_s,
-            "off_track_s": result.off_track_s, "completed": result.completed,
-            "steps": result.steps, "ended_early": False}
+    return result.metrics()
 
 
 def _drive_untrained(kind: str, config: LearnConfig, code: str | None,

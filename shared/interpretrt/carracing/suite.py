@@ -95,6 +95,12 @@ class RunResult:
             steps=int(metrics["steps"]),
         )
 
+    def metrics(self) -> dict[str, Any]:
+        """The episode metrics `from_metrics` reads, back (what a sandbox child sends)."""
+        return {"eas": self.eas, "progress": self.progress, "tiles_covered": self.tiles,
+                "n_tiles": self.n_tiles, "time_s": self.time_s, "off_track_s": self.off_track_s,
+                "completed": self.completed, "steps": self.steps, "ended_early": False}
+
     def row(self) -> dict[str, Any]:
         """One row of the per-run table (`RESULT_COLUMNS`)."""
         start = self.spec.start

@@ -144,10 +144,7 @@ def drive_runs(artifact: bytes, runs: list[Any], batch: int) -> list[dict[str, A
         results = run_lockstep(load_batch_policy(artifact), runs, batch=batch)
     except PolicyOutputError:
         raise reportable("drive.bad_action") from None
-    return [_metrics({"eas": r.eas, "progress": r.progress, "tiles_covered": r.tiles,
-                      "n_tiles": r.n_tiles, "time_s": r.time_s, "off_track_s": r.off_track_s,
-                      "completed": r.completed, "steps": r.steps, "ended_early": False})
-            for r in results]
+    return [_metrics(result.metrics()) for result in results]
 
 
 def _metrics(metrics: dict[str, Any]) -> dict[str, Any]:
