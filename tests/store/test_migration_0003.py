@@ -14,7 +14,7 @@ from sqlalchemy.orm import Session
 
 from interpretrt.store.database import make_engine
 from interpretrt.store.migrate import upgrade
-from interpretrt.store.models import JobRow, ParticipantRow, PolicyRow, RolloutRow, StudyRow
+from interpretrt.store.models import JobRow, PolicyRow, RolloutRow
 
 NOW = datetime(2026, 12, 1, 12, 0, tzinfo=UTC)
 
@@ -41,19 +41,22 @@ def _rollout(policy: PolicyRow, job_id: str) -> RolloutRow:
 def _doubled_rows(session: Session) -> tuple[int, int, int]:
     """What the race left: two policies of one train job, two rollouts of one test job and two
     history entries of one policy (the second pointing at the second rollout)."""
-    study = StudyRow(name="doubled", assignment="blocked", block_size=4, min_tests=4, seed=1,
-                     enrolled=0, created_at=NOW)
-    session.add(study)
-    session.flush()
-    person = ParticipantRow(study_id=study.id, join_code="AAAA-BBBB", condition="baseline",
-                            created_at=NOW)
-    session.add(person)
+    # Studies and participants gained columns after 0002: write them as 0002 had them.
+    at = NOW.replace(tzinfo=None)
+    study_id = session.execute(text(
+        "INSERT INTO studies (name, description, assignment, block_size, min_tests, seed, "
+        "enrolled, created_at) VALUES ('doubled', '', 'blocked', 4, 4, 1, 0, :t) RETURNING id"),
+        {"t": at}).scalar_one()
+    person_id = session.execute(text(
+        "INSERT INTO participants (study_id, join_code, condition, created_at) "
+        "VALUES (:s, 'AAAA-BBBB', 'baseline', :t) RETURNING id"),
+        {"s": study_id, "t": at}).scalar_one()
     for job_id, kind in (("c-train", "train"), ("c-test", "rollout")):
         session.add(JobRow(id=job_id, kind=kind, state="succeeded", participant_id=None,
                            payload={}, stage_timings={}, max_attempts=3, lease_seconds=10.0,
                            created_at=NOW, queued_at=NOW))
     session.flush()
-    policies = [_policy(person.id, "c-train") for _ in range(2)]
+    policies = [_policy(person_id, "c-train") for _ in range(2)]
     session.add_all(policies)
     session.flush()
     rollouts = [_rollout(policies[0], "c-test") for _ in range(2)]
@@ -63,7 +66,7 @@ def _doubled_rows(session: Session) -> tuple[int, int, int]:
         session.execute(text(
             "INSERT INTO history_entries (participant_id, policy_id, nominal_eas, rollout_id, "
             "created_at) VALUES (:p, :policy, 30.0, :r, :t)"),
-            {"p": person.id, "policy": policies[0].id, "r": rollout.id, "t": NOW.replace(
+            {"p": person_id, "policy": policies[0].id, "r": rollout.id, "t": NOW.replace(
                 tzinfo=None)})
     return policies[0].id, policies[1].id, rollouts[0].id
 

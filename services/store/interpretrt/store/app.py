@@ -14,7 +14,7 @@ from fastapi import Depends, FastAPI
 from interpretrt.store.database import make_engine
 from interpretrt.store.deps import Database, require_token
 from interpretrt.store.error_handlers import install_error_handlers
-from interpretrt.store.routes import jobs, participants, results, service, teaching
+from interpretrt.store.routes import jobs, participants, protocol, results, service, teaching
 from interpretrt.store.settings import StoreSettings
 
 
@@ -36,6 +36,6 @@ def create_app(settings: StoreSettings | None = None) -> FastAPI:
     guarded = [Depends(require_token)]
     app.include_router(service.health_router)
     app.include_router(service.router)
-    for module in (participants, teaching, results, jobs):
+    for module in (participants, protocol, teaching, results, jobs):
         app.include_router(module.router, dependencies=guarded)
     return app

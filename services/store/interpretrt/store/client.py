@@ -26,6 +26,7 @@ import httpx
 from pydantic import BaseModel, TypeAdapter, ValidationError
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from interpretrt.store import protocol_schemas as p
 from interpretrt.store import schemas as s
 from interpretrt.store.errors import InvalidInput, StoreError, Unavailable, error_for_status
 
@@ -208,7 +209,8 @@ class _Endpoints(ABC):
     # --- demonstrations -----------------------------------------------------------------------
 
     def add_demonstration(self, participant_id: int, npz: bytes, used: bool = True,
-                          thumbnail: bytes | None = None) -> s.Demonstration:
+                          thumbnail: bytes | None = None, *, interrupted: bool = False,
+                          note: str = "") -> s.Demonstration:
         """Upload `Demonstration.to_npz()` bytes (and an optional PNG thumbnail)."""
         files: dict[str, Any] = {"demonstration": ("demonstration.npz", npz,
                                                    "application/octet-stream")}
@@ -216,12 +218,19 @@ class _Endpoints(ABC):
             files["thumbnail"] = ("thumbnail.png", thumbnail, "image/png")
         return self._call("POST", f"/participants/{participant_id}/demonstrations",
                           _model(s.Demonstration), files=files,
-                          data={"used": "true" if used else "false"})
+                          data={"used": "true" if used else "false",
+                                "interrupted": "true" if interrupted else "false",
+                                "note": note})
 
-    def list_demonstrations(self, participant_id: int,
-                            used: bool | None = None) -> list[s.Demonstration]:
+    def list_demonstrations(self, participant_id: int, used: bool | None = None,
+                            discarded: bool | None = None) -> list[s.Demonstration]:
         return self._call("GET", f"/participants/{participant_id}/demonstrations",
-                          _models(s.Demonstration), params=_clean({"used": used}))
+                          _models(s.Demonstration),
+                          params=_clean({"used": used, "discarded": discarded}))
+
+    def discard_demonstration(self, demonstration_id: int) -> s.Demonstration:
+        return self._call("POST", f"/demonstrations/{demonstration_id}/discard",
+                          _model(s.Demonstration))
 
     def get_demonstration(self, demonstration_id: int) -> s.Demonstration:
         return self._call("GET", f"/demonstrations/{demonstration_id}", _model(s.Demonstration))
@@ -328,10 +337,83 @@ class _Endpoints(ABC):
         return self._call("GET", f"/participants/{participant_id}/history",
                           _models(s.HistoryEntry))
 
-    def submit(self, participant_id: int, policy_id: int) -> s.Participant:
-        """Submit the final policy; `Conflict` until the participant has tested enough."""
+    def submit(self, participant_id: int, policy_id: int | None = None, *,
+               history_entry_id: int | None = None) -> s.Participant:
+        """Submit a trial as the final agent (default: the newest); `Conflict` until the
+        participant has tested enough, and for any other trial once one was submitted."""
+        body = _clean({"policy_id": policy_id, "history_entry_id": history_entry_id})
         return self._call("POST", f"/participants/{participant_id}/submission",
-                          _model(s.Participant), json={"policy_id": policy_id})
+                          _model(s.Participant), json=body)
+
+    def get_submission(self, participant_id: int) -> p.SubmissionView:
+        return self._call("GET", f"/participants/{participant_id}/submission",
+                          _model(p.SubmissionView))
+
+    def set_submission_evaluation_job(self, participant_id: int,
+                                      job_id: str) -> p.SubmissionView:
+        return self._call("PUT", f"/participants/{participant_id}/submission/evaluation-job",
+                          _model(p.SubmissionView), json={"job_id": job_id})
+
+    def set_submission_evaluation(self, participant_id: int, bonus_eas: float,
+                                  job_id: str | None = None) -> p.SubmissionView:
+        return self._call("PUT", f"/participants/{participant_id}/submission/evaluation",
+                          _model(p.SubmissionView),
+                          json=_clean({"bonus_eas": bonus_eas, "job_id": job_id}))
+
+    # --- the study protocol -------------------------------------------------------------------
+
+    def protocol(self, participant_id: int) -> p.ProtocolStatus:
+        return self._call("GET", f"/participants/{participant_id}/protocol",
+                          _model(p.ProtocolStatus))
+
+    def consent(self, participant_id: int, agree: bool) -> p.ProtocolStatus:
+        return self._call("POST", f"/participants/{participant_id}/consent",
+                          _model(p.ProtocolStatus), json={"agree": agree})
+
+    def answer_survey(self, participant_id: int, form: p.SurveyForm,
+                      answers: dict[str, Any]) -> p.SurveyResponse:
+        return self._call("POST", f"/participants/{participant_id}/surveys/{form}",
+                          _model(p.SurveyResponse), json={"answers": answers})
+
+    def list_surveys(self, participant_id: int) -> list[p.SurveyResponse]:
+        return self._call("GET", f"/participants/{participant_id}/surveys",
+                          _models(p.SurveyResponse))
+
+    def add_practice_attempt(self, participant_id: int, *, track_seed: int, progress: float,
+                             average_speed: float, steps: int) -> p.PracticeStatus:
+        return self._call("POST", f"/participants/{participant_id}/practice-attempts",
+                          _model(p.PracticeStatus),
+                          json={"track_seed": track_seed, "progress": progress,
+                                "average_speed": average_speed, "steps": steps})
+
+    def finish(self, participant_id: int) -> p.ProtocolStatus:
+        return self._call("POST", f"/participants/{participant_id}/finish",
+                          _model(p.ProtocolStatus))
+
+    def withdraw(self, participant_id: int, reason: str = "") -> p.ProtocolStatus:
+        return self._call("POST", f"/participants/{participant_id}/withdraw",
+                          _model(p.ProtocolStatus), json={"reason": reason})
+
+    def add_event(self, participant_id: int, kind: str,
+                  detail: dict[str, Any] | None = None) -> p.Event:
+        return self._call("POST", f"/participants/{participant_id}/events", _model(p.Event),
+                          json={"kind": kind, "detail": detail or {}})
+
+    def list_events(self, participant_id: int) -> list[p.Event]:
+        return self._call("GET", f"/participants/{participant_id}/events", _models(p.Event))
+
+    def study_events(self, study_id: int) -> list[p.Event]:
+        return self._call("GET", f"/studies/{study_id}/events", _models(p.Event))
+
+    def study_surveys(self, study_id: int) -> list[p.SurveyResponse]:
+        return self._call("GET", f"/studies/{study_id}/surveys", _models(p.SurveyResponse))
+
+    def study_practice_attempts(self, study_id: int) -> list[p.PracticeAttempt]:
+        return self._call("GET", f"/studies/{study_id}/practice-attempts",
+                          _models(p.PracticeAttempt))
+
+    def study_submissions(self, study_id: int) -> list[p.SubmissionView]:
+        return self._call("GET", f"/studies/{study_id}/submissions", _models(p.SubmissionView))
 
     # --- jobs ---------------------------------------------------------------------------------
 

@@ -27,6 +27,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from interpretrt.input_rules import check_json_value
+from interpretrt.store import protocol as protocol_rules
 from interpretrt.store import schemas as s
 from interpretrt.store.errors import Conflict, InvalidInput, NotFound
 from interpretrt.store.models import JobRow, ParticipantRow
@@ -84,6 +85,12 @@ def _refusal(row: JobRow, wanted: str) -> Conflict:
                     code="job_not_running", details=details)
 
 
+#: Jobs a participant starts while teaching (an evaluation runs after the submission too).
+TEACHING_KINDS = ("restructure", "train", "train_and_test", "rollout")
+_TEACHING_WORDS = {"restructure": "restructuring the agent", "train": "training",
+                   "train_and_test": "training", "rollout": "testing the agent"}
+
+
 def create(session: Session, body: s.JobCreate, now: datetime) -> tuple[JobRow, bool]:
     """A new `queued` job, or the existing one with the same id (idempotent create)."""
     _json_or_422("payload", body.payload)
@@ -91,9 +98,13 @@ def create(session: Session, body: s.JobCreate, now: datetime) -> tuple[JobRow, 
         existing = session.get(JobRow, body.id)
         if existing is not None:
             return _same_job(existing, body), False
-    if body.participant_id is not None and session.get(ParticipantRow, body.participant_id) is None:
+    participant = (session.get(ParticipantRow, body.participant_id)
+                   if body.participant_id is not None else None)
+    if body.participant_id is not None and participant is None:
         raise InvalidInput(f"no participant with id {body.participant_id}",
                            code="unknown_participant")
+    if participant is not None and body.parent_id is None and body.kind in TEACHING_KINDS:
+        protocol_rules.require_teaching(participant, _TEACHING_WORDS[body.kind])
     if body.parent_id is not None and session.get(JobRow, body.parent_id) is None:
         raise InvalidInput(f"no parent job with id {body.parent_id!r}", code="unknown_parent")
     row = JobRow(id=body.id or str(uuid.uuid4()), kind=body.kind, state="queued",

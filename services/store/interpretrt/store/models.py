@@ -78,6 +78,8 @@ class StudyRow(Base):
     block_size: Mapped[int] = mapped_column(Integer)
     min_tests: Mapped[int] = mapped_column(Integer)
     seed: Mapped[int] = mapped_column(BigInteger)
+    #: The study protocol (`ProtocolSettings` as JSON); None: teaching only, no stages before it.
+    protocol: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     #: Participants assigned so far; incremented atomically to hand out assignment slots.
     enrolled: Mapped[int] = mapped_column(Integer, default=0)
     created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
@@ -96,6 +98,14 @@ class ParticipantRow(Base):
     #: Position in the study's balanced assignment; None when the experimenter chose the condition.
     enrolment_index: Mapped[int | None] = mapped_column(Integer)
     joined_at: Mapped[datetime | None] = mapped_column(UtcDateTime)
+    #: Where the participant stands in the protocol (`protocol_schemas.STAGES`); every change is
+    #: also an event of kind `stage` with its time.
+    stage: Mapped[str] = mapped_column(String(20), default="teaching",
+                                       server_default="teaching")
+    stage_entered_at: Mapped[datetime | None] = mapped_column(UtcDateTime)
+    #: Set when the participant withdrew: their data stays, marked.
+    withdrawn_at: Mapped[datetime | None] = mapped_column(UtcDateTime)
+    withdrawal_reason: Mapped[str] = mapped_column(Text, default="", server_default="")
     created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
 
 
@@ -140,6 +150,13 @@ class DemonstrationRow(Base):
     thumbnail: Mapped[bytes | None] = deferred(mapped_column(LargeBinary))
     has_thumbnail: Mapped[bool] = mapped_column(Boolean, default=False)
     used: Mapped[bool] = mapped_column(Boolean, default=True)
+    #: The participant discarded it (it stays, for the record, but is never listed to them).
+    discarded: Mapped[bool] = mapped_column(Boolean, default=False, server_default=text("false"))
+    #: The drive ended without the participant's stop (connection lost, server stopped).
+    interrupted: Mapped[bool] = mapped_column(Boolean, default=False,
+                                              server_default=text("false"))
+    #: Why it was stored as it was, in words ("shorter than 50 steps: stored as not used").
+    note: Mapped[str] = mapped_column(Text, default="", server_default="")
     created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
 
@@ -270,7 +287,54 @@ class SubmissionRow(Base):
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"), unique=True)
     policy_id: Mapped[int] = mapped_column(ForeignKey("policies.id"))
+    #: The trial chosen (a history entry) and its position in the history, 1-based.
+    history_entry_id: Mapped[int | None] = mapped_column(ForeignKey("history_entries.id"))
+    trial: Mapped[int | None] = mapped_column(Integer)
     submitted_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+    #: The evaluation started on submit, and the bonus it earned.
+    evaluation_job_id: Mapped[str | None] = mapped_column(ForeignKey("jobs.id"))
+    bonus_eas: Mapped[float | None] = mapped_column(Float)
+    bonus: Mapped[float | None] = mapped_column(Float)
+    evaluated_at: Mapped[datetime | None] = mapped_column(UtcDateTime)
+
+
+class EventRow(Base):
+    """One thing a participant did (or the protocol did to them), with its time."""
+
+    __tablename__ = "events"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"), index=True)
+    kind: Mapped[str] = mapped_column(String(40))
+    detail: Mapped[dict[str, Any]] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+
+
+class SurveyResponseRow(Base):
+    __tablename__ = "survey_responses"
+    #: One response per form per participant: a second send is refused, never a second row.
+    __table_args__ = (Index("uq_survey_responses_participant_form", "participant_id", "form",
+                            unique=True),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"))
+    form: Mapped[str] = mapped_column(String(20))
+    answers: Mapped[dict[str, Any]] = mapped_column(JSON)
+    scores: Mapped[dict[str, float]] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+
+
+class PracticeAttemptRow(Base):
+    __tablename__ = "practice_attempts"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"), index=True)
+    track_seed: Mapped[int] = mapped_column(BigInteger)
+    progress: Mapped[float] = mapped_column(Float)
+    average_speed: Mapped[float] = mapped_column(Float)
+    steps: Mapped[int] = mapped_column(Integer)
+    passed: Mapped[bool] = mapped_column(Boolean)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
 
 
 class AuditRow(Base):

@@ -13,15 +13,14 @@ from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from pydantic import (
-    AfterValidator,
-    BaseModel,
     BeforeValidator,
-    ConfigDict,
     Field,
     field_validator,
 )
 
 from interpretrt.input_rules import check_plain_text, scrub_text
+from interpretrt.store.protocol_schemas import ProtocolSettings
+from interpretrt.store.schema_base import MAX_TEXT_CHARS, Input, Line, Output, Prose
 
 Condition = Literal["interpret", "baseline"]
 CONDITIONS: tuple[Condition, ...] = ("interpret", "baseline")
@@ -38,8 +37,6 @@ TESTED_PURPOSES: tuple[RolloutPurpose, ...] = ("train_and_test", "test")
 
 #: Longest instruction text, in characters (the study's instructions were one short sentence).
 MAX_INSTRUCTION_CHARS = 500
-#: Longest free-text field (descriptions, error sentences, progress messages), in characters.
-MAX_TEXT_CHARS = 4000
 #: Longest code or section text of a structure, in characters.
 MAX_SECTION_CHARS = 100_000
 #: Largest row id: ids are 32-bit INTEGER columns on PostgreSQL (SQLite's hold 64 bits).
@@ -55,27 +52,11 @@ RowId = Annotated[int, Field(ge=1, le=MAX_ROW_ID)]
 TrackSeed = Annotated[int, Field(ge=0, le=MAX_TRACK_SEED)]
 #: A reference to a job by id (parent ids, the job that produced a record).
 JobRef = Annotated[str, Field(min_length=1, max_length=MAX_JOB_ID_CHARS, pattern=JOB_ID_PATTERN)]
-#: Text on one line (names, labels, codes): no control characters at all.
-Line = Annotated[str, AfterValidator(check_plain_text)]
-#: Text that may span lines (descriptions, reasons, code): tab and newline allowed.
-Prose = Annotated[str, AfterValidator(lambda text: check_plain_text(text, multiline=True))]
 #: A worker's diagnostic (a job's error, a progress message): whatever an exception's text held
 #: is stored, with the characters a database cannot hold replaced by U+FFFD, never refused (a
 #: worker that cannot record its failure leaves the job running until its lease ends).
 Diagnostic = Annotated[str, BeforeValidator(
     lambda value: scrub_text(value) if isinstance(value, str) else value)]
-
-
-class Input(BaseModel):
-    """Base of every request body: unknown fields are refused."""
-
-    model_config = ConfigDict(extra="forbid")
-
-
-class Output(BaseModel):
-    """Base of every response body: unknown fields are ignored (forward compatibility)."""
-
-    model_config = ConfigDict(extra="ignore", from_attributes=True)
 
 
 def _finite(value: float | None, name: str) -> float | None:
@@ -107,6 +88,9 @@ class StudyCreate(Input):
     min_tests: int = Field(4, ge=0, le=1000)
     #: Seed of the blocked randomisation; drawn at random when left out.
     seed: int | None = Field(None, ge=0, le=2**31 - 1)
+    #: The study protocol (consent, surveys, practice, bonus, debrief; `{}` is the paper's).
+    #: Left out: a teaching-only study, where participants start teaching as soon as they join.
+    protocol: ProtocolSettings | None = None
 
     @field_validator("name")
     @classmethod
@@ -134,6 +118,7 @@ class Study(Output):
     seed: int
     enrolled: int
     participants_per_condition: dict[str, int] = Field(default_factory=dict)
+    protocol: ProtocolSettings | None = None
     created_at: datetime
 
 
@@ -158,6 +143,9 @@ class Participant(Output):
     submitted_policy_id: int | None
     submitted_at: datetime | None
     joined_at: datetime | None
+    #: Where the participant stands in the study protocol (`protocol_schemas.STAGES`).
+    stage: str = "teaching"
+    withdrawn_at: datetime | None = None
     created_at: datetime
 
 
@@ -271,6 +259,14 @@ class Instruction(Output):
 # --- demonstrations -------------------------------------------------------------------------
 
 
+class DemonstrationFlags(Input):
+    """How a stored drive starts out: used or not, cut off or not, and why, in words."""
+
+    used: bool = True
+    interrupted: bool = False
+    note: Prose = Field("", max_length=MAX_TEXT_CHARS)
+
+
 class Demonstration(Output):
     """A demonstration's metadata; its arrays are at `/demonstrations/{id}/npz`."""
 
@@ -282,6 +278,9 @@ class Demonstration(Output):
     source: str
     metrics: dict[str, Any] | None
     used: bool
+    discarded: bool = False
+    interrupted: bool = False
+    note: str = ""
     has_thumbnail: bool
     npz_bytes: int
     sha256: str
@@ -438,10 +437,6 @@ class HistoryEntry(Output):
     rollout_id: int | None
     job_id: str | None
     created_at: datetime
-
-
-class SubmissionCreate(Input):
-    policy_id: RowId
 
 
 # --- jobs -----------------------------------------------------------------------------------

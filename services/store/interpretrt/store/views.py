@@ -37,7 +37,8 @@ def study_view(session: Session, row: StudyRow) -> s.Study:
     return s.Study(id=row.id, name=row.name, description=row.description,
                    assignment=row.assignment, block_size=row.block_size,  # type: ignore[arg-type]
                    min_tests=row.min_tests, seed=row.seed, enrolled=row.enrolled,
-                   participants_per_condition=per_condition, created_at=row.created_at)
+                   participants_per_condition=per_condition, protocol=row.protocol,
+                   created_at=row.created_at)
 
 
 def tested_count(session: Session, participant_id: int) -> int:
@@ -78,6 +79,7 @@ def _participant_fields(row: ParticipantRow, figures: Any) -> dict[str, Any]:
             "tested_count": int(figures.tested_count or 0),
             "submitted_policy_id": figures.submitted_policy_id,
             "submitted_at": figures.submitted_at, "joined_at": row.joined_at,
+            "stage": row.stage, "withdrawn_at": row.withdrawn_at,
             "created_at": row.created_at}
 
 
@@ -128,6 +130,7 @@ def demonstration_view(row: DemonstrationRow) -> s.Demonstration:
     return s.Demonstration(id=row.id, participant_id=row.participant_id,
                            track_seed=row.track_seed, start=row.start, length=row.length,
                            source=row.source, metrics=row.metrics, used=row.used,
+                           discarded=row.discarded, interrupted=row.interrupted, note=row.note,
                            has_thumbnail=row.has_thumbnail, npz_bytes=row.npz_bytes,
                            sha256=row.sha256, created_at=row.created_at,
                            updated_at=row.updated_at)

@@ -10,6 +10,8 @@ from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from interpretrt.store import protocol as rules
+from interpretrt.store import protocol_schemas as p
 from interpretrt.store import schemas as s
 from interpretrt.store.assignment import condition_for
 from interpretrt.store.deps import DbDep, IdPath, get_or_404, rows_of_participant
@@ -53,7 +55,9 @@ def create_study(body: s.StudyCreate, db: DbDep) -> s.Study:
                                code="study_exists")
             row = StudyRow(name=body.name, description=body.description,
                            assignment=body.assignment, block_size=body.block_size,
-                           min_tests=body.min_tests, seed=seed, enrolled=0)
+                           min_tests=body.min_tests, seed=seed, enrolled=0,
+                           protocol=(body.protocol.model_dump(mode="json")
+                                     if body.protocol is not None else None))
             session.add(row)
             session.flush()
             return study_view(session, row)
@@ -110,11 +114,13 @@ def create_participant(study_id: IdPath, body: s.ParticipantCreate, db: DbDep) -
         condition = body.condition
         if condition is None:
             condition, index = _next_condition(session, study)
+        stage = rules.first_stage(rules.study_protocol(study))
         row = ParticipantRow(study_id=study.id, label=body.label,
                              join_code=_unused_join_code(session), condition=condition,
-                             enrolment_index=index)
+                             enrolment_index=index, stage=stage, stage_entered_at=utcnow())
         session.add(row)
         session.flush()
+        rules.log_event(session, row.id, "stage", **{"from": None, "to": stage})
         kind = "structured" if condition == "interpret" else "mlp"
         session.add(AgentRow(participant_id=row.id, kind=kind, structure_version=0))
         session.flush()
@@ -160,6 +166,7 @@ def join(body: s.JoinRequest, db: DbDep) -> s.ParticipantCredentials:
         token = new_token()
         # A fresh token replaces the previous one, whose hash no longer matches anything.
         row.token_hash = hash_token(token)
+        rules.log_event(session, row.id, "joined", again=row.joined_at is not None)
         row.joined_at = row.joined_at or utcnow()
         session.flush()
         return s.ParticipantCredentials(participant=participant_view(session, row), token=token)
@@ -252,7 +259,8 @@ def list_history(participant_id: IdPath, db: DbDep) -> list[s.HistoryEntry]:
 
 
 @router.post("/participants/{participant_id}/submission")
-def submit(participant_id: IdPath, body: s.SubmissionCreate, db: DbDep) -> s.Participant:
+def submit(participant_id: IdPath, body: p.SubmissionCreate, db: DbDep) -> s.Participant:
+    """Submit a trial (a history entry) as the final agent: teaching ends here."""
     try:
         return _submit(participant_id, body, db)
     except IntegrityError:
@@ -260,18 +268,45 @@ def submit(participant_id: IdPath, body: s.SubmissionCreate, db: DbDep) -> s.Par
         return _submit(participant_id, body, db)
 
 
-def _submit(participant_id: int, body: s.SubmissionCreate, db: DbDep) -> s.Participant:
+def _chosen_trial(session: Session, participant_id: int,
+                  body: p.SubmissionCreate) -> tuple[int, HistoryRow | None, int | None]:
+    """(policy id, its history entry, the entry's 1-based trial number) for the submission."""
+    history = list(session.scalars(select(HistoryRow)
+                                   .where(HistoryRow.participant_id == participant_id)
+                                   .order_by(HistoryRow.id)))
+    trial_of = {entry.id: number for number, entry in enumerate(history, start=1)}
+    if body.history_entry_id is not None:
+        entry = next((e for e in history if e.id == body.history_entry_id), None)
+        if entry is None:
+            raise NotFound(f"participant {participant_id} has no history entry "
+                           f"{body.history_entry_id}", code="history_entry_not_found")
+        if body.policy_id is not None and body.policy_id != entry.policy_id:
+            raise InvalidInput(f"history entry {entry.id} is policy {entry.policy_id}, not "
+                               f"{body.policy_id}: send one of the two", code="trial_mismatch")
+        return entry.policy_id, entry, trial_of[entry.id]
+    if body.policy_id is not None:
+        _own_policy(session, participant_id, body.policy_id)
+        entry = next((e for e in history if e.policy_id == body.policy_id), None)
+        return body.policy_id, entry, trial_of[entry.id] if entry else None
+    if not history:
+        raise Conflict(f"participant {participant_id} has no trained agent to submit yet: "
+                       "train and test one first", code="nothing_to_submit")
+    return history[-1].policy_id, history[-1], len(history)
+
+
+def _submit(participant_id: int, body: p.SubmissionCreate, db: DbDep) -> s.Participant:
     with db.transaction() as session:
         participant = get_or_404(session, ParticipantRow, participant_id, "participant")
-        _own_policy(session, participant_id, body.policy_id)
+        policy_id, entry, trial = _chosen_trial(session, participant_id, body)
         existing = session.scalar(select(SubmissionRow)
                                   .where(SubmissionRow.participant_id == participant_id))
         if existing is not None:
-            if existing.policy_id == body.policy_id:
+            if existing.policy_id == policy_id:
                 return participant_view(session, participant)  # the same submission again
-            raise Conflict(f"participant {participant_id} already submitted policy "
-                           f"{existing.policy_id}; a submission is final",
-                           code="already_submitted")
+            raise Conflict(f"participant {participant_id} already submitted trial "
+                           f"{existing.trial or '?'} (policy {existing.policy_id}); a "
+                           "submission is final", code="already_submitted")
+        rules.require_teaching(participant, "submitting")
         study = session.get(StudyRow, participant.study_id)
         needed = study.min_tests if study else 0
         tested = tested_count(session, participant_id)
@@ -279,7 +314,11 @@ def _submit(participant_id: int, body: s.SubmissionCreate, db: DbDep) -> s.Parti
             raise Conflict(f"the agent was tested {tested} time(s); test it at least {needed} "
                            "times before submitting", code="not_tested_enough",
                            details={"tested": tested, "required": needed})
-        session.add(SubmissionRow(participant_id=participant_id, policy_id=body.policy_id))
+        session.add(SubmissionRow(participant_id=participant_id, policy_id=policy_id,
+                                  history_entry_id=entry.id if entry else None, trial=trial))
+        rules.log_event(session, participant_id, "submit", policy_id=policy_id, trial=trial)
+        protocol = rules.study_protocol(study)
+        rules.enter_stage(session, participant,
+                          "questionnaire" if protocol is not None else "done")
         session.flush()
         return participant_view(session, participant)
-

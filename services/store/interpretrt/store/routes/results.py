@@ -17,6 +17,7 @@ from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
 from interpretrt.input_rules import check_json_value, loads_json
+from interpretrt.store import protocol as rules
 from interpretrt.store import schemas as s
 from interpretrt.store.deps import DbDep, IdPath, SettingsDep, get_or_404, rows_of_participant
 from interpretrt.store.errors import Conflict, InvalidInput, NotFound
@@ -195,6 +196,12 @@ def _store_rollout(db: DbDep, policy_id: int, body: s.RolloutCreate, npz: bytes 
         policy = get_or_404(session, PolicyRow, policy_id, "policy")
         _check_job(session, body.job_id)
         check_claim(session, body.job_id, body.attempt)
+        if body.job_id is None and body.purpose == "test":  # a participant's own test drive
+            participant = get_or_404(session, ParticipantRow, policy.participant_id,
+                                     "participant")
+            rules.require_teaching(participant, "testing the agent")
+            rules.log_event(session, participant.id, "test", policy_id=policy.id,
+                            start=body.start, eas=body.eas)
         row = RolloutRow(policy_id=policy.id, participant_id=policy.participant_id,
                          job_id=body.job_id, purpose=body.purpose, track_seed=body.track_seed,
                          start=body.start, metrics=body.metrics, eas=body.eas,

@@ -11,12 +11,14 @@ import hashlib
 from typing import Annotated
 
 from fastapi import APIRouter, File, Form, Request, Response, UploadFile, status
+from pydantic import ValidationError
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, undefer
 from starlette.concurrency import run_in_threadpool
 
 from interpretrt.demonstration import MAX_NPZ_BYTES
 from interpretrt.store import audit
+from interpretrt.store import protocol as rules
 from interpretrt.store import schemas as s
 from interpretrt.store.deps import DbDep, IdPath, SettingsDep, get_or_404, rows_of_participant
 from interpretrt.store.errors import Conflict, InvalidInput, NotFound
@@ -49,6 +51,7 @@ def _ordered_instructions(session: Session, participant_id: int,
 def add_instruction(participant_id: IdPath, body: s.InstructionCreate, db: DbDep) -> s.Instruction:
     with db.transaction() as session:
         participant = _participant(session, participant_id)
+        rules.require_teaching(participant, "adding an instruction")
         if participant.condition != "interpret":
             raise Conflict(f"participant {participant_id} is in the baseline condition, which "
                            "teaches by demonstrations only", code="baseline_has_no_instructions")
@@ -58,6 +61,8 @@ def add_instruction(participant_id: IdPath, body: s.InstructionCreate, db: DbDep
                              position=0 if last is None else last + 1)
         session.add(row)
         session.flush()
+        rules.log_event(session, participant_id, "instruction_added", instruction_id=row.id,
+                        used=row.used)
         return instruction_view(row)
 
 
@@ -75,7 +80,7 @@ def list_instructions(participant_id: IdPath, db: DbDep,
 def reorder_instructions(participant_id: IdPath, body: s.InstructionOrder,
                          db: DbDep) -> list[s.Instruction]:
     with db.transaction() as session:
-        _participant(session, participant_id)
+        rules.require_teaching(_participant(session, participant_id), "reordering instructions")
         rows = {row.id: row for row in _ordered_instructions(session, participant_id)}
         if sorted(body.ids) != sorted(rows):
             raise InvalidInput(f"send every instruction id of participant {participant_id} "
@@ -85,6 +90,7 @@ def reorder_instructions(participant_id: IdPath, body: s.InstructionOrder,
         for position, instruction_id in enumerate(body.ids):
             rows[instruction_id].position = position
             rows[instruction_id].updated_at = now
+        rules.log_event(session, participant_id, "instructions_reordered", ids=body.ids)
         session.flush()
         return [instruction_view(rows[i]) for i in body.ids]
 
@@ -93,9 +99,13 @@ def reorder_instructions(participant_id: IdPath, body: s.InstructionOrder,
 def set_instruction_used(instruction_id: IdPath, body: s.UsedUpdate, db: DbDep) -> s.Instruction:
     with db.transaction() as session:
         row = get_or_404(session, InstructionRow, instruction_id, "instruction")
+        rules.require_teaching(_participant(session, row.participant_id),
+                               "moving an instruction")
         if row.used != body.used:
             row.used = body.used
             row.updated_at = utcnow()
+            rules.log_event(session, row.participant_id, "instruction_moved",
+                            instruction_id=row.id, used=row.used)
         session.flush()
         return instruction_view(row)
 
@@ -120,35 +130,48 @@ def delete_instruction(instruction_id: IdPath, body: s.DeletionRequest, db: DbDe
 async def add_demonstration(participant_id: IdPath, db: DbDep, settings: SettingsDep,
                             demonstration: Annotated[UploadFile, File()],
                             thumbnail: Annotated[UploadFile | None, File()] = None,
-                            used: Annotated[bool, Form()] = True) -> s.Demonstration:
+                            used: Annotated[bool, Form()] = True,
+                            interrupted: Annotated[bool, Form()] = False,
+                            note: Annotated[str, Form(max_length=s.MAX_TEXT_CHARS)] = ""
+                            ) -> s.Demonstration:
     npz = await read_upload(demonstration, MAX_NPZ_BYTES, "demonstration")
     png = None
     if thumbnail is not None:
         png = check_png(await read_upload(thumbnail, settings.max_blob_bytes, "thumbnail"))
     # Parsing and the database work are blocking: keep them off the event loop.
-    return await run_in_threadpool(_store_demonstration, db, participant_id, npz, png, used)
+    try:
+        flags = s.DemonstrationFlags(used=used, interrupted=interrupted, note=note)
+    except ValidationError as error:
+        raise InvalidInput(f"note: {error.errors()[0]['msg']}", code="invalid_note") from None
+    return await run_in_threadpool(_store_demonstration, db, participant_id, npz, png, flags)
 
 
 def _store_demonstration(db: DbDep, participant_id: int, npz: bytes, png: bytes | None,
-                         used: bool) -> s.Demonstration:
+                         flags: s.DemonstrationFlags) -> s.Demonstration:
     demo = read_demonstration(npz)
     with db.transaction() as session:
-        _participant(session, participant_id)
+        rules.require_teaching(_participant(session, participant_id),
+                               "recording a demonstration")
         row = DemonstrationRow(
             participant_id=participant_id, track_seed=int(demo.track_seed),
             start=demo.start.to_dict(), length=len(demo), source=demo.source,
             metrics=demo.metrics, npz=npz, npz_bytes=len(npz),
             sha256=hashlib.sha256(npz).hexdigest(), thumbnail=png,
-            has_thumbnail=png is not None, used=used)
+            has_thumbnail=png is not None, used=flags.used, interrupted=flags.interrupted,
+            note=flags.note)
         session.add(row)
         session.flush()
+        rules.log_event(session, participant_id, "demonstration_stored",
+                        demonstration_id=row.id, steps=row.length, used=row.used,
+                        interrupted=row.interrupted)
         return demonstration_view(row)
 
 
 @router.get("/participants/{participant_id}/demonstrations")
-def list_demonstrations(participant_id: IdPath, db: DbDep,
-                        used: bool | None = None) -> list[s.Demonstration]:
-    where = () if used is None else (DemonstrationRow.used == used,)
+def list_demonstrations(participant_id: IdPath, db: DbDep, used: bool | None = None,
+                        discarded: bool | None = None) -> list[s.Demonstration]:
+    where = (() if used is None else (DemonstrationRow.used == used,)) \
+        + (() if discarded is None else (DemonstrationRow.discarded == discarded,))
     with db.read() as session:
         rows = rows_of_participant(session, participant_id, DemonstrationRow, *where,
                                    order_by=(DemonstrationRow.id,))
@@ -213,9 +236,32 @@ def set_demonstration_used(demonstration_id: IdPath, body: s.UsedUpdate,
                            db: DbDep) -> s.Demonstration:
     with db.transaction() as session:
         row = get_or_404(session, DemonstrationRow, demonstration_id, "demonstration")
+        rules.require_teaching(_participant(session, row.participant_id),
+                               "moving a demonstration")
+        if row.discarded:
+            raise Conflict(f"demonstration {demonstration_id} was discarded; it cannot be "
+                           "used for training", code="demonstration_discarded")
         if row.used != body.used:
             row.used = body.used
             row.updated_at = utcnow()
+            rules.log_event(session, row.participant_id, "demonstration_moved",
+                            demonstration_id=row.id, used=row.used)
+        session.flush()
+        return demonstration_view(row)
+
+
+@router.post("/demonstrations/{demonstration_id}/discard")
+def discard_demonstration(demonstration_id: IdPath, db: DbDep) -> s.Demonstration:
+    """The participant's "discard" on stopping a drive: never used, never listed to them, kept
+    for the record (only an experimenter deletes)."""
+    with db.transaction() as session:
+        row = get_or_404(session, DemonstrationRow, demonstration_id, "demonstration")
+        rules.require_teaching(_participant(session, row.participant_id),
+                               "discarding a demonstration")
+        if not row.discarded:
+            row.discarded, row.used, row.updated_at = True, False, utcnow()
+            rules.log_event(session, row.participant_id, "demonstration_discarded",
+                            demonstration_id=row.id)
         session.flush()
         return demonstration_view(row)
 
