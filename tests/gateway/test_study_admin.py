@@ -81,6 +81,8 @@ def test_overview_counts_each_participant(experimenter: httpx.Client, filled_stu
     rows = {row["id"]: row for row in body["participants"]}
     teacher = rows[filled_study["teacher"].participant_id]
     assert teacher["stage"] == "teaching" and teacher["joined"] is True
+    assert (teacher["taught"], teacher["trained"], teacher["withdrawn"]) == (True, False, False)
+    assert teacher["practice"] is None and teacher["submission"] is None
     assert (teacher["demonstrations_used"], teacher["demonstrations_total"]) == (1, 2)
     assert (teacher["demonstration_steps_used"], teacher["demonstration_steps_total"]) == (30, 42)
     assert (teacher["instructions_used"], teacher["instructions_total"]) == (1, 2)
@@ -90,7 +92,10 @@ def test_overview_counts_each_participant(experimenter: httpx.Client, filled_stu
     assert baseline["instructions_used"] is None and baseline["instructions_total"] is None
     assert (baseline["demonstrations_used"], baseline["demonstration_steps_total"]) == (1, 20)
     absent = rows[filled_study["absent"]["id"]]
-    assert absent["stage"] == "enrolled" and absent["joined"] is False
+    # A study without a protocol has its participants teaching from enrolment on; whether
+    # they joined is its own field.
+    assert absent["stage"] == "teaching" and absent["joined"] is False
+    assert absent["taught"] is False and body["has_protocol"] is False
     assert absent["last_activity_at"] is None and absent["demonstrations_total"] == 0
 
 

@@ -22,8 +22,11 @@ from interpretrt.gateway.routes import (
     instructions,
     jobs,
     participant,
+    participant_detail,
     policy,
     study_admin,
+    study_analysis,
+    study_exports,
 )
 from interpretrt.gateway.settings import GatewaySettings
 from interpretrt.gateway.state import GatewayState
@@ -74,8 +77,8 @@ def create_app(settings: GatewaySettings | None = None) -> FastAPI:
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     install_error_handlers(app)  # after the other middleware: its crash guard goes outermost
     app.include_router(health.router)
-    for module in (experimenter, study_admin, participant, instructions, demonstrations, jobs,
-                   policy, drive):
+    for module in (experimenter, study_admin, study_exports, study_analysis, participant_detail,
+                   participant, instructions, demonstrations, jobs, policy, drive):
         app.include_router(module.router, prefix=API_PREFIX)
     mount_web(app)  # the participant and experimenter pages, on the same origin as the API
     return app
