@@ -91,45 +91,11 @@ def test_another_participant_cannot_see_the_job_or_policy(trained: tuple,
         assert response.status_code == 404, (method, path, response.text)
 
 
-def test_submit_is_refused_until_four_tests(trained: tuple) -> None:
-    client, _, _ = trained
-    me = client.get("/me").json()
-    assert me["tested_count"] == 1  # the drive after train-and-test counts
-    for expected in (2, 3, 4):
-        refused = client.post("/submit")
-        assert refused.status_code == 409, refused.text
-        assert "test" in refused.json()["error"]["message"]
-        drive = client.post("/rollouts", json={"start": {"tile": 10, "speed": 0.0},
-                                               "max_steps": 60})
-        assert drive.status_code == 201, drive.text
-        assert drive.json()["tested_count"] == expected
-        assert drive.json()["metrics"]["steps"] <= 60
-    accepted = client.post("/submit")
-    assert accepted.status_code == 200, accepted.text
-    assert accepted.json()["tested_count"] == 4
-
-
 def test_rollout_with_an_impossible_start_is_a_4xx(trained: tuple) -> None:
     client, _, _ = trained
     response = client.post("/rollouts", json={"start": {"tile": 100000}, "max_steps": 5})
     assert response.status_code == 422, response.text
     assert "tile" in response.json()["error"]["message"]
-
-
-def test_rollouts_are_listed_with_their_trajectories(trained: tuple,
-                                                     participants: ParticipantFactory) -> None:
-    client, _, _ = trained
-    rollouts = client.get("/rollouts").json()
-    purposes = [item["purpose"] for item in rollouts]
-    assert purposes[0] == "train_and_test" and purposes.count("test") >= 3
-    test_drive = next(item for item in rollouts if item["purpose"] == "test")
-    npz = client.get(f"/rollouts/{test_drive['id']}/trajectory")
-    assert npz.status_code == 200
-    with np.load(io.BytesIO(npz.content), allow_pickle=False) as arrays:
-        assert arrays["actions"].shape[1] == 3
-        assert len(arrays["x"]) == test_drive["metrics"]["steps"]
-    assert participants("interpret").get(f"/rollouts/{test_drive['id']}/trajectory") \
-        .status_code == 404
 
 
 @pytest.fixture(scope="module")
@@ -147,7 +113,7 @@ def gateway_without_redis(system: System) -> Iterator[str]:
 
 def test_an_idempotency_key_returns_the_same_job(trained: tuple,
                                                  gateway_without_redis: str) -> None:
-    # Last in the module: it trains once more.
+    # Near the end of the module: it trains once more (before the submission closes teaching).
     client, first, _ = trained
     headers = {"Idempotency-Key": "retry-0001"}
     one = client.post("/train-and-test", headers=headers)
@@ -166,3 +132,49 @@ def test_an_idempotency_key_returns_the_same_job(trained: tuple,
     assert events[-1][1]["state"] == "succeeded", events[-1]
     # Whatever changes the row showed in between came from the store (a short job shows none).
     assert all(data["from"] == "store" for kind, data in events if kind == "progress"), events
+
+
+def test_submit_is_refused_until_four_tests_then_final(trained: tuple) -> None:
+    # Last in the module: after it, the participant can no longer teach.
+    client, _, _ = trained
+    me = client.get("/me").json()
+    # The drive after each train-and-test counts (the module trained twice).
+    assert me["tested_count"] == 2
+    for expected in (3, 4):
+        refused = client.post("/submit")
+        assert refused.status_code == 409, refused.text
+        assert "test" in refused.json()["error"]["message"]
+        drive = client.post("/rollouts", json={"start": {"tile": 10, "speed": 0.0},
+                                               "max_steps": 60})
+        assert drive.status_code == 201, drive.text
+        assert drive.json()["tested_count"] == expected
+        assert drive.json()["metrics"]["steps"] <= 60
+    accepted = client.post("/submit")
+    assert accepted.status_code == 200, accepted.text
+    body = accepted.json()
+    assert body["tested_count"] == 4 and body["stage"] == "done"  # a study without protocol
+    assert body["label"].startswith(f"Trial {body['trial']}, average speed ")
+    # Submitting is final: every teaching route refuses now, and nothing is half-done.
+    for method, path, payload in (("POST", "/train-and-test", None),
+                                  ("POST", "/instructions", {"text": "go faster"}),
+                                  ("POST", "/rollouts", {"max_steps": 5})):
+        refused = client.request(method, path, json=payload)
+        assert refused.status_code == 409, (path, refused.text)
+        assert refused.json()["error"]["code"] == "teaching_closed", refused.text
+    assert client.get("/me").json()["tested_count"] == 4
+
+
+def test_rollouts_are_listed_with_their_trajectories(trained: tuple,
+                                                     participants: ParticipantFactory) -> None:
+    client, _, _ = trained
+    rollouts = client.get("/rollouts").json()
+    purposes = [item["purpose"] for item in rollouts]
+    assert purposes[0] == "train_and_test" and purposes.count("test") >= 2
+    test_drive = next(item for item in rollouts if item["purpose"] == "test")
+    npz = client.get(f"/rollouts/{test_drive['id']}/trajectory")
+    assert npz.status_code == 200
+    with np.load(io.BytesIO(npz.content), allow_pickle=False) as arrays:
+        assert arrays["actions"].shape[1] == 3
+        assert len(arrays["x"]) == test_drive["metrics"]["steps"]
+    assert participants("interpret").get(f"/rollouts/{test_drive['id']}/trajectory") \
+        .status_code == 404

@@ -116,11 +116,16 @@ def submit_restructure(context: JobContext, participant_id: int, *,
 
 
 def submit_evaluation(context: JobContext, participant_id: int, policy_id: int, *,
-                      profile: str = "paper", job_id: str | None = None) -> s.Job:
+                      profile: str = "paper", job_id: str | None = None,
+                      bonus_starts: int = 0) -> s.Job:
     """Run the evaluation suite (`interpretrt.carracing.suite`) on one of the participant's
-    policies and store its results."""
-    return _create_and_send(context, queues.KIND_EVALUATE, participant_id, job_id,
-                            {"policy_id": policy_id, "profile": profile})
+    policies and store its results. With `bonus_starts`, first drive the policy from rest at
+    that many positions of the training track the participant never started from, and record
+    the average speed as the submission's bonus evaluation."""
+    payload: dict[str, Any] = {"policy_id": policy_id, "profile": profile}
+    if bonus_starts:
+        payload["bonus_starts"] = bonus_starts
+    return _create_and_send(context, queues.KIND_EVALUATE, participant_id, job_id, payload)
 
 
 def send_job(context: JobContext, job: s.Job) -> None:

@@ -24,6 +24,7 @@ from interpretrt.gateway.routes import (
     participant,
     participant_detail,
     policy,
+    protocol,
     study_admin,
     study_analysis,
     study_exports,
@@ -49,6 +50,8 @@ carries the simulator's live-driving protocol and stores each finished demonstra
 _TAGS = [
     {"name": "experimenter", "description": "Studies, participants, true deletion (logged)."},
     {"name": "participant", "description": "Join with a join code; who am I."},
+    {"name": "protocol", "description": "The study's stages: consent, surveys, practice, "
+                                        "debrief, withdrawal."},
     {"name": "instructions", "description": "The InterPReT condition's instructions."},
     {"name": "demonstrations", "description": "Upload, list, move; live driving at /drive."},
     {"name": "training", "description": "Train-and-test jobs and their progress."},
@@ -78,7 +81,7 @@ def create_app(settings: GatewaySettings | None = None) -> FastAPI:
     install_error_handlers(app)  # after the other middleware: its crash guard goes outermost
     app.include_router(health.router)
     for module in (experimenter, study_admin, study_exports, study_analysis, participant_detail,
-                   participant, instructions, demonstrations, jobs, policy, drive):
+                   participant, protocol, instructions, demonstrations, jobs, policy, drive):
         app.include_router(module.router, prefix=API_PREFIX)
     mount_web(app)  # the participant and experimenter pages, on the same origin as the API
     return app

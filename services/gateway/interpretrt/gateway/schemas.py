@@ -80,6 +80,7 @@ class Me(BaseModel):
     tested_count: int = Field(0, description="Tests (watched rollouts) so far.", examples=[2])
     min_tests: int = Field(4, description="Tests needed before a submission.", examples=[4])
     submitted_policy_id: int | None = None
+    stage: str = Field("teaching", description="Where you stand in the study protocol.")
 
 
 class InstructionCreate(RequestModel):
@@ -163,9 +164,12 @@ class Strategy(BaseModel):
 
 
 class SubmitRequest(RequestModel):
-    model_config = _examples({}, {"policy_id": 3})
+    model_config = _examples({}, {"history_entry_id": 12}, {"policy_id": 3})
+    history_entry_id: int | None = Field(None, ge=1, le=store.MAX_ROW_ID,
+                                         description="The trial (history entry) to submit; "
+                                         "defaults to the newest.")
     policy_id: int | None = Field(None, ge=1, le=store.MAX_ROW_ID,
-                                  description="Defaults to the current policy.")
+                                  description="Or name the trial by its policy.")
 
 
 class SubmitResponse(BaseModel):
@@ -173,6 +177,15 @@ class SubmitResponse(BaseModel):
     policy_id: int
     tested_count: int
     submitted_at: datetime | None = None
+    #: 1-based position of the submitted trial in the history, and its score.
+    trial: int | None = None
+    nominal_eas: float | None = None
+    #: "Trial 3, average speed 47.2".
+    label: str = ""
+    #: The evaluation that decides the bonus (studies with a protocol).
+    evaluation_job_id: str | None = None
+    #: Where the participant stands now (`questionnaire`, or `done` without a protocol).
+    stage: str = "done"
 
 
 class Health(BaseModel):

@@ -147,10 +147,15 @@ class DrivingSession:
         """Write the current recording through the sink; the `saved` reply, or None if empty."""
         if not self._actions or self.track_seed is None or self.start is None:
             return None
+        metrics = self._metrics
+        if metrics is None and self.slot is not None:
+            # Stopped before the episode ended: how far it got (scored as unfinished), so a
+            # practice lap or an experimenter can still read its progress and speed.
+            metrics = _plain(self.slot.unwrapped.current_metrics())
         demonstration = Demonstration(
             track_seed=self.track_seed, start=self.start, tiles=np.stack(self._tiles),
             indicators=np.stack(self._indicators), actions=np.stack(self._actions),
-            source="human", metrics=self._metrics,
+            source="human", metrics=metrics,
         )
         demonstration_id = self.sink.save(demonstration)
         self.record.demonstrations.append(demonstration_id)

@@ -8,6 +8,7 @@ nothing behind. Live driving, which records demonstrations too, is `routes.drive
 
 from __future__ import annotations
 
+import numpy as np
 from fastapi import APIRouter, Request, Response
 
 from interpretrt.demonstration import Demonstration, DemonstrationError
@@ -47,16 +48,38 @@ def check_npz(data: bytes) -> Demonstration:
 
 
 async def save_demonstration(state: GatewayState, participant_id: int, data: bytes,
-                             used: bool = True) -> store.Demonstration:
+                             used: bool = True, *, interrupted: bool = False,
+                             min_steps: int | None = None) -> store.Demonstration:
     """Check, then store, one demonstration for the participant (the upload and the drive):
-    its content, then the participant's quota, one upload of theirs at a time."""
-    check_npz(data)
+    its content, then the participant's quota, one upload of theirs at a time. With
+    `min_steps` (a study protocol's drive rule), a drive that was cut off, is shorter than that
+    or has no input at all is stored as not used, with a note that says why (the participant
+    may still move it to used)."""
+    demonstration = check_npz(data)
     settings = state.settings
+    note = "" if min_steps is None else drive_note(demonstration, interrupted=interrupted,
+                                                   min_steps=min_steps)
     async with state.upload_locks.of(participant_id):
         existing = await state.store.list_demonstrations(participant_id)
         check_demonstration_quota(existing, len(data), settings.max_demonstrations,
                                   settings.max_demonstration_bytes)
-        return await state.store.add_demonstration(participant_id, data, used=used)
+        return await state.store.add_demonstration(participant_id, data, used=used and not note,
+                                                   interrupted=interrupted, note=note)
+
+
+def drive_note(demonstration: Demonstration, *, interrupted: bool, min_steps: int) -> str:
+    """Why a drive is stored as not used, in words; "" when nothing is wrong with it."""
+    steps = len(demonstration)
+    if interrupted:
+        return (f"This drive was cut off before you pressed Stop ({steps} steps were "
+                "recorded). It is kept as not used; move it to used if you want it.")
+    if steps < min_steps:
+        return (f"This drive is only {steps} steps long (less than {min_steps}), so it is kept "
+                "as not used; move it to used if you want it.")
+    if not np.any(demonstration.actions):
+        return ("Nothing was pressed during this drive (no steering, gas or brake), so it is "
+                "kept as not used.")
+    return ""
 
 
 async def _own(state: GatewayState, participant_id: int,
@@ -71,7 +94,8 @@ async def _own(state: GatewayState, participant_id: int,
 @router.get("", response_model=list[store.Demonstration])
 async def list_demonstrations(participant: ParticipantDep, request: Request,
                               used: bool | None = None) -> list[store.Demonstration]:
-    return await get_state(request).store.list_demonstrations(participant.id, used=used)
+    return await get_state(request).store.list_demonstrations(participant.id, used=used,
+                                                              discarded=False)
 
 
 @router.post("", response_model=store.Demonstration, status_code=201, openapi_extra=_NPZ_BODY)
@@ -111,6 +135,16 @@ async def move_demonstration(demonstration_id: RecordId, body: ItemMove,
     state = get_state(request)
     await _own(state, participant.id, demonstration_id)
     return await state.store.set_demonstration_used(demonstration_id, body.used)
+
+
+@router.post("/{demonstration_id}/discard", response_model=store.Demonstration)
+async def discard_demonstration(demonstration_id: RecordId, participant: ParticipantDep,
+                                request: Request) -> store.Demonstration:
+    """Discard a drive (the "discard" choice after Stop): it is never used for training and no
+    longer listed to you; the study keeps it on record."""
+    state = get_state(request)
+    await _own(state, participant.id, demonstration_id)
+    return await state.store.discard_demonstration(demonstration_id)
 
 
 @router.delete("/{demonstration_id}", response_model=store.Demonstration)

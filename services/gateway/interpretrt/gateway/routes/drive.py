@@ -28,6 +28,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed
 
+from interpretrt.demonstration import Demonstration
 from interpretrt.gateway.auth import is_experimenter_key, participant_for_token
 from interpretrt.gateway.drive_messages import (
     BINARY_FRAME_ERROR,
@@ -37,10 +38,11 @@ from interpretrt.gateway.drive_messages import (
     rewrite_open,
 )
 from interpretrt.gateway.errors import ApiError, store_failure
-from interpretrt.gateway.routes.demonstrations import save_demonstration
+from interpretrt.gateway.routes.demonstrations import check_npz, save_demonstration
 from interpretrt.gateway.state import GatewayState
 from interpretrt.store import schemas as store
 from interpretrt.store.errors import StoreError
+from interpretrt.store.protocol_schemas import ProtocolStatus
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["demonstrations"])
@@ -49,6 +51,17 @@ CLOSE_UNAUTHORIZED = 4401
 CLOSE_FORBIDDEN = 4403
 CLOSE_TOO_MANY = 4429
 CLOSE_UPSTREAM = 4502
+
+
+def practice_lap(demonstration: Demonstration) -> dict[str, Any]:
+    """Share of the lap covered, average speed over it and steps, from a drive's metrics."""
+    metrics = demonstration.metrics or {}
+    n_tiles = max(1, int(metrics.get("n_tiles") or 1))
+    time_s = float(metrics.get("time_s") or 0.0)
+    progress = float(metrics.get("progress") or 0.0)
+    return {"progress": min(1.0, int(metrics.get("tiles_covered") or 0) / n_tiles),
+            "average_speed": progress / time_s if time_s > 0 else 0.0,
+            "steps": len(demonstration)}
 
 
 def _token(websocket: WebSocket) -> str | None:
@@ -144,6 +157,8 @@ class _Relay:
         self.track_seed: int | None = None
         #: Both relays write to the client: one frame at a time.
         self._client_lock = asyncio.Lock()
+        #: The drive ended without the participant's stop (their connection dropped).
+        self.interrupted = False
 
     async def run(self) -> None:
         to_sim = asyncio.create_task(self._client_to_simulator())
@@ -162,6 +177,7 @@ class _Relay:
         await asyncio.gather(*pending, return_exceptions=True)
         if self.client_gone:
             # The client dropped: end the simulator session ourselves and keep its recording.
+            self.interrupted = True
             await self._stop_upstream()
         for task in done:
             if task.exception() is not None:
@@ -217,6 +233,8 @@ class _Relay:
         track = ready_track(message)
         if track is not None:
             self.track_seed = track
+            await self._log("drive_started", track_seed=track,
+                            practice=track != self.state.settings.track_seed)
         if not is_reply_with_recording(message):
             return text
         sim_id = message.get("demonstration")
@@ -225,26 +243,52 @@ class _Relay:
             message.update(await asyncio.shield(self._store(sim_id)))
         return json.dumps(message)
 
+    async def _log(self, kind: str, **detail: Any) -> None:
+        """Add an event to the participant's log; a log the store cannot take loses no drive."""
+        try:
+            await self.state.store.add_event(self.participant_id, kind, detail)
+        except StoreError as error:
+            log.warning("event %s of participant %s not logged: %s", kind,
+                        self.participant_id, error)
+
     async def _store(self, sim_id: str) -> dict[str, Any]:
         self.stored.add(sim_id)
         study_track = self.state.settings.track_seed
-        if self.track_seed is not None and self.track_seed != study_track:
-            return {"stored_demonstration": None,
-                    "store_error": f"this was a practice drive (track {self.track_seed}); "
-                                   "practice drives are never stored as demonstrations: drive "
-                                   f"on the study's track ({study_track}) to record one"}
         try:
+            protocol = await self.state.store.protocol(self.participant_id)
             response = await self.state.simulator.get(
                 f"/v1/demonstrations/{quote(sim_id, safe='')}")
             response.raise_for_status()
-            record = await save_demonstration(self.state, self.participant_id, response.content)
+            if self.track_seed is not None and self.track_seed != study_track:
+                return await self._practice_lap(response.content, protocol)
+            settings = protocol.settings
+            record = await save_demonstration(
+                self.state, self.participant_id, response.content, interrupted=self.interrupted,
+                min_steps=settings.min_demonstration_steps if settings else None)
         except (httpx.HTTPError, ApiError, StoreError) as error:
             log.warning("demonstration %s of participant %s not stored: %s", sim_id,
                         self.participant_id, error)
             if isinstance(error, StoreError):
                 error = store_failure(error) or ApiError(error.status, error.code, error.message)
             return {"stored_demonstration": None, "store_error": str(error)}
+        await self._log("drive_stopped", demonstration_id=record.id, steps=record.length,
+                        used=record.used, interrupted=self.interrupted)
         return {"stored_demonstration": record.model_dump(mode="json")}
+
+    async def _practice_lap(self, npz: bytes, protocol: ProtocolStatus) -> dict[str, Any]:
+        """A practice drive is never a demonstration; in the practice stage it is one attempt
+        at the gate, measured here from the recording (the client's numbers are not trusted)."""
+        not_stored = {"stored_demonstration": None,
+                      "store_error": f"this was a practice drive (track {self.track_seed}); "
+                                     "practice drives are never stored as demonstrations: "
+                                     "drive on the study's track "
+                                     f"({self.state.settings.track_seed}) to record one"}
+        if protocol.stage != "practice" or self.track_seed is None:
+            return not_stored
+        lap = practice_lap(check_npz(npz))
+        gate = await self.state.store.add_practice_attempt(
+            self.participant_id, track_seed=self.track_seed, **lap)
+        return {**not_stored, "practice": gate.model_dump(mode="json")}
 
     async def _stop_upstream(self) -> None:
         try:

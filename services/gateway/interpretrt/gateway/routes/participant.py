@@ -34,4 +34,4 @@ async def me(participant: ParticipantDep, request: Request) -> Me:
     return Me(participant_id=fresh.id, study_id=fresh.study_id, condition=fresh.condition,
               label=fresh.label, current_policy_id=fresh.current_policy_id,
               tested_count=fresh.tested_count, min_tests=fresh.min_tests,
-              submitted_policy_id=fresh.submitted_policy_id)
+              submitted_policy_id=fresh.submitted_policy_id, stage=fresh.stage)

@@ -33,7 +33,8 @@ from interpretrt.gateway.state import GatewayState, get_state
 from interpretrt.gateway.strategy_text import StrategyText, strategy_of
 from interpretrt.gateway.trajectories import trajectory_npz
 from interpretrt.store import schemas as store
-from interpretrt.store.errors import Conflict, NotFound
+from interpretrt.store.errors import NotFound
+from interpretrt.store.protocol_schemas import ProtocolSettings, SubmissionView
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["policy"], responses=ERROR_RESPONSES)
@@ -87,6 +88,7 @@ async def test_drive(body: RolloutRequest, participant: ParticipantDep,
     """Let the agent drive from the start configuration given; counts as one test. A
     participant runs at most `INTERPRET_GATEWAY_MAX_CONCURRENT_TEST_DRIVES` at once (429)."""
     state = get_state(request)
+    await require_teaching(state, participant.id, "testing the agent")
     policy = await _policy(state, participant, body.policy_id)
     start = body.start.model_dump()
     async with state.test_drives.hold(participant.id):
@@ -169,13 +171,54 @@ async def history(participant: ParticipantDep, request: Request) -> list[store.H
 @router.post("/submit", response_model=SubmitResponse)
 async def submit(participant: ParticipantDep, request: Request,
                  body: SubmitRequest | None = None) -> SubmitResponse:
-    """Submit the final policy; refused until the agent has been tested enough times."""
+    """Submit one trial as your final agent (default: the newest). This is final: teaching
+    ends, and in a study with a protocol the agent's evaluation (and your bonus) starts."""
     state = get_state(request)
-    policy = await _policy(state, participant, body.policy_id if body else None)
-    try:
-        updated = await state.store.submit(participant.id, policy.id)
-    except Conflict as error:
-        raise ApiError(409, "not_tested_enough" if "test" in error.message else error.code,
-                       error.message, error.details) from None
-    return SubmitResponse(participant_id=updated.id, policy_id=policy.id,
-                          tested_count=updated.tested_count, submitted_at=updated.submitted_at)
+    body = body or SubmitRequest()
+    updated = await state.store.submit(participant.id, body.policy_id,
+                                       history_entry_id=body.history_entry_id)
+    submission = await state.store.get_submission(participant.id)
+    protocol = await state.store.protocol(participant.id)
+    if protocol.settings is not None and submission.evaluation_job_id is None:
+        submission = await _start_evaluation(state, participant.id, submission.policy_id,
+                                             protocol.settings)
+    return SubmitResponse(participant_id=updated.id, policy_id=submission.policy_id,
+                          tested_count=updated.tested_count, submitted_at=updated.submitted_at,
+                          trial=submission.trial, nominal_eas=submission.nominal_eas,
+                          label=trial_label(submission.trial, submission.nominal_eas),
+                          evaluation_job_id=submission.evaluation_job_id, stage=protocol.stage)
+
+
+async def require_teaching(state: GatewayState, participant_id: int, action: str) -> None:
+    """Refuse before the simulator runs (the store refuses the write anyway, but the person
+    should not wait for a drive that cannot be kept)."""
+    fresh = await state.store.get_participant(participant_id)
+    if fresh.stage != "teaching":
+        closed = fresh.stage in ("questionnaire", "debrief", "done")
+        raise ApiError(409, "teaching_closed" if closed else "wrong_stage",
+                       f"{action} is possible only while teaching the agent (you are at the "
+                       f"{fresh.stage} stage)", {"stage": fresh.stage, "allowed": ["teaching"]})
+
+
+def trial_label(trial: int | None, nominal_eas: float | None) -> str:
+    """How the submit dialog names a trial: "Trial 3, average speed 47.2"."""
+    name = f"Trial {trial}" if trial is not None else "Your latest agent"
+    return name if nominal_eas is None else f"{name}, average speed {nominal_eas:.1f}"
+
+
+async def _start_evaluation(state: GatewayState, participant_id: int, policy_id: int,
+                            settings: ProtocolSettings) -> SubmissionView:
+    """Queue the submitted agent's evaluation: the bonus starts, then the robustness suite.
+    The job id is derived from the participant, so a repeated submit never queues two."""
+    from interpretrt.jobs import dispatch
+
+    job = await anyio.to_thread.run_sync(lambda: dispatch.submit_evaluation(
+        state.jobs, participant_id, policy_id, profile=settings.evaluation_profile,
+        job_id=f"submission-{participant_id}", bonus_starts=settings.bonus.starts))
+    return await state.store.set_submission_evaluation_job(participant_id, job.id)
+
+
+@router.get("/submission", response_model=SubmissionView)
+async def submission(participant: ParticipantDep, request: Request) -> SubmissionView:
+    """Your submitted trial, its evaluation and your bonus (once evaluated)."""
+    return await get_state(request).store.get_submission(participant.id)
