@@ -92,8 +92,8 @@ def test_live_table_queue_and_exports(browser: Any, web_system: WebSystem,
         meta = json.loads(archive.read(f"{root}/metadata.json"))
         assert (meta["total_episodes"], meta["total_steps"]) == (1, 40)
         assert f"{root}/0/part-0.arrow" in archive.namelist()
-        rows = list(csv.DictReader(io.StringIO(
-            _download(page, "Export instructions (CSV)").decode())))
+        page.get_by_role("combobox", name="Table").select_option("instructions")
+        rows = list(csv.DictReader(io.StringIO(_download(page, "Download CSV").decode())))
         assert [r["text"] for r in rows] == ["brake before the corners"]
 
         overflow = page.evaluate("document.scrollingElement.scrollWidth - window.innerWidth")

@@ -1,10 +1,12 @@
-// The experimenter page: sign in with the deployment's key, create a study, enrol participants
-// and print their join codes, watch every participant's live state and the job queue (both
-// refreshed every 5 s), start evaluations and follow those jobs, export the study's tables as
-// CSV and its demonstrations as a Minari dataset.
+// The experimenter page: sign in with the deployment's key, create a study (with the paper's
+// protocol unless it is teaching only), enrol participants and print their join codes, watch
+// every participant's stage and live state and the job queue (both refreshed every 5 s), open a
+// participant's whole record, start evaluations and follow those jobs, export the study's tables
+// (CSV or Parquet), its demonstrations (a Minari dataset), the analysis input and its report.
 
 import { asExperimenter, experimenterKey, forgetExperimenterKey, saveExperimenterKey } from "../api.js";
 import { el, fmt, say, showFatal } from "../chrome.js";
+import { openDetail, STAGE_WORDS } from "./experimenter-detail.js";
 
 const status = document.getElementById("status");
 const REFRESH_MS = 5000;
@@ -61,9 +63,6 @@ function study() {
   return studies.find((s) => s.id === Number(document.getElementById("study").value));
 }
 
-const STAGES = { enrolled: "not joined yet", joined: "joined", teaching: "teaching", trained: "trained",
-  submitted: "submitted" };
-
 function when(stamp) {
   return stamp ? new Date(stamp).toLocaleTimeString() : "–";
 }
@@ -79,16 +78,41 @@ function countText(used, total, steps) {
   return `${used} / ${total}` + (steps === undefined ? "" : ` (${steps} steps)`);
 }
 
+// The stage as the store keeps it, with what matters about it right now.
+function stageText(p) {
+  if (!p.joined && !p.withdrawn) return `${STAGE_WORDS[p.stage] || p.stage} · not joined yet`;
+  let text = STAGE_WORDS[p.stage] || p.stage;
+  if (p.stage === "practice" && p.practice) {
+    text += ` (${p.practice.passes_in_row}/${p.practice.passes_needed} passes, ${p.practice.attempts}/${p.practice.max_attempts} attempts)`;
+  } else if (p.stage === "teaching") {
+    text += p.trained ? ` (${p.trials} trial${p.trials === 1 ? "" : "s"})` : " (not trained yet)";
+  }
+  return text;
+}
+
+function submissionText(p) {
+  const s = p.submission;
+  if (!s) return "–";
+  const bonus = s.bonus === null ? "bonus pending" : `bonus ${fmt(s.bonus, 2)}`;
+  const pay = s.base_payment === null ? "" : ` · ${bonus}`;  // a study without a protocol pays no bonus
+  return `submitted trial ${s.trial ?? "?"} · ${fmt(s.nominal_eas)}${pay}`;
+}
+
 function participantRow(p) {
+  const name = p.label || `participant ${p.id}`;
   const evaluate = el("button", { type: "button", class: "small",
-    title: `Run the quick evaluation suite on ${p.label || `participant ${p.id}`}'s submitted (or current) agent`,
-    "aria-label": `Evaluate ${p.label || `participant ${p.id}`}`,
+    title: `Run the quick evaluation suite on ${name}'s submitted (or current) agent`,
+    "aria-label": `Evaluate ${name}`,
     onclick: () => evaluateParticipant(p), text: "Evaluate", disabled: p.tests_done === 0 });
+  const open = el("button", { type: "button", class: "small open", text: p.label || `#${p.id}`,
+    title: `Open ${name}'s record: instructions, strategy, demonstrations, history, surveys, event log`,
+    "aria-label": `Open ${name}`, onclick: () => openDetail(p.id, (text) => say(status, text, "info")) });
   return el("tr", { dataset: { participant: String(p.id), stage: p.stage } },
-    el("th", { scope: "row", text: p.label || `#${p.id}` }),
+    el("th", { scope: "row" }, open),
     el("td", { class: "code", text: p.join_code }),
     el("td", { text: p.condition === "interpret" ? "InterPReT" : "baseline" }),
-    el("td", { text: STAGES[p.stage] || p.stage }),
+    el("td", { dataset: { col: "stage" }, text: stageText(p),
+      title: p.stage_entered_at ? `since ${new Date(p.stage_entered_at).toLocaleString()}` : "" }),
     el("td", { dataset: { col: "demonstrations" },
       text: countText(p.demonstrations_used, p.demonstrations_total, p.demonstration_steps_used) }),
     el("td", { dataset: { col: "instructions" }, text: countText(p.instructions_used, p.instructions_total) }),
@@ -96,8 +120,16 @@ function participantRow(p) {
     el("td", { dataset: { col: "speed" }, text: fmt(p.last_nominal_eas) }),
     el("td", { text: when(p.last_activity_at), title: p.last_activity_at || "no activity yet" }),
     el("td", { dataset: { col: "job" }, text: jobText(p.current_job) }),
-    el("td", { text: p.submitted_policy_id !== null ? `agent ${p.submitted_policy_id}` : "–" }),
+    el("td", { dataset: { col: "submission" }, text: submissionText(p) }),
     el("td", { class: "evaluation" }, evaluate, el("span", { class: "hint", dataset: { summary: String(p.id) } })));
+}
+
+function protocolText(s) {
+  const protocol = s.protocol;
+  if (!protocol) return "teaching only";
+  const bonus = protocol.bonus;
+  return `protocol: ${protocol.practice.required ? "practice" : "no practice"}, ` +
+    `bonus up to ${bonus.currency}${bonus.maximum} on ${bonus.currency}${bonus.base}, ${protocol.evaluation_profile} evaluation`;
 }
 
 async function refresh() {
@@ -116,7 +148,7 @@ async function refresh() {
   document.getElementById("queue-panel").hidden = false;
   const counts = Object.entries(s.participants_per_condition || {}).map(([k, v]) => `${k} ${v}`).join(", ");
   document.getElementById("study-meta").textContent =
-    `— ${s.name}: ${participants.length} enrolled${counts ? ` (${counts})` : ""}, ${s.min_tests} tests before submitting, ${s.assignment} assignment`;
+    `— ${s.name}: ${participants.length} enrolled${counts ? ` (${counts})` : ""}, ${s.min_tests} tests before submitting, ${s.assignment} assignment, ${protocolText(s)}`;
   document.querySelector("#participants tbody").replaceChildren(...participants.map(participantRow));
   for (const p of participants) {
     const policy = p.submitted_policy_id;
@@ -212,7 +244,8 @@ function download(name, rows) {
   link.remove();
 }
 
-// One row per (participant, evaluation, condition, measure) of every submitted agent.
+// One row per (participant, evaluation, condition, measure) of every submitted agent: the
+// summaries, side by side (the per-run rows are the server's evaluations table).
 async function exportEvaluations() {
   const s = study();
   const rows = [["study_id", "participant_id", "label", "condition", "policy_id", "evaluation_id", "suite",
@@ -230,7 +263,7 @@ async function exportEvaluations() {
       }
     }
   }
-  download(`study-${s.id}-evaluations.csv`, rows);
+  download(`study-${s.id}-evaluation-summaries.csv`, rows);
   say(status, rows.length > 1 ? `Exported ${rows.length - 1} evaluation rows.`
     : "No submitted agent has been evaluated yet: the file has only its header.", rows.length > 1 ? "ok" : "info");
 }
@@ -249,6 +282,37 @@ async function exportFile(name) {
   say(status, `Downloaded study-${s.id}-${name} (${bytes.length} bytes).`, "ok");
 }
 
+// What the study form says, as the protocol the store keeps: only the fields filled in are
+// sent, so the paper's defaults (the store's) stand for the rest.
+function protocolOf(form) {
+  if (form.get("teaching_only")) return undefined;
+  const protocol = { practice: { required: form.get("practice_required") === "on" },
+    evaluation_profile: form.get("evaluation_profile") };
+  const number = (name) => (form.get(name) === "" || form.get(name) === null ? undefined : Number(form.get(name)));
+  if (number("min_demonstration_steps") !== undefined) protocol.min_demonstration_steps = number("min_demonstration_steps");
+  const bonus = {};
+  for (const key of ["base", "maximum", "speed_for_zero", "speed_for_maximum", "starts"]) {
+    if (number(`bonus_${key}`) !== undefined) bonus[key] = number(`bonus_${key}`);
+  }
+  if (form.get("bonus_currency")) bonus.currency = form.get("bonus_currency");
+  if (Object.keys(bonus).length) protocol.bonus = bonus;
+  for (const key of ["consent_text", "debrief_text"]) {
+    if (String(form.get(key) || "").trim()) protocol[key] = form.get(key);
+  }
+  return protocol;
+}
+
+async function downloadReport() {
+  const s = study();
+  say(status, "Running the analysis of the study's data (this takes a few seconds)…", "info");
+  const bytes = await asExperimenter(`/admin/studies/${s.id}/report.html`, { as: "bytes" });
+  const link = el("a", { href: URL.createObjectURL(new Blob([bytes], { type: "text/html" })), download: `study-${s.id}-report.html` });
+  document.body.append(link);
+  link.click();
+  link.remove();
+  say(status, `Downloaded study-${s.id}-report.html (${bytes.length} bytes).`, "ok");
+}
+
 function setUp() {
   document.getElementById("key-form").addEventListener("submit", (event) => {
     event.preventDefault();
@@ -263,11 +327,14 @@ function setUp() {
     event.preventDefault();
     const form = new FormData(event.target);
     try {
-      const created = await asExperimenter("/studies", { method: "POST", json: {
-        name: form.get("name"), description: form.get("description") || "",
-        min_tests: Number(form.get("min_tests")), assignment: form.get("assignment") } });
+      const body = { name: form.get("name"), description: form.get("description") || "",
+        min_tests: Number(form.get("min_tests")), assignment: form.get("assignment") };
+      const protocol = protocolOf(form);
+      if (protocol) body.protocol = protocol;
+      const created = await asExperimenter("/studies", { method: "POST", json: body });
       studies = await asExperimenter("/studies");
       event.target.reset();
+      document.getElementById("protocol-fields").disabled = false;
       document.getElementById("new-study").open = false;
       showStudies(created.id);
       say(status, `Created study “${created.name}”. Add participants below.`, "ok");
@@ -296,9 +363,24 @@ function setUp() {
     button.addEventListener("click", () => exportFile(button.dataset.export)
       .catch((error) => say(status, `Could not export ${button.dataset.export}: ${error.message}`, "error")));
   }
-  document.getElementById("queue-state").addEventListener("change", () => refreshQueue());
+  for (const format of ["csv", "parquet"]) {
+    document.getElementById(`export-${format}`).addEventListener("click", () => {
+      const name = `${document.getElementById("export-table").value}.${format}`;
+      exportFile(name).catch((error) => say(status, `Could not export ${name}: ${error.message}`, "error"));
+    });
+  }
   document.getElementById("export-evaluations").addEventListener("click", () => exportEvaluations()
     .catch((error) => say(status, `Could not export the evaluations: ${error.message}`, "error")));
+  document.getElementById("report").addEventListener("click", () => downloadReport()
+    .catch((error) => say(status, `Could not make the report: ${error.message}`, "error")));
+  document.getElementById("teaching-only").addEventListener("change", (event) => {
+    document.getElementById("protocol-fields").disabled = event.target.checked;
+  });
+  const dialog = document.getElementById("detail");
+  document.getElementById("detail-close").addEventListener("click", () => dialog.close());
+  document.getElementById("detail-refresh").addEventListener("click", () =>
+    openDetail(Number(dialog.dataset.participant), (text) => say(status, text, "info")));
+  document.getElementById("queue-state").addEventListener("change", () => refreshQueue());
   const key = experimenterKey();
   if (key) signIn(key);
 }
