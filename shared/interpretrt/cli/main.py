@@ -13,7 +13,7 @@ import importlib
 import typer
 
 TOPIC_MODULES = (
-    "simulation", "restructure", "policy", "system", "gateway", "learning",
+    "simulation", "restructure", "policy", "system", "gateway", "learning", "analysis",
 )
 
 app = typer.Typer(
