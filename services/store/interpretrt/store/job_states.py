@@ -125,6 +125,9 @@ def create(session: Session, body: s.JobCreate, now: datetime) -> tuple[JobRow, 
         raise Conflict(f"participant {body.participant_id} already has train-and-test "
                        f"{active.id} ({active.state}); wait for it to finish before starting "
                        "another", code="job_active", details={"job_id": active.id}) from None
+    if participant is not None and body.parent_id is None:
+        protocol_rules.log_event(session, participant.id, f"{body.kind}_requested",
+                                 job_id=row.id)
     return row, True
 
 
