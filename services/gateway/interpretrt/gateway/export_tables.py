@@ -192,13 +192,13 @@ SCORE_TEXTS = {"sus_sum": "System Usability Scale, sum of the item scores (0-40)
                "sus_score": "System Usability Scale score (0-100: the sum times 2.5)"}
 
 
-def question_texts(study: store.Study) -> dict[tuple[str, str], str]:
-    """(form, question id) -> the question's text, from the study's protocol."""
+def questions_of(study: store.Study) -> dict[tuple[str, str], p.SurveyQuestion]:
+    """(form, question id) -> the question, as the study's protocol asks it."""
     protocol = study.protocol
     if protocol is None:
         return {}
-    return {**{("background", q.id): q.text for q in protocol.background_questions},
-            **{("post_study", q.id): q.text for q in protocol.post_study_questions}}
+    return {**{("background", q.id): q for q in protocol.background_questions},
+            **{("post_study", q.id): q for q in protocol.post_study_questions}}
 
 
 def _number(value: Any) -> float | None:
@@ -209,14 +209,15 @@ def _number(value: Any) -> float | None:
 
 def _survey_rows(source: ExportSource, one: store.Participant,
                  responses: list[p.SurveyResponse]) -> list[Row]:
-    texts = question_texts(source.study)
+    questions = questions_of(source.study)
     rows = []
     for response in responses:
         head = [*_head(source.study, one), response.id, response.form]
         # Unanswered optional questions stay as rows with an empty answer: they were shown.
-        rows.extend([*head, "answer", question, texts.get((response.form, question), ""),
-                     answer, _number(answer), response.created_at]
-                    for question, answer in response.answers.items())
+        for question_id, answer in response.answers.items():
+            question = questions.get((response.form, question_id))
+            rows.append([*head, "answer", question_id, question.text if question else "",
+                         answer, _number(answer), response.created_at])
         rows.extend([*head, "score", name, SCORE_TEXTS.get(name, ""), value, value,
                      response.created_at] for name, value in response.scores.items())
     return rows

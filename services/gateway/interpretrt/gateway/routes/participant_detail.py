@@ -19,6 +19,7 @@ from pydantic import BaseModel
 
 from interpretrt.gateway.auth import ExperimenterDep
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
+from interpretrt.gateway.export_tables import questions_of
 from interpretrt.gateway.path_params import RecordId
 from interpretrt.gateway.routes.study_admin import CurrentJob, current_job
 from interpretrt.gateway.state import GatewayState, get_state
@@ -159,10 +160,7 @@ async def _policy_strategy(state: GatewayState, policy_id: int | None,
 
 
 def _surveys(study: store.Study, responses: list[p.SurveyResponse]) -> list[SurveyView]:
-    protocol = study.protocol
-    questions = ({**{("background", q.id): q for q in protocol.background_questions},
-                  **{("post_study", q.id): q for q in protocol.post_study_questions}}
-                 if protocol else {})
+    questions = questions_of(study)
     views = []
     for response in responses:
         answers = []
