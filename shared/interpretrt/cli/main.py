@@ -13,7 +13,7 @@ import importlib
 import typer
 
 TOPIC_MODULES = (
-    "simulation", "restructure", "policy", "system", "gateway", "learning", "analysis",
+    "simulation", "restructure", "policy", "system", "gateway", "learning", "analysis", "study",
 )
 
 app = typer.Typer(
