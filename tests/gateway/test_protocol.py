@@ -5,16 +5,19 @@ submission names the chosen trial, ends teaching and earns a bonus from a real e
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 import time
 import uuid
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
 from websockets.sync.client import connect
 
-from tests.gateway.conftest import ParticipantFactory, System
+from tests.gateway.conftest import EXPERIMENTER_KEY, ParticipantFactory, System
 from tests.gateway.payloads import valid_npz
 from tests.gateway.processes import ServiceProcess
 
@@ -146,3 +149,26 @@ def test_declining_consent_closes_everything(protocol_participants: ParticipantF
                                   ("POST", "/train-and-test", None),
                                   ("POST", "/finish", None)):
         assert client.request(method, path, json=payload).status_code == 409, path
+
+
+def test_interpret_analyze_reads_the_study_from_the_gateway(
+        system: System, protocol_participants: ParticipantFactory, tmp_path: Path) -> None:
+    # Runs after the participants above: one done (interpret), one withdrawn (baseline).
+    def analyze(study: int) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([str(Path(sys.executable).with_name("interpret")), "analyze",
+                               str(study), "--gateway-url", system.gateway_url, "--key",
+                               EXPERIMENTER_KEY, "--out", str(tmp_path / "report"), "--json"],
+                              capture_output=True, text=True, timeout=300)
+
+    done = analyze(protocol_participants.study_id)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.count("\n") == 1, done.stdout  # one JSON object, nothing else
+    result = json.loads(done.stdout)
+    assert {"participants", "excluded", "hypotheses", "report"} <= set(result)
+    assert Path(result["report"]).is_file()
+    withdrawn = [row for row in result["excluded"] if "withdr" in row["reason"]]
+    assert [row["condition"] for row in withdrawn] == ["baseline"]
+    assert set(result["hypotheses"]) == {"H1", "H2", "H3", "H4", "H5", "H6"}
+    missing = analyze(999999)
+    assert missing.returncode == 1, missing.stdout + missing.stderr
+    assert "999999" in json.loads(missing.stdout)["error"], missing.stdout

@@ -25,22 +25,62 @@ from interpretrt.analysis.options import (
 
 EXIT_ERROR = 1
 DEFAULT_TITLE = "InterPReT study analysis"
+DEFAULT_GATEWAY = "http://127.0.0.1:8000"
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:
     app.command("analyze")(analyze_command)
 
 
-def load_source(source: str) -> Any:
-    """The study's tidy data from SOURCE (today: a directory or a .zip of the CSVs)."""
+def load_source(source: str, gateway_url: str = DEFAULT_GATEWAY,
+                key: str | None = None) -> Any:
+    """The study's tidy data from SOURCE: a directory or a .zip of the CSVs, or a study id,
+    whose analysis input the running gateway exports (`/admin/studies/{id}/export/
+    analysis.zip`, the experimenter key)."""
     from interpretrt.analysis.study_data import load_study_data
 
-    return load_study_data(Path(source))
+    if not source.isdigit() or Path(source).exists():
+        return load_study_data(Path(source))
+    return load_study_data(fetch_study_zip(int(source), gateway_url, key))
+
+
+def fetch_study_zip(study_id: int, gateway_url: str, key: str | None) -> Path:
+    """Download study `study_id`'s analysis.zip into a temporary file; `AnalysisInputError`
+    saying what went wrong (no gateway, a refused key, no such study)."""
+    import tempfile
+
+    import httpx
+
+    from interpretrt.analysis.errors import AnalysisInputError
+
+    if key is None:
+        from interpretrt.gateway.settings import GatewaySettings
+
+        key = GatewaySettings().experimenter_key
+    url = f"{gateway_url.rstrip('/')}/api/v1/admin/studies/{study_id}/export/analysis.zip"
+    try:
+        response = httpx.get(url, headers={"Authorization": f"Bearer {key}"}, timeout=300.0)
+    except httpx.HTTPError as exc:
+        raise AnalysisInputError(f"study {study_id}", f"the gateway at {gateway_url} does not "
+                                 f"answer ({exc}); start the system (`interpret up`) or pass "
+                                 "--gateway-url") from None
+    if response.status_code != 200:
+        try:
+            message = response.json()["error"]["message"]
+        except (ValueError, KeyError, TypeError):
+            message = response.text[:200]
+        raise AnalysisInputError(f"study {study_id}", "the gateway refused its export (HTTP "
+                                 f"{response.status_code}): {message}")
+    with tempfile.NamedTemporaryFile(prefix=f"study-{study_id}-", suffix=".zip",
+                                     delete=False) as handle:
+        handle.write(response.content)
+    return Path(handle.name)
 
 
 def analyze_command(
     source: Annotated[str, typer.Argument(help="A directory or .zip holding participants.csv, "
-                                               "evaluation_runs.csv and trials.csv.")],
+                                               "evaluation_runs.csv and trials.csv, or the "
+                                               "id of a study on the running gateway.")],
     out: Annotated[Path | None, typer.Option(
         "--out", help="Directory for report.html and results.csv (default: "
                       "./<source name>-analysis).")] = None,
@@ -58,6 +98,11 @@ def analyze_command(
                                                    "from the pooled mean.")]
     = DEFAULT_OUTLIER_SD,
     title: Annotated[str, typer.Option(help="Title of the report.")] = DEFAULT_TITLE,
+    gateway_url: Annotated[str, typer.Option(help="The running gateway, when SOURCE is a "
+                                                  "study id.")] = DEFAULT_GATEWAY,
+    key: Annotated[str | None, typer.Option(help="The experimenter key (default: "
+                                                 "INTERPRET_GATEWAY_EXPERIMENTER_KEY).")]
+    = None,
 ) -> None:
     """Run the study's statistical analysis (H1-H6) and write an HTML report and a CSV."""
     from rich.console import Console
@@ -72,13 +117,14 @@ def analyze_command(
     except ValueError as exc:
         _fail(as_json, err, f"Bad option: {exc}")
     try:
-        data = load_source(source)
+        data = load_source(source, gateway_url, key)
     except AnalysisInputError as exc:
         _fail(as_json, err, f"Cannot analyse: {exc}")
 
     from interpretrt.analysis.pipeline import run_analysis
 
-    out_dir = out if out is not None else Path.cwd() / f"{Path(source).stem or 'study'}-analysis"
+    name = f"study-{source}" if source.isdigit() else Path(source).stem or "study"
+    out_dir = out if out is not None else Path.cwd() / f"{name}-analysis"
     try:
         result = run_analysis(data, out_dir, options, title=title, source=source)
     except OSError as exc:
