@@ -11,6 +11,7 @@ import sys
 import uvicorn
 from pydantic import ValidationError
 
+from interpretrt.gateway import log_redaction
 from interpretrt.gateway.app import create_app
 from interpretrt.gateway.settings import GatewaySettings
 
@@ -24,8 +25,11 @@ def main() -> None:
             print(f"gateway configuration: {where + ': ' if where else ''}{problem['msg']}",
                   file=sys.stderr)
         raise SystemExit(2) from None
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
-                log_level=settings.log_level, access_log=settings.access_log)
+    config = uvicorn.Config(create_app(settings), host=settings.host, port=settings.port,
+                            log_level=settings.log_level, access_log=settings.access_log)
+    # After uvicorn configured its loggers, so the filters stay on them.
+    log_redaction.install()
+    uvicorn.Server(config).run()
 
 
 if __name__ == "__main__":
