@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from interpretrt.launcher.ports import free_port
-from tests.gateway.conftest import ParticipantFactory, System
+from interpretrt.store.client import StoreClient
+from tests.gateway.conftest import STORE_TOKEN, ParticipantFactory, System
 from tests.gateway.payloads import valid_npz
 from tests.gateway.processes import ServiceProcess
 from tests.gateway.sse import read_events
@@ -109,6 +110,23 @@ def gateway_without_redis(system: System) -> Iterator[str]:
                         "INTERPRET_GATEWAY_REDIS_URL": "redis://127.0.0.1:1/0"})
     with process:
         yield process.url
+
+
+def test_a_submit_while_the_queue_is_down_is_a_503_and_leaves_nothing(
+        participants: ParticipantFactory, gateway_without_redis: str, system: System) -> None:
+    client = participants("baseline")
+    assert client.post("/demonstrations", content=valid_npz(60, 3)).status_code == 201
+    with httpx.Client(base_url=gateway_without_redis + "/api/v1",
+                      headers={"Authorization": client.headers["Authorization"]}) as down:
+        refused = down.post("/train-and-test", headers={"Idempotency-Key": "queue-down-1"})
+    assert refused.status_code == 503, refused.text
+    error = refused.json()["error"]
+    assert error["code"] == "queue_unavailable" and "try again" in error["message"]
+    with StoreClient(system.env["INTERPRET_STORE_URL"], STORE_TOKEN) as store:
+        assert store.list_jobs(participant_id=client.participant_id) == []  # type: ignore[attr-defined]
+    # The same key through a gateway whose queue answers starts the job, not a 409.
+    again = client.post("/train-and-test", headers={"Idempotency-Key": "queue-down-1"})
+    assert again.status_code == 202, again.text
 
 
 def test_an_idempotency_key_returns_the_same_job(trained: tuple,

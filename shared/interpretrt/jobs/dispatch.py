@@ -11,13 +11,20 @@ job already created instead of starting a second one.
 
 from __future__ import annotations
 
+import logging
 import uuid
+from collections.abc import Callable
 from typing import Any
+
+import kombu.exceptions
+import redis
 
 from interpretrt.jobs import chain, queues
 from interpretrt.jobs.context import JobContext
 from interpretrt.store import schemas as s
 from interpretrt.store.errors import Conflict
+
+log = logging.getLogger(__name__)
 
 #: The job states in which a participant's train-and-test is still in flight.
 ACTIVE_STATES: tuple[s.JobState, ...] = ("queued", "running")
@@ -25,6 +32,36 @@ ACTIVE_STATES: tuple[s.JobState, ...] = ("queued", "running")
 
 class JobAlreadyActive(Conflict):
     """The participant has a train-and-test in flight; wait for it (or watch it) instead."""
+
+
+class QueueUnavailable(Exception):
+    """The job queue (Redis) does not answer, so nothing was created: try again shortly."""
+
+
+#: What a broker that does not answer raises, from redis-py and from kombu's publish.
+BROKER_ERRORS: tuple[type[BaseException], ...] = (redis.RedisError, OSError,
+                                                  kombu.exceptions.OperationalError)
+
+
+def require_queue(context: JobContext) -> None:
+    """`QueueUnavailable` unless Redis answers a ping: checked before a job is written, so a
+    submit while the broker is down leaves nothing behind."""
+    try:
+        context.redis.ping()
+    except BROKER_ERRORS as exc:
+        raise QueueUnavailable(f"the job queue (Redis at {context.settings.redis_url}) does "
+                               f"not answer ({exc}); nothing was started: try again in a "
+                               "moment") from None
+
+
+def _send_or_leave_queued(action: Callable[[], None], job_id: str) -> None:
+    """Send a stored job's message; if the broker fails in between, the job stays `queued` in
+    the store, whole, and the reconciler sends it when the queue is back."""
+    try:
+        action()
+    except BROKER_ERRORS as exc:
+        log.warning("job %s is stored but its message was not sent (%s); the reconciler will "
+                    "send it", job_id, exc)
 
 
 def new_job_id() -> str:
@@ -68,11 +105,13 @@ def submit_train_and_test(context: JobContext, participant_id: int, *,
     Raises:
         JobAlreadyActive: a train-and-test of this participant is queued or running.
         interpretrt.store.errors.NotFound: no such participant.
+        QueueUnavailable: Redis does not answer (nothing was created).
     """
     if job_id is not None:
         existing = _existing(context, job_id)
         if existing is not None:
             return existing
+    require_queue(context)
     active = _active_train_and_test(context, participant_id)
     if active is not None:
         raise JobAlreadyActive(
@@ -102,7 +141,7 @@ def submit_train_and_test(context: JobContext, participant_id: int, *,
         # Another submit got in between the check above and this create: the store's index
         # lets exactly one of them through.
         raise JobAlreadyActive(exc.message, details=exc.details) from None
-    chain.advance(context, parent.id)
+    _send_or_leave_queued(lambda: chain.advance(context, parent.id), parent.id)
     return context.store.get_job(parent.id)
 
 
@@ -117,15 +156,18 @@ def submit_restructure(context: JobContext, participant_id: int, *,
 
 def submit_evaluation(context: JobContext, participant_id: int, policy_id: int, *,
                       profile: str = "paper", job_id: str | None = None,
-                      bonus_starts: int = 0) -> s.Job:
+                      bonus_starts: int = 0, require: bool = True) -> s.Job:
     """Run the evaluation suite (`interpretrt.carracing.suite`) on one of the participant's
     policies and store its results. With `bonus_starts`, first drive the policy from rest at
     that many positions of the training track the participant never started from, and record
-    the average speed as the submission's bonus evaluation."""
+    the average speed as the submission's bonus evaluation. `require=False` stores the job
+    even while the queue is down (it is sent when the queue is back): a submission's
+    evaluation must not be lost because Redis blinked."""
     payload: dict[str, Any] = {"policy_id": policy_id, "profile": profile}
     if bonus_starts:
         payload["bonus_starts"] = bonus_starts
-    return _create_and_send(context, queues.KIND_EVALUATE, participant_id, job_id, payload)
+    return _create_and_send(context, queues.KIND_EVALUATE, participant_id, job_id, payload,
+                            require=require)
 
 
 def send_job(context: JobContext, job: s.Job) -> None:
@@ -146,11 +188,14 @@ def _existing(context: JobContext, job_id: str) -> s.Job | None:
 
 
 def _create_and_send(context: JobContext, kind: s.JobKind, participant_id: int,
-                     job_id: str | None, payload: dict[str, Any]) -> s.Job:
+                     job_id: str | None, payload: dict[str, Any], *,
+                     require: bool = True) -> s.Job:
+    if require:
+        require_queue(context)
     job = context.store.create_job(kind, id=job_id or new_job_id(),
                                    participant_id=participant_id, payload=payload,
                                    lease_seconds=context.settings.lease_s,
                                    max_attempts=context.settings.max_attempts)
     if job.state == "queued":
-        chain.send(context, job)
+        _send_or_leave_queued(lambda: chain.send(context, job), job.id)
     return job

@@ -87,6 +87,12 @@ def store_failure(exc: StoreError) -> ApiError | None:
     return None
 
 
+def queue_unavailable() -> ApiError:
+    """The answer when the job queue does not answer and nothing was started."""
+    return ApiError(503, "queue_unavailable", "the job queue does not answer right now, so "
+                    "nothing was started: try again in a moment", {"retry_after_s": 5})
+
+
 async def _store_error(_: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, StoreError)
     failure = store_failure(exc)

@@ -10,7 +10,7 @@ import anyio
 from fastapi import APIRouter, Request
 
 from interpretrt.gateway.auth import ExperimenterDep
-from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
+from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError, queue_unavailable
 from interpretrt.gateway.job_views import job_view
 from interpretrt.gateway.path_params import RecordId, is_job_id
 from interpretrt.gateway.schemas import (
@@ -114,8 +114,11 @@ async def evaluate_participant(participant_id: RecordId, body: EvaluationRequest
 
     state = get_state(request)
     policy_id = await _policy_to_evaluate(state, participant_id, body.policy_id)
-    job = await anyio.to_thread.run_sync(lambda: dispatch.submit_evaluation(
-        state.jobs, participant_id, policy_id, profile=body.profile))
+    try:
+        job = await anyio.to_thread.run_sync(lambda: dispatch.submit_evaluation(
+            state.jobs, participant_id, policy_id, profile=body.profile))
+    except dispatch.QueueUnavailable:
+        raise queue_unavailable() from None
     return job_view(job)
 
 

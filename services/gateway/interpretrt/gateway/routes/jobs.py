@@ -24,7 +24,7 @@ from redis.asyncio.client import PubSub
 from redis.exceptions import RedisError
 
 from interpretrt.gateway.auth import ParticipantDep
-from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
+from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError, queue_unavailable
 from interpretrt.gateway.job_views import TERMINAL_STATES, job_view, sse_comment, sse_event
 from interpretrt.gateway.ownership import not_found, owned_by
 from interpretrt.gateway.path_params import is_job_id
@@ -78,6 +78,8 @@ async def train_and_test(participant: ParticipantDep, request: Request,
                                                    track_seed=state.settings.track_seed))
     except dispatch.JobAlreadyActive as error:
         raise ApiError(409, "job_active", error.message, error.details) from None
+    except dispatch.QueueUnavailable:
+        raise queue_unavailable() from None
     return job_view(job)
 
 

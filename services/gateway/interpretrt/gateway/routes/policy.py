@@ -214,7 +214,8 @@ async def _start_evaluation(state: GatewayState, participant_id: int, policy_id:
 
     job = await anyio.to_thread.run_sync(lambda: dispatch.submit_evaluation(
         state.jobs, participant_id, policy_id, profile=settings.evaluation_profile,
-        job_id=f"submission-{participant_id}", bonus_starts=settings.bonus.starts))
+        job_id=f"submission-{participant_id}", bonus_starts=settings.bonus.starts,
+        require=False))
     return await state.store.set_submission_evaluation_job(participant_id, job.id)
 
 
