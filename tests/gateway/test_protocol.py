@@ -172,3 +172,26 @@ def test_interpret_analyze_reads_the_study_from_the_gateway(
     missing = analyze(999999)
     assert missing.returncode == 1, missing.stdout + missing.stderr
     assert "999999" in json.loads(missing.stdout)["error"], missing.stdout
+
+
+def test_a_drive_cut_off_is_kept_as_not_used_and_says_so(
+        system: System, simulator: str, protocol_participants: ParticipantFactory) -> None:
+    client = protocol_participants("baseline")
+    token = client.token  # type: ignore[attr-defined]
+    client.post("/consent", json={"agree": True})
+    client.post("/surveys/background", json={"answers": BACKGROUND})
+    _drive(system, token, 40, track_seed=client.get("/practice").json()["next_track_seed"])
+    assert client.get("/me").json()["stage"] == "teaching"
+    url = system.gateway_url.replace("http://", "ws://") + f"/api/v1/drive?token={token}"
+    with connect(url) as ws:  # 60 steps, then the connection drops without a stop
+        ws.send(json.dumps({"type": "open"}))
+        assert json.loads(ws.recv(timeout=60))["type"] == "ready"
+        for _ in range(60):
+            ws.send(json.dumps({"type": "action", "action": [0.1, 0.5, 0.0]}))
+            ws.recv(timeout=30)
+    kept = _wait(client, "/demonstrations", lambda demos: len(demos) == 1,
+                 "the cut-off drive to be stored", timeout=60)[0]
+    assert kept["interrupted"] is True and kept["used"] is False and kept["length"] == 60
+    assert "cut off" in kept["note"]
+    moved = client.patch(f"/demonstrations/{kept['id']}", json={"used": True})
+    assert moved.status_code == 200 and moved.json()["used"] is True  # the person may keep it
