@@ -13,6 +13,7 @@ from gymnasium.utils.env_checker import check_env
 import interpretrt.carracing
 from interpretrt.carracing.env import StructuredCarRacing
 from interpretrt.carracing.metric import CUTOFF_S
+from interpretrt.carracing.observation import WHEEL_ANGLE_LIMIT
 from interpretrt.carracing.start import StartConfig
 from tests.carracing.conftest import TRACK_SEED
 
@@ -130,6 +131,36 @@ def test_start_speed_keeps_without_skidding(env: StructuredCarRacing) -> None:
     assert obs["indicators"][0] == pytest.approx(0.6, abs=0.01)
     assert abs(obs["indicators"][3]) < 0.01
     assert env.car_pose()["angle"] == pytest.approx(heading, abs=1e-3)
+
+
+def _hold_steer(env: StructuredCarRacing, steer: float, steps: int = 25) -> tuple[float, float]:
+    """(wheel angle in rad, yaw change in rad) after holding `steer` for `steps` decisions."""
+    env.reset(seed=TRACK_SEED, options=StartConfig(speed=20).to_dict())
+    heading = env.car_pose()["angle"]
+    for _ in range(steps):
+        env.step(np.array([steer, 0.0, 0.0], dtype=np.float32))
+    return env.car.wheels[0].joint.angle, env.car_pose()["angle"] - heading
+
+
+def test_steer_is_a_wheel_angle_in_radians_that_saturates_at_the_lock(
+        env: StructuredCarRacing) -> None:
+    # Below the lock the wheels settle at the commanded angle (Box2D: negative = clockwise)
+    for steer in (0.1, 0.2, 0.3):
+        wheel, _ = _hold_steer(env, steer)
+        assert wheel == pytest.approx(-steer, abs=0.005)
+    # 0.4 is already full lock: more asks for nothing more (the joint stops at 0.40-0.42 rad)
+    wheel_at_lock, turn_at_lock = _hold_steer(env, 0.4)
+    results = [_hold_steer(env, steer) for steer in (0.5, 0.7, 1.0)]
+    assert wheel_at_lock == pytest.approx(-WHEEL_ANGLE_LIMIT, abs=0.005)
+    for wheel, turn in results:
+        assert -0.43 < wheel < -WHEEL_ANGLE_LIMIT + 0.005
+        assert wheel == results[0][0] and turn == results[0][1]  # 0.5, 0.7 and 1.0: identical
+        assert turn == pytest.approx(turn_at_lock, rel=0.06)
+    # positive steer is right: the car turns clockwise (its Box2D angle falls), and the mirror
+    # command turns it as far the other way
+    _, turn_right = _hold_steer(env, 1.0)
+    _, turn_left = _hold_steer(env, -1.0)
+    assert turn_right < -1.5 and turn_left == pytest.approx(-turn_right, rel=1e-3)
 
 
 def test_default_start_is_nominal(env: StructuredCarRacing) -> None:

@@ -56,9 +56,11 @@ class StructuredCarRacing(CarRacing):
     render mode is set, which makes a step about 40 times cheaper than CarRacing-v3's.
 
     ## Action Space
-    `Box([-1, 0, 0], [1, 1, 1], float32)`: steer (-1 full left, +1 full right, as CarRacing),
-    gas, brake. Each action is held for 2 physics frames (decisions at 25 Hz). An action of the
-    wrong shape, a non-finite component or one outside its range raises `ValueError`.
+    `Box([-1, 0, 0], [1, 1, 1], float32)`: steer, gas, brake. Steer is CarRacing's: the front
+    wheels' target angle in radians, positive = right; the wheels stop at their joint limit of
+    0.4 rad, so -0.4 is already full left and +0.4 full right (0.4, 0.7 and 1 give the same full
+    lock). Each action is held for 2 physics frames (decisions at 25 Hz). An action of the wrong
+    shape, a non-finite component or one outside its range raises `ValueError`.
 
     ## Observation Space
     `Dict(tiles=Box(-1, 1, (8, 7), float32), indicators=Box(-1, 1, (7,), float32))`; the slot

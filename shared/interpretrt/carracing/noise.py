@@ -10,7 +10,9 @@ decision step, then clipped back into the action box:
 | high | 0.3 | 0.15 | 0.15 |
 
 A brake sd of 0.05 seldom touches the brake of a car at speed (noise on a zero brake is clipped
-at 0 half the time); the steer noise is what hurts, as a worn steering linkage would.
+at 0 half the time); the steer noise is what hurts, as a worn steering linkage would. Steer is a
+wheel angle in radians with full lock at 0.4, so the high level's sd of 0.3 is three quarters of
+the lock.
 """
 
 from __future__ import annotations

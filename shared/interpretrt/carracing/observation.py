@@ -54,7 +54,9 @@ N_INDICATORS = 7
 SPEED_SCALE = 100.0  # speed readout, world units per second
 ANGULAR_VELOCITY_SCALE = 5.0  # rad/s
 LATERAL_VELOCITY_SCALE = 20.0  # world units per second
-WHEEL_ANGLE_LIMIT = 0.4  # rad: CarRacing's steering joint limit
+#: rad: CarRacing's steering joint limit. The steer action is the wheels' target angle in radians,
+#: so it saturates here: commands of 0.4 and above all give full lock.
+WHEEL_ANGLE_LIMIT = 0.4
 #: The `turn_ahead` indicator looks at the road heading this many tiles past the 8 observed ones.
 TURN_AHEAD_TILES = 24
 # Car geometry (gymnasium car_dynamics: SIZE = 0.02, WHEELPOS, WHEEL_W) in world units, for the
@@ -137,8 +139,9 @@ INDICATOR_SLOTS: tuple[ObservationSlot, ...] = (
     ),
     ObservationSlot(
         4, "steering", "delta", "rad", f"/ {WHEEL_ANGLE_LIMIT} (the wheel's joint limit)",
-        "Front-wheel angle, in the action's convention: positive = wheels turned right. Lags the "
-        "steer command because CarRacing turns the wheels with a speed-limited motor.",
+        "Front-wheel angle, in the action's convention: positive = wheels turned right; 1 is full "
+        "lock, which a steer command of 0.4 or more reaches. Lags the steer command because "
+        "CarRacing turns the wheels with a speed-limited motor (3 rad/s).",
     ),
     ObservationSlot(
         5, "off_road", "grass", "fraction of wheels", "0 to 1",
@@ -300,7 +303,8 @@ def synthetic_observation(
         absolute_heading: the car's world heading (radians, Box2D convention).
         angular_velocity: yaw rate (rad/s, positive = left); None means following the road.
         lateral_velocity: sideways velocity (world units/s, positive = left).
-        steering: wheel angle in the action's convention, as a fraction of the joint limit.
+        steering: wheel angle in the action's convention, as a fraction of the joint limit
+            (the `steering` indicator; a steer action of 0.4 rad or more is 1).
 
     Returns:
         ``(tiles (8, 7), indicators (7,))`` float32, clipped into [-1, 1] like real observations.
