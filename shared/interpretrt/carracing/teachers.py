@@ -8,7 +8,10 @@ on a track and returns a `Demonstration`.
 The expert is pure pursuit on the tile centres plus a speed plan:
 - steering aims the front wheels at the tile whose distance is closest to a lookahead that grows
   with speed (0.3 + 0.3 x speed/100 track units), with the bicycle-model angle
-  atan(2 L_wb x / d^2), L_wb the car's wheelbase;
+  atan(2 L_wb sin(bearing) / d), L_wb the car's wheelbase, times `steer_gain`. The steer action is
+  a wheel angle: CarRacing takes it as the front wheels' target angle in radians (positive =
+  right) and the wheels stop at their joint limit of 0.4 rad, so the command is clipped there
+  (anything beyond steers no harder);
 - the target speed is the lowest of, over the 8 observed tiles, the cornering speed
   sqrt(a_lat / curvature) raised by what braking can shed before reaching that tile
   (v^2 + 2 a_brake d), and the same bound for the bend beyond the observed tiles (`turn_ahead`);
@@ -58,9 +61,19 @@ class ExpertParams:
     #: Lookahead distance = base + per_speed x normalised speed, track units.
     lookahead_base: float = 0.3
     lookahead_per_speed: float = 0.3
-    #: Steering gain on the pure-pursuit wheel angle.
-    steer_gain: float = 0.8
-    #: Gas ceiling when driving straight; it shrinks with (1 - |steer|)^2.
+    #: Multiplier on the pure-pursuit wheel angle; 1 is the geometric angle, the one that puts the
+    #: car on the arc through the aim point. The expert turns its wheels twice that: a stiff
+    #: pursuit that corrects quickly, which its look-ahead of up to 0.6 track units (six car
+    #: lengths) would otherwise make slow. (Until #13 this was written 0.8 "of full lock", as if a
+    #: steer of 1 were full lock; in radians it was 2. From the start line on tracks 0-9 gains of
+    #: 0.8, 1.0, 1.25 and 2.0 give mean EAS 68.2, 69.1, 69.6 and 70.3, so the expert and the
+    #: imperfections of the profiles built on it were kept as they were.)
+    steer_gain: float = 2.0
+    #: Gas ceiling when driving straight; it shrinks with (1 - |steer|)^2, steer the wheel angle in
+    #: radians, so it is 0.36 of this at full lock and never zero: the car can always pull away.
+    #: (Until #13 the ceiling followed the command before the lock, which reached 1 whenever the
+    #: pursuit asked for 0.5 rad or more: standing on the grass 0.3 off the centre line, the
+    #: expert then gave no gas at all and never moved.)
     max_gas: float = 1.0
     #: Shift of the aim point toward the inside of bends, track units per unit of normalised
     #: curvature (0 = follow the centre line; the corner-cutting profile sets it).
@@ -103,13 +116,16 @@ def expert_policy(
     wheel_left = np.arctan(2.0 * WHEELBASE * np.sin(bearing) / reach)
     # an aim point behind the car (spun round, far off the road): full lock toward it
     wheel_left = np.where(np.cos(bearing) < 0, np.sign(bearing) * WHEEL_ANGLE_LIMIT, wheel_left)
-    steer = np.clip(-wheel_left / WHEEL_ANGLE_LIMIT * p.steer_gain, -1.0, 1.0)
+    # The action is the wheels' target angle in radians (positive = right): past the joint limit
+    # the wheels turn no further, so a demonstration never shows a command that does nothing.
+    steer = np.clip(-p.steer_gain * wheel_left, -WHEEL_ANGLE_LIMIT, WHEEL_ANGLE_LIMIT)
 
     target = _target_speed(kappa, dist, indicators[:, 6], p)
     # recovering: on the grass (60% grip) or pointing well away from the road, slow right down
     astray = (indicators[:, 5] > 0) | (np.abs(tiles[:, 0, 4]) * math.pi > 0.6)
     target = np.where(astray, np.minimum(target, p.recovery_speed), target)
     gap = target - speed
+    # the traction cut follows the wheels' real angle, at most the lock (see `max_gas`)
     gas_ceiling = p.max_gas * (1.0 - np.abs(steer)) ** 2
     gas = np.where(gap > 0, np.clip(gap * 10.0, 0.0, gas_ceiling), 0.0)
     brake = np.where(gap < -0.03, np.clip(-gap * 5.0, 0.0, 0.8), 0.0)
@@ -185,7 +201,7 @@ class DelayedTeacher(ExpertTeacher):
 
     name = "delayed"
     description = "Slow reactions: acts on the observation of 1-3 steps (0.04-0.12 s) ago."
-    params = replace(ExpertParams(), steer_gain=0.6, lookahead_base=0.45)
+    params = replace(ExpertParams(), steer_gain=1.5, lookahead_base=0.45)
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
@@ -202,8 +218,9 @@ class ShakyTeacher(ExpertTeacher):
     """Unsteady hands: the expert's steering plus smoothed Gaussian noise."""
 
     name = "shaky"
-    description = "Unsteady steering: the expert's steer plus slowly varying noise (sd 0.2)."
-    noise_sd = 0.2
+    description = ("Unsteady steering: the expert's steer plus slowly varying noise (sd 0.2 rad, "
+                   "half the full lock).")
+    noise_sd = 0.2  # radians of wheel angle: the full lock is 0.4
     smoothing = 0.7  # AR(1) coefficient per step: the hand wobbles, it does not jitter
 
     def reset(self, seed: int | None = None) -> None:
