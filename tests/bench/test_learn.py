@@ -146,7 +146,40 @@ def test_sign_flips_ignore_terms_that_only_shrank_to_zero() -> None:
         initial_params={"w_damp": 0.3, "w_offset": 0.1, "v": 0.5, "w": [1.0, 2.0]},
         learned_params={"w_damp": -0.2, "w_offset": -0.00001, "v": 0.7, "w": [-1.0, 2.0]},
     )
-    assert _sign_flips(result) == ["w_damp"]
+    assert _sign_flips(result, {}) == ["w_damp"]
+
+
+def test_sign_flips_ignore_weights_whose_sign_does_nothing() -> None:
+    from interpretrt.bench.learn import _sign_flips
+    from interpretrt.policy.param_forms import parameter_forms
+
+    # w_heading and look_width enter only through abs(), w_damp through softplus: the stored
+    # signs crossing zero changes nothing the car does (the false "pushing the other way")
+    code = """
+import torch
+from torch import nn
+
+
+class RacecarPolicy(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.w_heading = nn.Parameter(torch.tensor(-0.1))
+        self.look_width = nn.Parameter(torch.tensor(0.05))
+        self.w_damp = nn.Parameter(torch.tensor(-3.0))
+        self.w_aim = nn.Parameter(torch.tensor(0.2))
+
+    def forward(self, tiles, indicators):
+        near = torch.softmax(-tiles[:, :, 5] / torch.abs(self.look_width), dim=1)
+        steer = (self.w_aim * (near * tiles[:, :, 0]).sum(dim=1)
+                 - torch.abs(self.w_heading) * tiles[:, 0, 4]
+                 + nn.functional.softplus(self.w_damp) * indicators[:, 2])
+        return torch.stack([steer, indicators[:, 0], indicators[:, 0]], dim=1)
+"""
+    result = SimpleNamespace(
+        initial_params={"w_heading": -0.1, "look_width": 0.05, "w_damp": -3.0, "w_aim": 0.2},
+        learned_params={"w_heading": 0.25, "look_width": -0.12, "w_damp": 0.5, "w_aim": -0.1},
+    )
+    assert _sign_flips(result, parameter_forms(code)) == ["w_aim"]
 
 
 def test_intervals_settle_only_when_the_runs_agree() -> None:

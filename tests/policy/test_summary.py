@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import math
+
+import pytest
+
 from interpretrt.policy.summary import find_sign_flips, intended_signs, summarize
 
 CONNECTIONS = """
@@ -114,3 +118,61 @@ def test_the_quoted_sentence_shows_a_flipped_neighbour_by_its_value() -> None:
                         {"w_damp": -0.3, "w_offset": 0.1})
     assert [flip.name for flip in summary.sign_flips] == ["w_damp"]
     assert len(summary.notes) == 1 and "“It damps (0.12) and centres (0.00).”" in summary.notes[0]
+
+
+# A structure whose heading weight and aim width enter only through abs() and whose damping
+# enters only through softplus: their stored signs do nothing, so none of them can be "flipped".
+SIGN_FREE_CODE = """
+import torch
+from torch import nn
+
+
+class RacecarPolicy(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.w_heading = nn.Parameter(torch.tensor(-0.1))
+        self.look_width = nn.Parameter(torch.tensor(0.05))
+        self.w_damp = nn.Parameter(torch.tensor(-3.0))
+        self.w_x = nn.Parameter(torch.tensor(0.4))
+
+    def forward(self, tiles, indicators):
+        width = torch.abs(self.look_width)
+        closeness = -torch.abs(tiles[:, :, 5] - 0.3) / width
+        aim = (torch.softmax(closeness, dim=1) * tiles[:, :, 0]).sum(dim=1)
+        steer = (self.w_x * aim - torch.abs(self.w_heading) * tiles[:, 0, 4]
+                 + nn.functional.softplus(self.w_damp) * indicators[:, 2])
+        return torch.stack([steer, steer * 0.0, steer * 0.0], dim=1)
+"""
+SIGN_FREE_CONNECTIONS = """
+ * closeness (B, 8)
+    - computed as -|dist - 0.3| / |look_width|
+ * steer (B,)
+    - depends on aim (positively correlated), theta (negatively correlated)
+    - computed as w_x * aim - |w_heading| * theta + softplus(w_damp) * yaw_rate
+    - w_heading initialised negative (-0.1), w_damp so that softplus(w_damp) is 0.05
+"""
+
+
+def test_weights_inside_abs_or_softplus_are_never_reported_as_flipped() -> None:
+    initial = {"w_heading": -0.1, "look_width": 0.05, "w_damp": -3.0, "w_x": 0.4}
+    # training moved the stored values of the sign-free weights across zero, and w_x too
+    learned = {"w_heading": 0.25, "look_width": -0.12, "w_damp": 0.4, "w_x": -0.3}
+    for code in (SIGN_FREE_CODE, None):  # from the code, and from the [Connections] text alone
+        summary = summarize("Heading {{w_heading}}, width {{look_width}}, damping {{w_damp}}.",
+                            learned, SIGN_FREE_CONNECTIONS, initial, code=code)
+        assert [flip.name for flip in summary.sign_flips] == ["w_x"], code
+    # with the code, every weight read through abs() is shown by the size it acts with
+    summary = summarize("Heading {{w_heading}}, width {{look_width}}, damping {{w_damp}}.",
+                        learned, "", initial, code=SIGN_FREE_CODE)
+    assert summary.text == "Heading 0.25, width 0.12, damping 0.91."
+    assert summary.constants["w_damp"] == pytest.approx(math.log1p(math.exp(0.4)))
+
+
+def test_a_softplus_weight_that_faded_is_named_by_the_value_it_acts_with() -> None:
+    # stored -3.2 -> -6.0 is softplus 0.040 -> 0.0025: switched off, although the stored value
+    # grew in size
+    summary = summarize("It centres ({{w_offset}} per unit of offset).", {"w_offset": -6.0},
+                        " - computed as softplus(w_offset) * near_x", {"w_offset": -3.2})
+    assert summary.sign_flips == [] and len(summary.notes) == 1
+    assert summary.notes[0].startswith("`w_offset` shrank from 0.04 to 0.00 in training")
+    assert summary.text == "It centres (0.00 per unit of offset)."

@@ -290,20 +290,42 @@ def bar_verdict(conditions: dict[str, dict[str, float]],
             "met": all(robust.values()) and fewer}
 
 
-def _sign_flips(result: Any) -> list[str]:
+def _sign_flips(result: Any, forms: dict[str, str]) -> list[str]:
     """Scalar parameters whose learned sign differs from their initial sign.
 
     A parameter that merely shrank to about zero (under a tenth of its initial size) is not
-    counted: it switched its term off rather than turned it round.
+    counted: it switched its term off rather than turned it round. Nor is one the code reads only
+    through abs, softplus, exp or a square (`forms`, from `param_forms.parameter_forms`): its
+    stored sign does nothing, so it cannot push the other way.
     """
+    from interpretrt.policy.param_forms import is_sign_free
+
     flips = []
     for name, before in result.initial_params.items():
         after = result.learned_params.get(name)
         if not (isinstance(before, float) and isinstance(after, float)):
             continue
+        if is_sign_free(forms.get(name)):
+            continue
         if before * after < 0 and abs(after) >= 0.1 * abs(before):
             flips.append(name)
     return flips
+
+
+def _structure_report(structure: Any, config: LearnConfig, learned: Any) -> dict[str, Any]:
+    """The structure's part of the report: notes, stored and used values, sign flips."""
+    from interpretrt.policy.param_forms import parameter_forms
+    from interpretrt.policy.summary import effective_params
+
+    forms = parameter_forms(structure.code)
+    return {"variant": config.variant, "notes": list(structure.notes),
+            "unmapped": list(structure.unmapped),
+            "initial_params": learned.initial_params,
+            "learned_params": learned.learned_params,
+            # what the code computes with: softplus(-3.2) = 0.04 for a magnitude
+            "initial_values": effective_params(learned.initial_params, forms),
+            "learned_values": effective_params(learned.learned_params, forms),
+            "sign_flips": _sign_flips(learned, forms)}
 
 
 def run_learn(config: LearnConfig, log: Log | None = None) -> dict[str, Any]:
@@ -346,11 +368,7 @@ def run_learn(config: LearnConfig, log: Log | None = None) -> dict[str, Any]:
         "demonstrations": [{**spec.to_dict(), "steps": len(demo.actions),
                             "eas": float(demo.metrics["eas"]) if demo.metrics else None}
                            for spec, demo in zip(specs, demos, strict=True)],
-        "structure": {"variant": config.variant, "notes": list(structure.notes),
-                      "unmapped": list(structure.unmapped),
-                      "initial_params": learned.initial_params,
-                      "learned_params": learned.learned_params,
-                      "sign_flips": _sign_flips(learned)},
+        "structure": _structure_report(structure, config, learned),
         "config": config.to_dict(),
         "timings": timings,
     }

@@ -13,6 +13,11 @@
   mean_x (positively correlated)" together with "w_x * mean_x". A weight whose learned sign
   contradicts its intent is reported in plain words (the paper saw a damping weight flip positive
   and the car wobble). A weight with no stated intent is compared with the sign it started from.
+* A weight the code reads only through a sign-free form (``torch.abs``, ``softplus``, ``exp``, a
+  square: `interpretrt.policy.param_forms`) is shown, checked for fading and quoted with the value
+  the structure computes with (softplus(-3.2) = 0.04), and never reported as flipped: its stored
+  sign does nothing. The forms come from the code when the caller has it, else from how
+  `[Connections]` writes the name (``softplus(w_damp)``, ``|w_damp|``).
 
 Pure text work on numbers: no torch, nothing is run.
 """
@@ -22,6 +27,13 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from typing import Any
+
+from interpretrt.policy.param_forms import (
+    effective_value,
+    forms_from_text,
+    is_sign_free,
+    parameter_forms,
+)
 
 _PLACEHOLDER = re.compile(r"\{\{\s*([A-Za-z_]\w*)\s*(?:\|\s*([A-Za-z_]\w*)\s*)?\}\}")
 _SIGN_WORD = re.compile(r"\b(positiv\w*|negativ\w*)", re.I)
@@ -150,10 +162,15 @@ def _sign_word(sign: int) -> str:
 
 
 def find_sign_flips(learned: dict[str, Any], connections: str = "",
-                    initial: dict[str, Any] | None = None) -> list[SignFlip]:
-    """Scalar parameters whose learned sign contradicts [Connections] (else their start)."""
+                    initial: dict[str, Any] | None = None,
+                    sign_free: frozenset[str] = frozenset()) -> list[SignFlip]:
+    """Scalar parameters whose learned sign contradicts [Connections] (else their start).
+
+    Names in `sign_free` (read only through abs, softplus, exp, ...) are never flipped.
+    """
     scalars = {name: _scalar(value) for name, value in learned.items()}
-    names = [name for name, value in scalars.items() if value is not None]
+    names = [name for name, value in scalars.items()
+             if value is not None and name not in sign_free]
     intents = intended_signs(connections, names)
     flips: list[SignFlip] = []
     for name in names:
@@ -204,15 +221,44 @@ def find_faded(learned: dict[str, Any], initial: dict[str, Any] | None,
     return messages
 
 
+def sign_forms(params: dict[str, Any], connections: str = "",
+               code: str | None = None) -> dict[str, str]:
+    """Parameter name -> form ('signed', 'softplus', ...): from the code if given, else the text."""
+    if code:
+        forms = parameter_forms(code)
+        return {name: forms.get(name, "signed") for name in params}
+    text_forms = forms_from_text(connections, params)
+    return {name: text_forms.get(name, "signed") for name in params}
+
+
+def effective_params(params: dict[str, Any] | None, forms: dict[str, str]) -> dict[str, Any]:
+    """The values the structure computes with: scalars of a sign-free form transformed."""
+    out: dict[str, Any] = {}
+    for name, value in (params or {}).items():
+        number = _scalar(value)
+        form = forms.get(name, "signed")
+        out[name] = (effective_value(form, number)
+                     if number is not None and is_sign_free(form) else value)
+    return out
+
+
 def summarize(description: str, learned_params: dict[str, Any], connections: str = "",
-              initial_params: dict[str, Any] | None = None) -> StrategySummary:
-    """Fill the description with the learned constants and report sign flips."""
+              initial_params: dict[str, Any] | None = None,
+              code: str | None = None) -> StrategySummary:
+    """Fill the description with the learned constants and report sign flips.
+
+    `code`, when given, says how each parameter is used (see `sign_forms`).
+    """
+    forms = sign_forms({**(initial_params or {}), **learned_params}, connections, code)
+    sign_free = frozenset(name for name, form in forms.items() if is_sign_free(form))
+    learned_params = effective_params(learned_params, forms)
+    initial_params = effective_params(initial_params, forms) if initial_params else None
     text, notes, count = fill_placeholders(description or "", learned_params)
     if count == 0 and learned_params:
         text = (text.rstrip() + "\n\n" if text.strip() else "") + _constants_list(learned_params)
     constants = {name: (_scalar(v) if _scalar(v) is not None else v)
                  for name, v in learned_params.items()}
-    flips = find_sign_flips(learned_params, connections, initial_params)
+    flips = find_sign_flips(learned_params, connections, initial_params, sign_free)
     # a flipped weight already has its message; the quoted sentence sees every value
     faded = find_faded(learned_params, initial_params, description,
                        skip=frozenset(flip.name for flip in flips))
@@ -234,7 +280,8 @@ def summarize_artifact(artifact: Any) -> StrategySummary:
         # The description speaks of the feature layer's constants, not the MLP's weights.
         learned, initial = _feature_layer_params(learned), _feature_layer_params(initial)
     return summarize(sections.get("description", ""), learned,
-                     sections.get("connections", ""), initial)
+                     sections.get("connections", ""), initial,
+                     code=getattr(artifact, "code", None))
 
 
 def _feature_layer_params(params: dict[str, Any] | None) -> dict[str, Any]:
