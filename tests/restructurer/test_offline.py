@@ -137,3 +137,15 @@ def test_embedding_fallback_maps_paraphrases_and_refuses_noise() -> None:
     assert matches[0].method == "embedding" and "centre_line" in matches[0].concepts
     assert matches[1].mapped
     assert not matches[2].mapped and matches[2].method == "none"
+
+
+def test_the_offline_structures_use_no_abs_on_a_weight() -> None:
+    from interpretrt.policy.param_forms import parameter_forms
+
+    restructurer = OfflineRestructurer(use_embedding=False)
+    for instructions in ([], [c.examples[0] for c in CONCEPTS]):
+        forms = parameter_forms(restructurer.restructure(instructions).code)
+        assert "abs" not in forms.values() and "mixed" not in forms.values(), forms
+        for name in ("w_offset", "w_heading", "w_damp", "look_width", "v_grass", "w_reach",
+                     "gas_gap", "brake_gap"):
+            assert forms[name] == "softplus", name

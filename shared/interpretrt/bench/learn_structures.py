@@ -20,6 +20,11 @@ since moved on to pure pursuit, a braking-distance plan and a ramp throttle):
   away, bicycle-model gain) in place of offset + heading, without and with the ramp.
 
 `prototype_code(name)` returns the source; `PROTOTYPES` maps every name to it.
+
+They are kept exactly as they were measured, units error included: their steering gains were
+sized as if a steer of 1 were full lock, while the steer action is the wheels' target angle in
+radians and saturates at 0.4 (docs/environment.md), so each steers about 2.5 times harder than
+its numbers suggest. The library's own gains are now sized in radians (#13).
 """
 
 from __future__ import annotations
@@ -68,8 +73,10 @@ _AIM_STEER = '''        aim_x = x[:, 3:6].mean(dim=1)
 '''
 
 # Pure pursuit, as the teachers (and drivers) steer: aim at the road centre one look-ahead away,
-# the look-ahead growing with speed, and turn the wheels by the bicycle-model angle, about
-# 0.39 x aim_x / distance^2 in steer units for this car (wheelbase 0.097, full lock 0.4 rad).
+# the look-ahead growing with speed, and turn the wheels by the bicycle-model angle. The 0.39
+# below was 2 x wheelbase (0.194) / full lock (0.4 rad) x 0.8 in "fraction of lock" units; the
+# action is radians, so this is twice the geometric angle 0.194 x aim_x / distance^2 (kept as
+# measured).
 # The aim tile is a soft choice (weights falling off within ~0.06 of the look-ahead) so that the
 # look-ahead's two constants get a gradient.
 _PURSUIT_STEER_PARAMS = '''        self.w_pursuit = nn.Parameter(torch.tensor(0.39))

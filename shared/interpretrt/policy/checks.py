@@ -12,8 +12,9 @@
    prototype stopped for good there because its target speed went to zero) gets a warning a
    person can read. Warnings never refuse a structure; an error does.
 
-Sign conventions: CarRacing's steer +1 is full right; a tile's `x > 0` means the car is LEFT of
-the centre, so at the left edge a sane policy steers right (steer > 0).
+Sign conventions: CarRacing's steer is the front wheels' target angle in radians, positive to the
+right (full lock at 0.4); a tile's `x > 0` means the car is LEFT of the centre, so at the left edge
+a sane policy steers right (steer > 0).
 """
 
 from __future__ import annotations

@@ -94,6 +94,7 @@ def build_blocks(p: Plan) -> list[comp.Block]:
             blocks.append(getattr(comp, key)())
     if smooth:
         blocks.append(comp.smooth_steering())
+    blocks.append(comp.wheel_lock())
     default_straight = comp.V_STRAIGHT_FAST if fast else comp.V_STRAIGHT
     cap = p.numbers.get("v_cap", comp.V_CAP) if "speed_cap" in keys else 1.0
     # Under a cap the targets start at or below it (a stated "70" under "never above 50" becomes
@@ -128,14 +129,23 @@ def compose_code(blocks: Sequence[comp.Block]) -> str:
             intent = f" ({param.correlation} correlated)" if param.correlation else ""
             init.append(f"{_INDENT}# {param.meaning}{intent}")
             grad = ", requires_grad=False" if param.fixed else ""
+            if param.magnitude:
+                init.append(f"{_INDENT}# a magnitude: forward uses softplus(self.{param.name}), "
+                            f"{param.init:g} at the start")
             init.append(f"{_INDENT}self.{param.name} = "
-                        f"nn.Parameter(torch.tensor({param.init!r}){grad})")
+                        f"nn.Parameter(torch.tensor({round(param.stored, 6)!r}){grad})")
     body = ["x = tiles[:, :, 0]", "y = tiles[:, :, 1]", "kappa = tiles[:, :, 3]",
             "theta = tiles[:, :, 4]", "dist = tiles[:, :, 5]"]
     if _uses_border(blocks):
         body.append("border = tiles[:, :, 6]")
     body += ["speed = indicators[:, 0]", "yaw_rate = indicators[:, 2]",
              "off_road = indicators[:, 5]", "turn_ahead = indicators[:, 6]", "near_x = x[:, 0]"]
+    magnitudes = [param.name for block in blocks for param in block.params if param.magnitude]
+    if magnitudes:
+        # softplus, not abs: positive whatever the stored value, with a gradient everywhere, so
+        # a weight trained towards 0 can still come back
+        body += ["", "# magnitudes (softplus keeps each positive and learning)"]
+        body += [f"{name} = nn.functional.softplus(self.{name})" for name in magnitudes]
     body.append("")
     body.append("# steering")
     steer_terms = []
@@ -147,10 +157,12 @@ def compose_code(blocks: Sequence[comp.Block]) -> str:
     body.append("raw_steer = " + " + ".join(steer_terms))
     if "smooth_steering" in keys:
         body.append("upper_steer = torch.minimum(raw_steer, self.steer_limit)")
-        body.append("limited_steer = torch.maximum(upper_steer, -self.steer_limit)")
-        body.append("steer = torch.clamp(limited_steer, -1.0, 1.0)")
+        body.append("raw_steer_limited = torch.maximum(upper_steer, -self.steer_limit)")
+        raw = "raw_steer_limited"
     else:
-        body.append("steer = torch.clamp(raw_steer, -1.0, 1.0)")
+        raw = "raw_steer"
+    # the steer action is a wheel angle in radians: nothing beyond the lock turns the wheels
+    body.append(f"steer = torch.maximum(torch.minimum({raw}, self.steer_lock), -self.steer_lock)")
     body.append("")
     body.append("# speed")
     current = "target_speed"
@@ -206,7 +218,8 @@ def compose_sections(blocks: Sequence[comp.Block]) -> dict[str, str]:
         variables.extend(block.variables)
     variables += [" * raw_steer (float32, shape=(B,)): the sum of the steering terms",
                   " * goal_speed (float32, shape=(B,)): the speed the pedals work towards",
-                  " * action (float32, shape=(B, 3)): [steer, gas, brake], clipped to range"]
+                  " * action (float32, shape=(B, 3)): [steer, gas, brake], clipped to range "
+                  "(steer in radians of wheel angle, at most the lock)"]
     steer = [b.description for b in blocks if b.stage == "steer" and b.description]
     speed = [b.description for b in blocks if b.stage != "steer" and b.description]
     description = "\n".join([
@@ -216,15 +229,19 @@ def compose_sections(blocks: Sequence[comp.Block]) -> dict[str, str]:
         *speed,
     ])
     steer_terms = [t for b in blocks if b.steer_term for t in b.steer_term.split(" + ")]
-    connections = [c for b in blocks if b.stage == "steer" for c in b.connections]
+    # the blocks that add terms come before their sum, the limits on the sum after it
+    connections = [c for b in blocks if b.stage == "steer" and b.steer_term
+                   for c in b.connections]
+    limits = [c for b in blocks if b.stage == "steer" and not b.steer_term for c in b.connections]
     connections.append(" * raw_steer (float32, shape=(B,))\n"
                        f"    - depends on {', '.join(steer_terms)} (all positively correlated)\n"
                        f"    - computed as their sum ({' + '.join(steer_terms)}), no bias "
                        "(nothing to correct means no steering)")
+    connections += limits
     connections += [c for b in blocks if b.stage != "steer" for c in b.connections]
     connections.append(" * action (float32, shape=(B, 3))\n"
-                       "    - torch.stack of [steer clipped to [-1, 1], gas and brake clipped to "
-                       "[0, 1]]")
+                       "    - torch.stack of [steer (a wheel angle in radians, within the lock), "
+                       "gas and brake clipped to [0, 1]]")
     return {"variables": "\n".join(variables), "description": description,
             "connections": "\n".join(connections)}
 
