@@ -84,6 +84,7 @@ def feature_values() -> dict[str, str]:
         "track_half_width": f"{half:g}",
         "track_width": f"{2 * half:g}",
         "tile_spacing": f"{float(obs.TILE_SPACING):.3g}",
+        "steer_lock": f"{float(obs.WHEEL_ANGLE_LIMIT):g}",
     }
 
 
