@@ -53,6 +53,20 @@ def test_mlp_training(warm_sandbox: float) -> None:
     assert wide.weights["net.0.weight"].shape == (80, 63)
 
 
+def test_the_mlp_initialisation_and_the_batch_order_have_their_own_seeds(
+        warm_sandbox: float) -> None:
+    data = synthetic_arrays()
+    few = {"n_batches": 20}
+    base = train("mlp", data, BCConfig(**few))
+    other_batches = train("mlp", data, BCConfig(seed=1, **few))
+    other_init = train("mlp", data, BCConfig(init_seed=1, **few))
+    # a new batch order starts from the same network, a new initialisation from another one
+    assert other_batches.initial_params == base.initial_params
+    assert other_batches.loss_curve != base.loss_curve
+    assert other_init.initial_params != base.initial_params
+    assert BCConfig.from_dict({"seed": 3}).init_seed == 0  # older configs still load
+
+
 def test_unbatched_structure_trains_under_vmap(warm_sandbox: float) -> None:
     result = train("structured", synthetic_arrays(n=1000), SMALL, code=UNBATCHED)
     assert result.call_mode == "vmap"

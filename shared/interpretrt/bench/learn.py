@@ -76,7 +76,9 @@ class LearnConfig:
     train_seed: int = 0
     """The training track: demonstrations, the nominal rollouts and the seen-track conditions."""
     seed: int = 0
-    """Seeds the curriculum's starts and teachers and the training (batches, MLP init)."""
+    """Seeds the curriculum's starts and teachers and the training's batch order."""
+    init_seed: int = 0
+    """Seeds the MLP's initialisation (apart from `seed`: see `BCConfig.init_seed`)."""
     profile: str = "quick"
     """Suite profile for the per-condition table: quick, paper or micro."""
     instructions: tuple[str, ...] = DEFAULT_INSTRUCTIONS
@@ -119,11 +121,12 @@ class LearnConfig:
     def bc_config(self) -> Any:
         from interpretrt.policy.training import BCConfig
 
-        return BCConfig(n_batches=self.n_batches, seed=self.seed, step_scale=self.step_scale,
-                        keep_best=self.keep_best)
+        return BCConfig(n_batches=self.n_batches, seed=self.seed, init_seed=self.init_seed,
+                        step_scale=self.step_scale, keep_best=self.keep_best)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"train_seed": self.train_seed, "seed": self.seed, "profile": self.profile,
+        return {"train_seed": self.train_seed, "seed": self.seed, "init_seed": self.init_seed,
+                "profile": self.profile,
                 "instructions": list(self.instructions), "sizes": list(self.sizes),
                 "n_batches": self.n_batches, "step_scale": self.step_scale,
                 "keep_best": self.keep_best, "stop_on_eas": self.stop_on_eas,

@@ -22,7 +22,8 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
 def bench_learn_command(
     train_seed: Annotated[int, typer.Option(help="Seed of the training track.")] = 0,
     seed: Annotated[int, typer.Option(help="Seeds the demonstration curriculum and the "
-                                           "training.")] = 0,
+                                           "training's batch order.")] = 0,
+    init_seed: Annotated[int, typer.Option(help="Seeds the MLP's initialisation.")] = 0,
     profile: Annotated[str, typer.Option(help="Suite profile: quick, paper, or micro (one "
                                               "short run per condition, for tests).")] = "quick",
     instructions: Annotated[list[str] | None, typer.Option(
@@ -58,7 +59,7 @@ def bench_learn_command(
     try:
         size_list = tuple(int(part) for part in sizes.split(",") if part.strip())
         config = LearnConfig(
-            train_seed=train_seed, seed=seed, profile=profile,
+            train_seed=train_seed, seed=seed, init_seed=init_seed, profile=profile,
             instructions=tuple(instructions or DEFAULT_INSTRUCTIONS), sizes=size_list,
             n_batches=n_batches, step_scale=step_scale, keep_best=keep_best,
             stop_on_eas=stop_on_eas, variant=variant, demo_max_steps=demo_max_steps,

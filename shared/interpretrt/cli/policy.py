@@ -132,7 +132,8 @@ def train_command(
     demos: Annotated[int, typer.Option(help="How many demonstrations to drive.")] = 2,
     track_seed: Annotated[int, typer.Option(help="Track of the demos and the rollout.")] = 0,
     batches: Annotated[int, typer.Option(help="Training batches (the paper: 800).")] = 800,
-    seed: Annotated[int, typer.Option(help="Seed of sampling and MLP initialisation.")] = 0,
+    seed: Annotated[int, typer.Option(help="Seed of the batch order.")] = 0,
+    init_seed: Annotated[int, typer.Option(help="Seed of the MLP's initialisation.")] = 0,
     step_scale: Annotated[str, typer.Option(help="none (the paper) or init.")] = "none",
     keep_best: Annotated[bool, typer.Option(help="Keep the best checkpoint.")] = False,
     rollout: Annotated[bool, typer.Option(help="Roll out once on the nominal start.")] = True,
@@ -162,7 +163,8 @@ def train_command(
         demonstrations = _demonstrations(teacher, demos, track_seed)
     steps = sum(len(d.actions) for d in demonstrations)
     console.print(f"{len(demonstrations)} demonstration(s), {steps} steps.")
-    config = BCConfig(n_batches=batches, seed=seed, step_scale=step_scale, keep_best=keep_best)
+    config = BCConfig(n_batches=batches, seed=seed, init_seed=init_seed, step_scale=step_scale,
+                      keep_best=keep_best)
     try:
         with Progress(TextColumn("training"), BarColumn(), TextColumn("{task.completed}/"
                       "{task.total}"), TextColumn("loss {task.fields[loss]:.4f}"),

@@ -67,7 +67,11 @@ class BCConfig:
     n_batches: int = 800
     """Batches to train for, regardless of how much data there is."""
     seed: int = 0
-    """Seeds the batch sampling and the MLP's initialisation."""
+    """Seeds the batch order (which pairs each batch samples) and `keep_best`'s fixed sample."""
+    init_seed: int = 0
+    """Seeds the MLP's random initialisation (the MLP's and the feature-MLP head's). Apart from
+    `seed` so that one can be varied with the other held: a new batch order on the same starting
+    network, or a new network on the same batches."""
     mlp_inputs: str = "paper58"
     """MLP input layout: `paper58` (56 tile values, speed, heading) or `all63`."""
     hidden: int = 80
@@ -362,7 +366,8 @@ def build_model(kind: str, config: BCConfig, code: str | None = None,
     from interpretrt.policy.runtime import PolicyModel, detect_call_mode, load_structure
 
     if kind == "mlp":
-        model = MLPPolicy(inputs=config.mlp_inputs, hidden=config.hidden, seed=config.seed)
+        model = MLPPolicy(inputs=config.mlp_inputs, hidden=config.hidden,
+                          seed=config.init_seed)
         return model, "batched", {"mlp_inputs": config.mlp_inputs, "hidden": str(config.hidden)}
     if code is None:
         raise reportable("training.needs_code", kind=kind)
@@ -377,7 +382,7 @@ def build_model(kind: str, config: BCConfig, code: str | None = None,
     with torch.no_grad():
         n_features = int(call_module(features, mode, *probe_inputs()).shape[1])
     model = FeatureMLPPolicy(features, n_features, feature_mode=mode, hidden=config.hidden,
-                             seed=config.seed)
+                             seed=config.init_seed)
     return model, mode, {"n_features": str(n_features), "hidden": str(config.hidden)}
 
 
