@@ -49,6 +49,25 @@ def test_mlp_policy_loads_in_the_host_and_acts_the_same() -> None:
     assert (direct == loaded).all()
 
 
+def test_the_mlp_acts_the_same_alone_and_in_a_batch_of_any_size() -> None:
+    # a batched matrix product sums in an order that depends on the batch's shape (rows differed
+    # by up to 1.2e-7): evaluation takes each row as a batch of one, bit-identical alone
+    policy = load_batch_policy(save_artifact(_mlp_artifact()))
+    tiles, indicators, _ = synthetic_arrays(n=200)
+    alone = [policy(tiles[row], indicators[row]) for row in range(200)]
+    for size in (2, 7, 64, 200):
+        batched = policy(tiles[:size], indicators[:size])
+        for row in range(size):
+            assert (batched[row] == alone[row]).all(), (size, row)
+    # training keeps the batched product (train mode): the same numbers up to rounding
+    model = MLPPolicy(seed=3)
+    t, i = torch.from_numpy(tiles), torch.from_numpy(indicators)
+    with torch.no_grad():
+        train_out = model(t, i)
+        model.eval()
+        torch.testing.assert_close(model(t, i), train_out, rtol=0, atol=1e-6)
+
+
 @pytest.mark.parametrize("data", [b"", b"\x00" * 4, struct.pack("<Q", 10**9) + b"{}",
                                   struct.pack("<Q", 2) + b"{}",
                                   struct.pack("<Q", 5) + b"nope!"])

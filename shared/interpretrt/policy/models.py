@@ -7,6 +7,13 @@
   feature layer, a class `RacecarFeatures(nn.Module)` mapping `(tiles, indicators) -> (B, F)`;
   an MLP `F -> 80 -> 3` on top of it learns the control. The feature layer is structure code and
   so is loaded only inside a sandbox child.
+
+In eval mode (every rollout and evaluation: `runtime.as_batch_policy` sets it) the MLP layers take
+one row at a time, so an observation gives the same action, to the last bit, alone or in a batch
+of any size (docs/evaluation.md: a run is the same alone and batched). A batched matrix product
+blocks its sums by the batch's shape: measured here, rows of a batch of 2-200 differed from the
+same rows alone by up to 1.2e-7. Training (train mode) keeps the batched product: it needs speed
+and the same batch shape every step, not invariance.
 """
 
 from __future__ import annotations
@@ -27,6 +34,27 @@ def _seeded_mlp(n_inputs: int, hidden: int, seed: int) -> nn.Sequential:
         return nn.Sequential(nn.Linear(n_inputs, hidden), nn.ReLU(), nn.Linear(hidden, N_ACTIONS))
 
 
+def rowwise(net: nn.Sequential, flat: torch.Tensor) -> torch.Tensor:
+    """`net` on each row of `flat` (B, n) as a batch of one: the same numbers whatever B is.
+
+    The layers are called as functions (no module call per row: that costs three times as much);
+    a batch of one takes this same path, so alone and batched agree bit for bit.
+    """
+    layers = list(net)
+
+    def one(row: torch.Tensor) -> torch.Tensor:
+        for layer in layers:
+            if isinstance(layer, nn.Linear):
+                row = nn.functional.linear(row, layer.weight, layer.bias)
+            elif isinstance(layer, nn.ReLU):
+                row = torch.relu(row)
+            else:
+                row = layer(row)
+        return row
+
+    return torch.cat([one(row) for row in flat.split(1)])
+
+
 def flatten_observation(tiles: torch.Tensor, indicators: torch.Tensor, inputs: str) -> torch.Tensor:
     """(B, 8, 7), (B, 7) -> (B, 58) or (B, 63) as `inputs` says."""
     flat_tiles = tiles.reshape(tiles.shape[0], -1)
@@ -45,7 +73,8 @@ class MLPPolicy(nn.Module):
         self.net = _seeded_mlp(MLP_INPUTS[inputs], hidden, seed)
 
     def forward(self, tiles: torch.Tensor, indicators: torch.Tensor) -> torch.Tensor:
-        return self.net(flatten_observation(tiles, indicators, self.inputs))
+        flat = flatten_observation(tiles, indicators, self.inputs)
+        return self.net(flat) if self.training else rowwise(self.net, flat)
 
     # Training's fast path (see `training.fit`): flatten the whole dataset once, then each batch
     # is one gather and the two layers; the same values as `forward` on the gathered rows.
@@ -70,4 +99,5 @@ class FeatureMLPPolicy(nn.Module):
 
     def forward(self, tiles: torch.Tensor, indicators: torch.Tensor) -> torch.Tensor:
         features = call_module(self.features, self.feature_mode, tiles, indicators)
-        return self.head(features.reshape(features.shape[0], -1))
+        flat = features.reshape(features.shape[0], -1)
+        return self.head(flat) if self.training else rowwise(self.head, flat)
