@@ -35,6 +35,26 @@ def test_offline_pipeline_gives_a_checked_structure(tmp_path: Path) -> None:
     assert again.report.ok
 
 
+def test_the_cache_lives_in_the_user_cache_folder_not_the_working_directory(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("INTERPRET_LLM_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    workdir = tmp_path / "somewhere"
+    workdir.mkdir()
+    monkeypatch.chdir(workdir)
+    settings = LLMSettings(_env_file=None)  # type: ignore[call-arg]
+    assert settings.cache_path == tmp_path / "xdg" / "interpret" / "restructurer"
+    restructure(["stay in the middle"], "offline", settings=settings)
+    assert list(workdir.iterdir()) == []  # nothing written where the command ran
+    assert len(ResultCache(settings.cache_path)) == 1
+    # a relative XDG_CACHE_HOME is ignored (as the spec says) for the home folder's .cache
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative")
+    assert LLMSettings(_env_file=None).cache_path == (  # type: ignore[call-arg]
+        Path.home() / ".cache" / "interpret" / "restructurer")
+    # the setting wins, with ~ expanded
+    assert LLMSettings(cache_dir=Path("~/c")).cache_path == Path.home() / "c"
+
+
 @pytest.mark.parametrize("instructions", [[], ["steer smoothly"], ["brake before sharp corners"],
                                           ["Desired speed is 70.", "never faster than 80"],
                                           ["never go faster than 50", "slow down at corners"],

@@ -77,7 +77,7 @@ def restructure(instructions: Sequence[str], provider: str | object | None = Non
     texts = [" ".join(t.split()) for t in instructions if t and t.strip()]
     chosen = _provider(provider, settings)
     check = checker or default_checker(variant)
-    cache = ResultCache(settings.cache_dir) if (
+    cache = ResultCache(settings.cache_path) if (
         settings.cache_enabled if use_cache is None else use_cache) else None
     if isinstance(chosen, OfflineRestructurer):
         key_prompt: Any = {"instructions": texts, "library": library_version()

@@ -6,6 +6,8 @@ Every field is read from an environment variable with the prefix ``INTERPRET_LLM
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 from typing import Literal
 
@@ -13,6 +15,27 @@ from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 ProviderName = Literal["offline", "openai"]
+#: The cache's folder inside the user's cache folder.
+CACHE_SUBDIR = Path("interpret") / "restructurer"
+
+
+def user_cache_dir() -> Path:
+    """The platform's per-user cache folder for the restructurer, an absolute path.
+
+    Linux and other Unix: `$XDG_CACHE_HOME/interpret/restructurer`, else `~/.cache/...`; macOS:
+    `~/Library/Caches/...`; Windows: `%LOCALAPPDATA%\\interpret\\restructurer`. Never relative to
+    the directory a command runs from (a cache under `./var` of wherever a command happened to
+    start scatters copies around and is lost from the next directory).
+    """
+    if sys.platform == "win32":
+        base = os.environ.get("LOCALAPPDATA") or str(Path.home() / "AppData" / "Local")
+    elif sys.platform == "darwin":
+        base = str(Path.home() / "Library" / "Caches")
+    else:
+        xdg = os.environ.get("XDG_CACHE_HOME", "")
+        # the XDG spec ignores a relative value
+        base = xdg if xdg and Path(xdg).is_absolute() else str(Path.home() / ".cache")
+    return Path(base) / CACHE_SUBDIR
 
 
 class LLMSettings(BaseSettings):
@@ -37,8 +60,16 @@ class LLMSettings(BaseSettings):
     stream: bool = Field(True, description="Ask for a streamed reply so progress can be shown.")
     max_repairs: int = Field(2, ge=0, le=5,
                              description="Times the LLM is asked to fix a reply that failed.")
-    cache_dir: Path = Field(Path("var/restructurer"),
-                            description="Folder of the result cache (an SQLite file).")
+    cache_dir: Path | None = Field(
+        None, description="Folder of the result cache (an SQLite file); unset uses the user's "
+        "cache folder (`$XDG_CACHE_HOME/interpret/restructurer`, else "
+        "`~/.cache/interpret/restructurer`; `~/Library/Caches/...` on macOS, "
+        "`%LOCALAPPDATA%` on Windows).")
     prompts_dir: Path | None = Field(
         None, description="Folder of the prompt templates; unset uses the checkout's `prompts/`.")
     cache_enabled: bool = Field(True, description="Reuse results for an unchanged prompt.")
+
+    @property
+    def cache_path(self) -> Path:
+        """The cache's folder: `cache_dir` (with `~` expanded) or the user's cache folder."""
+        return self.cache_dir.expanduser() if self.cache_dir is not None else user_cache_dir()
