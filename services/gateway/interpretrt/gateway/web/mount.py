@@ -1,8 +1,9 @@
 """`mount_web(app)`: the page routes and the `/static` files of the web interface.
 
-Each page is one HTML file in `pages/`; `/watch` shares the driving page (the script picks its
-mode from the path). Pages are sent with `Cache-Control: no-cache` so a redeployed gateway never
-serves a stale page next to new scripts. This module adds routes only: it holds no API logic.
+Each page is one HTML file in `pages/`; `/watch` shares the driving page and `/questionnaire` the
+background survey's (the script picks its mode from the path). Pages are sent with
+`Cache-Control: no-cache` so a redeployed gateway never serves a stale page next to new scripts.
+This module adds routes only: it holds no API logic.
 """
 
 from __future__ import annotations
@@ -17,14 +18,21 @@ _HERE = Path(__file__).parent
 PAGES_DIR = _HERE / "pages"
 STATIC_DIR = _HERE / "static"
 
-#: URL path → HTML file in `pages/`.
+#: URL path → HTML file in `pages/`. The study protocol's stages each have a page (the scripts
+#: send a participant to their stage's page); the two surveys share one.
 PAGES: dict[str, str] = {
     "/": "join.html",
+    "/consent": "consent.html",
+    "/background": "survey.html",
+    "/practice": "practice.html",
     "/home": "home.html",
     "/drive": "drive.html",
     "/watch": "drive.html",
     "/strategy": "strategy.html",
-    "/practice": "practice.html",
+    "/questionnaire": "survey.html",
+    "/debrief": "debrief.html",
+    "/done": "closing.html",
+    "/withdrawn": "withdrawn.html",
     "/experimenter": "experimenter.html",
 }
 

@@ -4,6 +4,11 @@
 export const API = "/api/v1";
 const TOKEN_KEY = "interpret.participant";
 const KEY_KEY = "interpret.experimenter-key";
+// Set when this browser's participant left the study (the page then forgets their token), so a
+// page opened later shows the withdrawn page, not the join page.
+const WITHDRAWN_KEY = "interpret.withdrawn";
+// Refusals that mean "the study moved on" (e.g. the agent was submitted in another tab).
+const STAGE_CODES = new Set(["teaching_closed", "wrong_stage"]);
 
 export class ApiFailure extends Error {
   constructor(status, code, message, details) {
@@ -27,6 +32,17 @@ export function saveSession(joined) {
 }
 export function signOut() {
   localStorage.removeItem(TOKEN_KEY);
+}
+export function markWithdrawn(declined = false) {
+  signOut();
+  localStorage.setItem(WITHDRAWN_KEY, declined ? "declined" : "withdrew");
+}
+// "declined", "withdrew", or null.
+export function withdrawnHere() {
+  return localStorage.getItem(WITHDRAWN_KEY);
+}
+export function forgetWithdrawal() {
+  localStorage.removeItem(WITHDRAWN_KEY);
 }
 export function experimenterKey() {
   return sessionStorage.getItem(KEY_KEY);
@@ -72,7 +88,14 @@ export async function request(path, options = {}) {
   } catch (error) {
     throw new ApiFailure(0, "network", `the server does not answer (${error.message})`, null);
   }
-  if (!response.ok) throw await failure(response);
+  if (!response.ok) {
+    const error = await failure(response);
+    // Pages listen for this to turn their teaching controls off (see teaching.js).
+    if (STAGE_CODES.has(error.code)) {
+      window.dispatchEvent(new CustomEvent("interpret:stage", { detail: error.details }));
+    }
+    throw error;
+  }
   if (options.as === "bytes") return new Uint8Array(await response.arrayBuffer());
   if (options.as === "none" || response.status === 204) return null;
   return response.json();
@@ -85,7 +108,7 @@ export function asExperimenter(path, options = {}) {
 // A participant page: back to the join page when nobody is signed in or the token is void.
 export async function requireParticipant() {
   if (!session()) {
-    location.replace("/");
+    location.replace(withdrawnHere() ? "/withdrawn" : "/");
     return null;
   }
   try {
@@ -95,7 +118,7 @@ export async function requireParticipant() {
   } catch (error) {
     if (error.status === 401) {
       signOut();
-      location.replace("/?expired=1");
+      location.replace(withdrawnHere() ? "/withdrawn" : "/?expired=1");
       return null;
     }
     throw error;

@@ -1,13 +1,19 @@
 // The driving page, in two modes from its path: `/drive` records a demonstration over the live
 // socket (the person drives), `/watch` replays the agent's test drive (its trajectory JSON, or a
-// stored one with `?rollout=<id>`). Same view, same readouts, same start picker.
+// stored one with `?rollout=<id>`). Same view, same readouts, same start picker. Both are
+// teaching pages: closed (read-only) once the agent is submitted.
 
-import { driveSocketUrl, request, requireParticipant } from "../api.js";
-import { fmt, renderBar, say, showFatal } from "../chrome.js";
+import { driveSocketUrl, request } from "../api.js";
+import { el, fmt, say, showFatal } from "../chrome.js";
 import { Controls, renderLegend } from "../controls.js";
+import { CHOICES, chooseFate, summary } from "../drive-choice.js";
 import { DriveView, readoutElements } from "../drive-view.js";
+import { showInterrupted } from "../interrupted.js";
 import { readNpz } from "../npz.js";
+import { HiddenTabPause } from "../pause.js";
+import { enterPage } from "../protocol.js";
 import { START_PICKER_HTML, StartPicker } from "../start-picker.js";
+import { teachingOpen, watchTeaching } from "../teaching.js";
 import { loadTrack, poseOfStart } from "../track.js";
 
 const STEP_MS = 40; // the simulator's decision step: 25 actions a second
@@ -22,9 +28,10 @@ const view = new DriveView({
 window.interpretDriveView = view; // read by the end-to-end tests (frames drawn)
 
 async function main() {
-  renderBar(WATCH ? "/watch" : "/drive");
-  const me = await requireParticipant();
-  if (!me) return;
+  const path = WATCH ? "/watch" : "/drive";
+  const entered = await enterPage(path);
+  if (!entered) return;
+  const { me, status: protocol } = entered;
   document.getElementById("picker").innerHTML = START_PICKER_HTML;
   say(status, "Loading the track…");
   const track = await loadTrack();
@@ -35,8 +42,16 @@ async function main() {
   });
   renderLegend(document.getElementById("legend"));
   if (WATCH) await setUpWatching(track, picker, me);
-  else setUpDriving(picker);
+  else {
+    setUpDriving(picker);
+    request("/demonstrations").then((demos) => showInterrupted(demos, me.participant_id)).catch(() => {});
+  }
+  // Closed teaching turns every control off; the start button is this page's to turn on.
+  watchTeaching(path, protocol);
+  document.getElementById("go").disabled = !teachingOpen() || (WATCH && me.current_policy_id === null);
 }
+
+let activeDrive = null; // the live drive in progress, if any
 
 // --- a person drives -----------------------------------------------------------------------
 function setUpDriving(picker) {
@@ -45,23 +60,40 @@ function setUpDriving(picker) {
   const reset = document.getElementById("reset");
   const discard = document.getElementById("discard");
   const stop = document.getElementById("stop");
-  let drive = null;
-  say(status, "Choose where to start, then press “Start driving”. Your drive is saved as a demonstration when you stop.");
-  start.disabled = false; // only now does the button have something to do
+  say(status, "Choose where to start, then press “Start driving”. When you stop, you choose whether to keep the drive.");
   start.addEventListener("click", () => {
-    drive = new LiveDrive(picker.value(), controls);
+    if (!teachingOpen()) return;
+    activeDrive = new LiveDrive(picker.value(), controls);
     start.disabled = true;
     for (const button of [reset, discard, stop]) button.disabled = false;
     document.getElementById("scene").focus();
   });
-  reset.addEventListener("click", () => drive?.command("reset"));
-  discard.addEventListener("click", () => drive?.command("discard"));
-  stop.addEventListener("click", () => drive?.command("stop"));
+  reset.addEventListener("click", () => activeDrive?.command("reset"));
+  discard.addEventListener("click", () => activeDrive?.command("discard"));
+  stop.addEventListener("click", () => activeDrive?.command("stop"));
   window.addEventListener("interpret:drive-ended", () => {
-    start.disabled = false;
+    activeDrive = null;
+    start.disabled = !teachingOpen();
     start.textContent = "Drive again";
     for (const button of [reset, discard, stop]) button.disabled = true;
   });
+}
+
+// The list under the view: one line per drive saved on this page, kept up to date with the
+// choice made after Stop.
+const savedItems = new Map();
+function listSaved(record, fate = null) {
+  let item = savedItems.get(record.id);
+  if (!item) {
+    item = el("li", { dataset: { demo: String(record.id) } });
+    savedItems.set(record.id, item);
+    document.getElementById("saved").append(item);
+  }
+  const where = fate === "discard" ? "discarded" : (fate ? fate === "use" : record.used)
+    ? "used in training" : "kept, not used in training";
+  const note = record.note && fate !== "use" && fate !== "discard";
+  item.replaceChildren(el("span", { text: `${summary(record)} — ${where}` }),
+    ...(note ? [el("span", { class: "note", text: ` ${record.note}` })] : []));
 }
 
 class LiveDrive {
@@ -75,7 +107,18 @@ class LiveDrive {
     this.socket.onmessage = (event) => this.receive(JSON.parse(event.data));
     this.socket.onclose = () => this.closed();
     this.timer = null;
+    this.step = 0;
+    this.pause = new HiddenTabPause({
+      detail: () => ({ step: this.step, page: "drive" }),
+      onChange: (paused, seconds) => this.paused(paused, seconds),
+    });
     say(status, "Connecting to the simulator…");
+  }
+
+  paused(paused, seconds) {
+    document.getElementById("paused").hidden = !paused;
+    say(status, paused ? "Paused: the drive waits while this tab is hidden. Nothing is recorded meanwhile."
+      : `Driving again after a pause of ${fmt(seconds)} s.`);
   }
 
   send(message) {
@@ -91,8 +134,10 @@ class LiveDrive {
       this.controls.enabled = true;
       say(status, "Drive! Gas with ↑ (or RT), steer with ← → (or the left stick). Stop with Enter or B to save the drive.");
       if (!this.timer) this.timer = setInterval(() => this.tick(), STEP_MS);
+      this.pause.start();
     } else if (message.type === "state") {
       this.waiting = false;
+      this.step = message.step ?? this.step + 1;
       this.showState(message);
       if (message.done) {
         this.done = true;
@@ -103,8 +148,9 @@ class LiveDrive {
     } else if (message.type === "saved") {
       this.noteSaved(message);
     } else if (message.type === "stopped") {
-      this.noteSaved(message);
+      const record = this.noteSaved(message);
       this.finish();
+      if (record) this.choose(record);
     } else if (message.type === "error") {
       this.waiting = false;
       say(status, `The simulator refused that: ${message.message}`, "error");
@@ -120,22 +166,39 @@ class LiveDrive {
     const record = message.stored_demonstration;
     if (record) {
       this.saved.push(record);
-      const list = document.getElementById("saved");
-      const item = document.createElement("li");
-      item.textContent = `Demonstration ${record.id}: ${record.length} steps` +
-        (record.metrics ? `, average speed ${fmt(record.metrics.eas)}` : "") + " — used in training";
-      list.append(item);
-      say(status, `Saved demonstration ${record.id} (${record.length} steps). It is used in training; move it on the home page.`, "ok");
+      listSaved(record);
+      say(status, `Saved demonstration ${record.id} (${record.length} steps), ` +
+        (record.used ? "used in training." : "not used in training.") + (record.note ? ` ${record.note}` : ""),
+      record.note ? "info" : "ok");
     } else if (message.store_error) {
       say(status, `The drive was recorded but could not be stored: ${message.store_error}`, "error");
+    }
+    return record || null;
+  }
+
+  async choose(record) {
+    try {
+      const fate = await chooseFate(record);
+      listSaved(record, fate);
+      if (fate === "discard") say(status, `Demonstration ${record.id} was discarded.`, "ok");
+      else if (fate) {
+        say(status, `${CHOICES[fate]}: demonstration ${record.id} is ` +
+          (fate === "use" ? "used in training." : "kept, not used in training. You can move it on the home page."), "ok");
+      } else {
+        say(status, `Demonstration ${record.id} stays ${record.used ? "used in training" : "not used in training"}.`);
+      }
+    } catch (error) {
+      say(status, `Could not change demonstration ${record.id}: ${error.message}`, "error");
     }
   }
 
   tick() {
     const { action, commands } = this.controls.read();
     for (const command of commands) this.command(command);
-    // Nothing may follow a stop: the session is closing and its reply is on the way.
-    if (this.stopping || this.waiting || this.done || this.socket.readyState !== WebSocket.OPEN) return;
+    // Nothing may follow a stop: the session is closing and its reply is on the way. A hidden
+    // tab sends nothing, so the simulator holds the car still.
+    if (this.pause.paused || this.stopping || this.waiting || this.done ||
+        this.socket.readyState !== WebSocket.OPEN) return;
     this.waiting = true; // one action in flight: the simulator paces the drive
     this.send({ type: "action", action });
   }
@@ -161,6 +224,8 @@ class LiveDrive {
     clearInterval(this.timer);
     this.timer = null;
     this.controls.enabled = false;
+    this.pause.stop();
+    document.getElementById("paused").hidden = true;
     window.dispatchEvent(new CustomEvent("interpret:drive-ended", { detail: this.saved }));
   }
 
@@ -187,13 +252,12 @@ async function setUpWatching(track, picker, me) {
   document.getElementById("watch-hint").hidden = false;
   document.getElementById("replay-controls").hidden = false;
   if (me.current_policy_id === null) {
-    go.disabled = true;
     say(status, "The agent has not been trained yet: train and test it on the home page first.", "error");
   } else {
     say(status, "Choose a start, then let the agent drive. Each drive counts as one test.");
-    go.disabled = false;
   }
   go.addEventListener("click", async () => {
+    if (!teachingOpen()) return;
     go.disabled = true;
     say(status, "The agent is driving (the simulator runs the whole drive, then it replays here)…");
     try {
@@ -204,7 +268,7 @@ async function setUpWatching(track, picker, me) {
     } catch (error) {
       say(status, `The test drive failed: ${error.message}`, "error");
     } finally {
-      go.disabled = false;
+      go.disabled = !teachingOpen();
     }
   });
   const wanted = new URLSearchParams(location.search).get("rollout");

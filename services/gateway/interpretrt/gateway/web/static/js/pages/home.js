@@ -1,10 +1,14 @@
 // The home page: demonstrations and instructions in "used" / "not used" boxes (drag or button),
-// train-and-test with a live bar per stage, the performance history and its chart, and submit.
+// train-and-test with a live bar per stage, the performance history and its chart, and submit
+// (any trial; final). Read-only once teaching is closed.
 
-import { ApiFailure, followJob, request, requireParticipant } from "../api.js";
-import { el, fmt, renderBar, say, showFatal } from "../chrome.js";
+import { ApiFailure, followJob, request } from "../api.js";
+import { el, fmt, say, showFatal } from "../chrome.js";
 import { lineChart } from "../charts.js";
+import { showInterrupted } from "../interrupted.js";
 import { readNpz } from "../npz.js";
+import { enterPage, loadProtocol, trialLabel } from "../protocol.js";
+import { announceStageChange, apply as applyStage, teachingOpen, watchTeaching } from "../teaching.js";
 import { drawThumbnail, loadTrack, pathOfDemonstration, poseOfStart } from "../track.js";
 
 const JOB_KEY = "interpret.active-job";
@@ -14,9 +18,9 @@ let track = null;
 const paths = new Map(); // thumbnail paths by "demo:<id>" / "rollout:<id>", loaded once
 
 async function main() {
-  renderBar("/home");
-  me = await requireParticipant();
-  if (!me) return;
+  const entered = await enterPage("/home");
+  if (!entered) return;
+  me = entered.me;
   const instructing = me.condition === "interpret";
   document.getElementById("instruction-panel").hidden = !instructing;
   document.getElementById("show-strategy").hidden = !instructing;
@@ -30,7 +34,9 @@ async function main() {
   document.getElementById("train").addEventListener("click", trainAndTest);
   document.getElementById("submit").addEventListener("click", submit);
   await Promise.all([refreshDemonstrations(), instructing ? refreshInstructions() : null, refreshHistory()]);
+  watchTeaching("/home", entered.status, () => updateSubmit());
   updateSubmit();
+  showInterrupted(demonstrations, me.participant_id);
   const active = sessionStorage.getItem(JOB_KEY);
   if (active) follow(active);
   loadTrack().then((loaded) => {
@@ -72,14 +78,15 @@ async function move(kind, id, used) {
 }
 
 function item(kind, id, used, content, label) {
+  const open = teachingOpen();
   const button = el("button", {
-    type: "button", class: "move",
+    type: "button", class: "move", disabled: !open,
     title: used ? "Move to “not used in training”" : "Move to “used in training”",
     "aria-label": `${used ? "Stop using" : "Use"} ${label} in training`,
     onclick: () => move(kind, id, !used),
     text: used ? "Don’t use" : "Use",
   });
-  const node = el("li", { draggable: "true", dataset: { id: String(id) }, "aria-label": label }, content, button);
+  const node = el("li", { draggable: String(open), dataset: { id: String(id) }, "aria-label": label }, content, button);
   node.addEventListener("dragstart", (event) => {
     event.dataTransfer.setData(`application/x-interpret-${kind}`, String(id));
     event.dataTransfer.effectAllowed = "move";
@@ -104,7 +111,9 @@ async function refreshDemonstrations() {
     canvas.dataset.demo = String(demo.id);
     const eas = demo.metrics ? `avg speed ${fmt(demo.metrics.eas)}` : "unfinished";
     const caption = el("span", { class: "caption", text: `#${demo.id} · ${demo.length} steps · ${eas}` });
-    return item("demo", demo.id, demo.used, el("div", { class: "thumb-wrap" }, canvas, caption),
+    // Why the server kept it as not used (too short, no input, cut off), while it still is.
+    const note = demo.note && !demo.used ? el("span", { class: "caption note", text: demo.note }) : null;
+    return item("demo", demo.id, demo.used, el("div", { class: "thumb-wrap" }, canvas, caption, note),
       `demonstration ${demo.id}`);
   };
   fill("demo-used", demonstrations.filter((d) => d.used).map(node));
@@ -206,7 +215,7 @@ async function trainAndTest() {
       follow(error.details.job_id);
       return;
     }
-    button.disabled = false;
+    button.disabled = !teachingOpen();
     say(status, error.code === "no_demonstrations"
       ? "Give at least one demonstration (and keep it in “used in training”) before training."
       : `Could not start training: ${error.message}`, "error");
@@ -247,7 +256,7 @@ async function follow(jobId) {
     say(status, `Lost the progress stream: ${error.message}. Reload the page to see the result.`, "error");
   }
   sessionStorage.removeItem(JOB_KEY);
-  document.getElementById("train").disabled = false;
+  document.getElementById("train").disabled = !teachingOpen();
   if (!final) return;
   if (final.state === "succeeded") {
     for (const name of ["structure", "train", "test"]) {
@@ -305,10 +314,12 @@ function drawLoss() {
 }
 
 // --- history and submit ----------------------------------------------------------------------
+let trials = [];
+
 async function refreshHistory() {
-  const entries = await request("/history");
+  trials = await request("/history");
   const list = document.getElementById("history");
-  list.replaceChildren(...entries.map((entry, index) => {
+  list.replaceChildren(...trials.map((entry, index) => {
     const canvas = entry.rollout_id
       ? el("canvas", { width: "150", height: "100", class: "thumb", role: "img",
         "aria-label": `Map of the test drive after training ${index + 1}` })
@@ -320,46 +331,80 @@ async function refreshHistory() {
     const content = entry.rollout_id
       ? el("a", { href: `/watch?rollout=${entry.rollout_id}`, title: `${label}: watch this test drive` }, body)
       : body;
-    return el("li", { "aria-label": label, class: entry.policy_id === me.current_policy_id ? "current" : null }, content);
+    // The handed-in trial is marked once there is one; until then the current agent is.
+    const marked = me.submitted_policy_id ?? me.current_policy_id;
+    const handedIn = entry.policy_id === me.submitted_policy_id;
+    if (handedIn) body.append(el("span", { class: "caption handed-in", text: "handed in" }));
+    return el("li", { "aria-label": handedIn ? `${label} (handed in)` : label,
+      class: entry.policy_id === marked ? "current" : null }, content);
   }));
-  document.getElementById("history-empty").hidden = entries.length > 0;
-  list.hidden = entries.length === 0;
+  document.getElementById("history-empty").hidden = trials.length > 0;
+  list.hidden = trials.length === 0;
   list.scrollLeft = list.scrollWidth;
-  lineChart(document.getElementById("history-chart"), entries.map((e) => e.nominal_eas),
+  lineChart(document.getElementById("history-chart"), trials.map((e) => e.nominal_eas),
     { xLabel: "trial", yLabel: "average speed" });
+  fillTrialChoice();
   drawAllThumbnails();
 }
 
+// The trials to hand in, newest first and chosen by default; a choice made stays chosen.
+function fillTrialChoice() {
+  const select = document.getElementById("submit-trial");
+  const chosen = select.value;
+  select.replaceChildren(...trials.map((entry, index) => {
+    const label = trialLabel(index + 1, entry.nominal_eas);
+    return el("option", { value: String(entry.id), dataset: { label },
+      text: index === trials.length - 1 ? `${label} (latest)` : label });
+  }).reverse());
+  if (chosen && trials.some((entry) => String(entry.id) === chosen)) select.value = chosen;
+}
+
+const times = (n) => `${n} time${n === 1 ? "" : "s"}`;
+
 function updateSubmit() {
   const button = document.getElementById("submit");
+  const select = document.getElementById("submit-trial");
   const reason = document.getElementById("submit-reason");
+  const hold = (text) => {
+    button.disabled = true;
+    select.disabled = true;
+    reason.textContent = text;
+  };
   if (me.submitted_policy_id !== null && me.submitted_policy_id !== undefined) {
-    button.disabled = true;
     button.textContent = "Submitted";
-    reason.textContent = `You submitted agent ${me.submitted_policy_id}. Thank you!`;
-    return;
+    return hold("Your agent is handed in. Thank you!");
   }
+  if (!teachingOpen()) return hold("Teaching is closed, so nothing can be handed in from here.");
   const missing = Math.max(0, me.min_tests - me.tested_count);
-  if (me.current_policy_id === null) {
-    button.disabled = true;
-    reason.textContent = `Train and test the agent first. Please test it at least ${me.min_tests} times before submitting.`;
-  } else if (missing > 0) {
-    button.disabled = true;
-    reason.textContent = `Please test the agent at least ${me.min_tests} times and evaluate it thoroughly before ` +
-      `submitting: ${me.tested_count} so far, ${missing} to go. Each train-and-test and each drive on “Watch the agent” counts.`;
-  } else {
-    button.disabled = false;
-    reason.textContent = `Tested ${me.tested_count} times. Submitting hands in the current agent as your final one.`;
+  if (!trials.length) {
+    return hold(`Train and test the agent first. Please test it at least ${times(me.min_tests)} before submitting.`);
   }
+  if (missing > 0) {
+    return hold(`Please test the agent at least ${times(me.min_tests)} and evaluate it thoroughly before ` +
+      `submitting: ${me.tested_count} so far, ${missing} to go. Each train-and-test and each drive on “Watch the agent” counts.`);
+  }
+  button.disabled = false;
+  select.disabled = false;
+  reason.textContent = `Tested ${times(me.tested_count)}. Pick the trial you want to hand in (the latest unless you ` +
+    "choose another): submitting is final.";
 }
 
 async function submit() {
-  if (!confirm("Submit the current agent as your final one? You cannot change it afterwards.")) return;
+  const select = document.getElementById("submit-trial");
+  const option = select.selectedOptions[0];
+  if (!option) return;
+  // The browser's own confirm: named, keyboard-operable, and read out by screen readers.
+  if (!confirm(`Hand in ${option.dataset.label} as your final agent?\n\n` +
+    "This is final: afterwards you cannot teach, train or test the agent any more.")) return;
   try {
-    await request("/submit", { method: "POST", json: {} });
+    const reply = await request("/submit", { method: "POST", json: { history_entry_id: Number(select.value) } });
     me = await request("/me");
+    say(status, `Submitted. Thank you! You handed in ${reply.label}.`, "ok");
+    announceStageChange();
+    applyStage(await loadProtocol());
     updateSubmit();
-    say(status, "Submitted. Thank you!", "ok");
+    await refreshHistory(); // marks the trial handed in
+    document.getElementById("continue")?.focus();
   } catch (error) {
     say(status, `Could not submit: ${error.message}`, "error");
   }

@@ -1,7 +1,10 @@
-// The join page: trade the join code for a participant token, then go to practice.
+// The join page: trade the join code for a participant token, then go wherever the study's
+// protocol says this person stands (consent for a new participant of a study with a protocol,
+// practice in a teaching-only study, or back to where they left off).
 
-import { request, saveSession, session } from "../api.js";
+import { forgetWithdrawal, request, saveSession, session } from "../api.js";
 import { say as show } from "../chrome.js";
+import { firstPageOf } from "../protocol.js";
 
 const status = document.getElementById("status");
 if (session()) document.getElementById("resume").hidden = false;
@@ -19,7 +22,8 @@ document.getElementById("join-form").addEventListener("submit", async (event) =>
   try {
     const joined = await request("/join", { method: "POST", json: { join_code: code }, secret: null });
     saveSession(joined);
-    location.href = "/practice";
+    forgetWithdrawal();
+    location.href = firstPageOf(await request("/protocol"));
   } catch (error) {
     show(status, error.status === 404
       ? "That code is not known. Check it with the experimenter (letters and digits, no spaces)."

@@ -2,16 +2,19 @@
 // came from, warnings (weights that ended up pushing the other way), and the diagram of its
 // variables drawn from `[Connections]`.
 
-import { request, requireParticipant } from "../api.js";
-import { el, renderBar, say, showFatal } from "../chrome.js";
+import { request } from "../api.js";
+import { el, say, showFatal } from "../chrome.js";
 import { drawDiagram } from "../diagram.js";
+import { enterPage } from "../protocol.js";
+import { watchTeaching } from "../teaching.js";
 
 const status = document.getElementById("status");
 
 async function main() {
-  renderBar("/strategy");
-  const me = await requireParticipant();
-  if (!me) return;
+  const entered = await enterPage("/strategy");
+  if (!entered) return;
+  const { me } = entered;
+  watchTeaching("/strategy", entered.status); // nothing to turn off here; the banner says why
   if (me.condition !== "interpret") {
     say(status, "In your version of the study the agent learns from demonstrations only, so it has no written strategy.", "info");
     return;
