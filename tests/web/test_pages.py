@@ -96,6 +96,7 @@ def test_experimenter_creates_a_study_with_both_conditions(browser: Any, web_sys
     if not page.locator("#new-study").evaluate("details => details.open"):
         page.get_by_text("Create a study").click()
     page.get_by_role("textbox", name="Name").fill("web pilot")
+    page.get_by_label("Teaching only").check()
     page.get_by_role("button", name="Create study").click()
     page.get_by_text("Created study").wait_for()
     for label, condition in (("P01", "interpret"), ("P02", "baseline")):
@@ -217,12 +218,6 @@ def test_participant_instructs_demonstrates_trains_and_reviews(browser: Any,
         page.wait_for_function("document.querySelector('#status').textContent.startsWith('Test ')"
                                " && !document.querySelector('#go').disabled", timeout=120_000)
     assert "Test 4" in page.locator("#status").inner_text()
-    page.goto("/home")
-    submit = page.get_by_role("button", name="Submit the agent")
-    page.wait_for_function("!document.querySelector('#submit').disabled")
-    page.once("dialog", lambda dialog: dialog.accept())
-    submit.click()
-    page.get_by_text("Submitted. Thank you!").wait_for()
     page.context.close()
 
 
@@ -308,41 +303,6 @@ def test_baseline_participant_sees_no_instructions_or_strategy(browser: Any,
     page.context.close()
 
 
-def test_experimenter_sees_both_participants(browser: Any, web_system: WebSystem,
-                                             screenshots: Path) -> None:
-    page = _page(browser, web_system, LAPTOP_13)
-    page.goto("/experimenter")
-    page.get_by_role("textbox", name="Experimenter key").fill(EXPERIMENTER_KEY)
-    page.get_by_role("button", name="Sign in").click()
-    rows = page.locator("#participants tbody tr")
-    rows.nth(1).wait_for()
-    text = {rows.nth(i).locator("th").inner_text(): rows.nth(i).inner_text() for i in range(2)}
-    assert set(text) == {"P01", "P02"}
-    assert "InterPReT" in text["P01"] and "baseline" in text["P02"]
-    tests = int(re.search(r"(\d+) / 4", text["P01"]).group(1))
-    assert tests >= 4, text["P01"]  # the drive after training and three watched test drives
-    assert "submitted" in text["P01"]
-    with page.expect_download() as download:
-        page.get_by_role("button", name="Export participants (CSV)").click()
-    lines = Path(download.value.path()).read_text().splitlines()
-    assert lines[0].startswith("study_id,study_name,id,label,join_code,condition")
-    assert sorted(line.split(",")[3] for line in lines[1:]) == ["P01", "P02"]
-
-    # The quick evaluation of the submitted agent, followed here, then exported.
-    page.locator('tr[data-participant]', has_text="P01").get_by_role("button",
-                                                                     name="Evaluate").click()
-    page.locator("#jobs li", has_text="succeeded").wait_for(timeout=300_000)
-    page.locator('[data-summary]', has_text="mean EAS").wait_for()
-    _check_page_basics(page)
-    _shot(page, screenshots, "experimenter-participants")
-    with page.expect_download() as download:
-        page.get_by_role("button", name="Export evaluations (CSV)").click()
-    rows = Path(download.value.path()).read_text().splitlines()
-    assert len(rows) > 1, rows
-    assert rows[1].split(",")[2] == "P01"
-    page.context.close()
-
-
 def test_pages_fit_a_13_inch_laptop_and_take_the_keyboard(browser: Any, web_system: WebSystem,
                                                           screenshots: Path) -> None:
     page = _page(browser, web_system, LAPTOP_13)
@@ -365,4 +325,46 @@ def test_pages_fit_a_13_inch_laptop_and_take_the_keyboard(browser: Any, web_syst
     page.keyboard.type("stay in the middle")
     page.keyboard.press("Enter")
     page.locator('[data-list="instruction-used"] li', has_text="stay in the middle").wait_for()
+    submit = page.get_by_role("button", name="Submit the agent")
+    page.wait_for_function("!document.querySelector('#submit').disabled")
+    page.once("dialog", lambda dialog: dialog.accept())
+    submit.click()
+    page.get_by_text("Submitted. Thank you!").wait_for()
     page.context.close()
+
+
+def test_experimenter_sees_both_participants(browser: Any, web_system: WebSystem,
+                                             screenshots: Path) -> None:
+    page = _page(browser, web_system, LAPTOP_13)
+    page.goto("/experimenter")
+    page.get_by_role("textbox", name="Experimenter key").fill(EXPERIMENTER_KEY)
+    page.get_by_role("button", name="Sign in").click()
+    rows = page.locator("#participants tbody tr")
+    rows.nth(1).wait_for()
+    text = {rows.nth(i).locator("th").inner_text(): rows.nth(i).inner_text() for i in range(2)}
+    assert set(text) == {"P01", "P02"}
+    assert "InterPReT" in text["P01"] and "baseline" in text["P02"]
+    tests = int(re.search(r"(\d+) / 4", text["P01"]).group(1))
+    assert tests >= 4, text["P01"]  # the drive after training and three watched test drives
+    assert "\tdone\t" in text["P01"]
+    with page.expect_download() as download:
+        page.get_by_role("button", name="Export participants (CSV)").click()
+    lines = Path(download.value.path()).read_text().splitlines()
+    assert lines[0].startswith("study_id,study_name,id,label,join_code,condition")
+    assert sorted(line.split(",")[3] for line in lines[1:]) == ["P01", "P02"]
+
+    # The quick evaluation of the submitted agent, followed here, then exported.
+    page.locator('tr[data-participant]', has_text="P01").get_by_role("button",
+                                                                     name="Evaluate").click()
+    page.locator("#jobs li", has_text="succeeded").wait_for(timeout=300_000)
+    page.locator('[data-summary]', has_text="mean EAS").wait_for()
+    _check_page_basics(page)
+    _shot(page, screenshots, "experimenter-participants")
+    with page.expect_download() as download:
+        page.get_by_role("button", name="Export evaluations (CSV)").click()
+    rows = Path(download.value.path()).read_text().splitlines()
+    assert len(rows) > 1, rows
+    assert rows[1].split(",")[2] == "P01"
+    page.context.close()
+
+
