@@ -93,6 +93,7 @@ def test_a_participant_goes_from_consent_to_done(system: System, simulator: str,
     assert practice["next_track_seed"] != 0
     stopped = _drive(system, token, 40, track_seed=practice["next_track_seed"])
     assert stopped["stored_demonstration"] is None  # practice drives are never demonstrations
+    assert "store_error" not in stopped  # ... and a counted attempt is no error
     assert stopped["practice"]["attempts"] == 1 and stopped["practice"]["done"], stopped
     assert client.get("/me").json()["stage"] == "teaching"
 

@@ -288,7 +288,8 @@ class _Relay:
         lap = practice_lap(check_npz(npz))
         gate = await self.state.store.add_practice_attempt(
             self.participant_id, track_seed=self.track_seed, **lap)
-        return {**not_stored, "practice": gate.model_dump(mode="json")}
+        # Counted as a practice attempt: nothing went wrong, so no `store_error`.
+        return {"stored_demonstration": None, "practice": gate.model_dump(mode="json")}
 
     async def _stop_upstream(self) -> None:
         try:
