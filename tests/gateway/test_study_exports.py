@@ -390,3 +390,9 @@ def test_report_is_the_analysis_html(experimenter: httpx.Client, study: dict) ->
     page = response.text
     assert page.startswith("<!DOCTYPE html>") and study["study"]["name"] in page
     assert "H1" in page and "H6" in page
+    # The same data again: the report kept from the first request, at once and the same.
+    began = time.monotonic()
+    again = experimenter.get(f"/admin/studies/{study['study']['id']}/report.html",
+                             timeout=300.0)
+    print(f"report again in {time.monotonic() - began:.3f} s")
+    assert again.status_code == 200 and again.text == page

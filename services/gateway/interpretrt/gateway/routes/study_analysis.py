@@ -9,7 +9,9 @@ there, on first use, not when the gateway starts.
 
 from __future__ import annotations
 
+import hashlib
 import tempfile
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +31,10 @@ from interpretrt.store import schemas as store
 router = APIRouter(prefix="/admin", tags=["experimenter"], responses=ERROR_RESPONSES)
 
 _report_slot: anyio.CapacityLimiter | None = None
+#: Reports already drawn, by the digest of their input: the same data gives the same report,
+#: so asking again (a page refresh) costs nothing until the study's data changes.
+_REPORTS: OrderedDict[str, str] = OrderedDict()
+REPORTS_KEPT = 8
 
 
 def _one_report_at_a_time() -> anyio.CapacityLimiter:
@@ -81,6 +87,16 @@ def _report(tables: TidyTables, study: store.Study) -> str:
 async def study_report(study_id: RecordId, request: Request, _: ExperimenterDep) -> HTMLResponse:
     """The paper's analyses (H1-H6, figures) of the study's data so far, as one HTML page."""
     study, tables = await _tables(request, study_id)
-    page = await anyio.to_thread.run_sync(_report, tables, study,
-                                          limiter=_one_report_at_a_time())
+    digest = hashlib.sha256(f"{study.id}:{study.name}".encode())
+    for name, text in sorted(tables.files().items()):  # not the zip: it holds timestamps
+        digest.update(f"\0{name}\0{text}".encode())
+    key = digest.hexdigest()
+    page = _REPORTS.get(key)
+    if page is None:
+        page = await anyio.to_thread.run_sync(_report, tables, study,
+                                              limiter=_one_report_at_a_time())
+        _REPORTS[key] = page
+        while len(_REPORTS) > REPORTS_KEPT:
+            _REPORTS.popitem(last=False)
+    _REPORTS.move_to_end(key)
     return HTMLResponse(page, headers=attachment(f"study-{study_id}-report.html"))
