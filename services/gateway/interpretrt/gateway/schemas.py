@@ -14,6 +14,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from interpretrt.carracing.start import MAX_TILE_INDEX
+from interpretrt.gateway.instruction_status import InstructionStatus
 from interpretrt.store import schemas as store
 
 Condition = store.Condition
@@ -90,6 +91,11 @@ class InstructionCreate(RequestModel):
     used: bool = Field(True, description="Whether training uses it straight away.")
 
 
+class InstructionEdit(RequestModel):
+    model_config = _examples({"text": "slow down before the curves"})
+    text: str = Field(description="The instruction's new wording (the event log keeps the old).")
+
+
 class ItemMove(RequestModel):
     """Move an instruction or demonstration between 'used' and 'not used', or reorder it."""
 
@@ -155,12 +161,34 @@ class JobView(BaseModel):
     finished_at: datetime | None = None
 
 
+class StrategyPoint(BaseModel):
+    """One part of the strategy in plain words, with its technical form and its origin."""
+
+    text: str = Field(examples=["It steers back towards the middle of the road when it drifts "
+                                "to one side."])
+    technical: str = ""
+    instructions: list[str] = Field(default_factory=list, description="The instructions that "
+                                    "asked for this part.")
+    origin: Literal["instruction", "added", "default"] = Field(
+        "default", description="instruction: asked for; added: so the car can drive; default: "
+        "part of every structure")
+    warnings: list[str] = Field(default_factory=list, description="In plain words: a learned "
+                                "value that faded to about nothing or turned against its intent.")
+
+
 class Strategy(BaseModel):
     policy_id: int | None = Field(examples=[3])
     summary: str = Field(examples=["The agent aims for a target speed of 45 ..."])
     instructions: list[str] = Field(default_factory=list, examples=[["stay in the middle"]])
     warnings: list[str] = Field(default_factory=list, description="Learned weights that push "
                                 "the other way than the structure meant, and similar notes.")
+    points: list[StrategyPoint] = Field(default_factory=list, description="The strategy in "
+                                        "plain language, part by part.")
+    general_warnings: list[str] = Field(default_factory=list, description="Plain-language notes "
+                                        "not tied to one part.")
+    unusable_instructions: list[InstructionStatus] = Field(
+        default_factory=list, description="Instructions the agent could not use, with the "
+        "reason and a hint.")
 
 
 class SubmitRequest(RequestModel):

@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import json
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from interpretrt.gateway.strategy_plain import PlainStrategy, plain_strategy, without_code
 from interpretrt.policy.summary import summarize
 
 _MAX_HEADER_BYTES = 16 * 1024 * 1024
@@ -23,6 +25,8 @@ _MAX_HEADER_BYTES = 16 * 1024 * 1024
 class StrategyText:
     text: str
     warnings: list[str]
+    #: The same in plain language, part by part (None for an agent with no readable strategy).
+    plain: PlainStrategy | None = None
 
 
 def artifact_header(data: bytes) -> dict[str, Any]:
@@ -42,13 +46,20 @@ def artifact_header(data: bytes) -> dict[str, Any]:
     return decoded
 
 
-def strategy_of(artifact: bytes) -> StrategyText:
-    """The filled-in description and the warnings (sign flips, unknown placeholders)."""
+def strategy_of(artifact: bytes, notes: Sequence[str] = (),
+                instructions: Sequence[str] = ()) -> StrategyText:
+    """The filled-in description, its warnings (sign flips, faded weights, unknown
+    placeholders) and the plain-language form; `notes` are the structure's restructurer notes
+    (they say which instruction made which part)."""
     header = artifact_header(artifact)
     if header.get("kind") == "mlp":
         return StrategyText("This agent is a plain neural network with no readable strategy.", [])
     sections = header["sections"]
+    code = str(header.get("code") or "") or None
     summary = summarize(str(sections.get("description", "")), header["learned_params"],
-                        str(sections.get("connections", "")), header["initial_params"])
-    return StrategyText(summary.text, [flip.message for flip in summary.sign_flips]
-                        + list(summary.notes))
+                        str(sections.get("connections", "")), header["initial_params"],
+                        code=code)
+    # the technical form is one click away on the page: readable, but never raw markdown
+    warnings = [without_code(text) for text in
+                [flip.message for flip in summary.sign_flips] + list(summary.notes)]
+    return StrategyText(summary.text, warnings, plain_strategy(header, notes, instructions))

@@ -20,12 +20,14 @@ from fastapi import APIRouter, Request, Response
 from interpretrt.gateway.auth import ParticipantDep
 from interpretrt.gateway.conditions import require_interpret_condition
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
+from interpretrt.gateway.instruction_status import statuses
 from interpretrt.gateway.ownership import not_found, owned_by
 from interpretrt.gateway.path_params import OptionalRecordId, RecordId
 from interpretrt.gateway.schemas import (
     RolloutRequest,
     RolloutView,
     Strategy,
+    StrategyPoint,
     SubmitRequest,
     SubmitResponse,
 )
@@ -63,17 +65,30 @@ async def strategy(participant: ParticipantDep, request: Request) -> Strategy:
     state = get_state(request)
     policy = await _policy(state, participant, None)
     texts = [str(item.get("text", "")) for item in policy.instructions]
+    agent = await state.store.get_agent(participant.id)
+    structure = agent.structure or {}
     strategy = state.strategies.get(policy.id)
     if strategy is None:
         weights = await state.store.policy_weights(policy.id)
+        notes = [str(note) for note in structure.get("notes") or []]
         try:
-            strategy = await anyio.to_thread.run_sync(strategy_of, weights)
+            strategy = await anyio.to_thread.run_sync(strategy_of, weights, notes, texts)
         except ValueError as error:
             log.warning("policy %s: no summary from its artefact (%s)", policy.id, error)
             strategy = StrategyText(policy.summary or policy.description, [])
         state.remember_strategy(policy.id, strategy)
+    plain = strategy.plain
+    points = [StrategyPoint(text=p.text, technical=p.technical, instructions=p.instructions,
+                            origin=p.origin, warnings=p.warnings)  # type: ignore[arg-type]
+              for p in (plain.points if plain else [])]
+    unusable = [item for item in statuses(
+        [(int(item.get("id") or n), str(item.get("text", "")))
+         for n, item in enumerate(policy.instructions, 1)], structure)
+                if item.status == "unusable"]
     return Strategy(policy_id=policy.id, summary=strategy.text, instructions=texts,
-                    warnings=strategy.warnings)
+                    warnings=strategy.warnings, points=points,
+                    general_warnings=plain.warnings if plain else [],
+                    unusable_instructions=unusable)
 
 
 @router.get("/policies/{policy_id}", response_model=store.Policy)
