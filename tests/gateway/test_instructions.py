@@ -84,3 +84,45 @@ def test_baseline_condition_has_no_instructions_and_no_strategy(
         error = response.json()["error"]
         assert error["code"] == "not_in_condition" and "baseline" in error["message"]
     assert client.get("/demonstrations").status_code == 200  # the rest is the same
+
+
+def test_a_duplicate_is_refused_at_its_field(participants: ParticipantFactory) -> None:
+    client = participants("interpret")
+    first = client.post("/instructions", json={"text": "Stay in the middle"}).json()
+    for text in ("stay in the middle", "  STAY  in the   middle "):
+        response = client.post("/instructions", json={"text": text})
+        assert response.status_code == 409, response.text
+        error = response.json()["error"]
+        assert error["code"] == "duplicate_instruction" and error["details"]["field"] == "text"
+        assert "already have this instruction" in error["message"]
+    other = client.post("/instructions", json={"text": "slow down before turns"}).json()
+    clash = client.patch(f"/instructions/{other['id']}/text", json={"text": "stay in THE middle"})
+    assert clash.status_code == 409, clash.text
+    assert _texts(client) == ["Stay in the middle", "slow down before turns"]
+    # a new case of its own wording is no duplicate of itself
+    same = client.patch(f"/instructions/{first['id']}/text", json={"text": "stay in the middle"})
+    assert same.status_code == 200 and same.json()["text"] == "stay in the middle"
+
+
+def test_edit_and_delete_keep_a_trace(participants: ParticipantFactory,
+                                      experimenter: httpx.Client) -> None:
+    client = participants("interpret")
+    item = client.post("/instructions", json={"text": "slow down befor the curves"}).json()
+    doomed = client.post("/instructions", json={"text": "fly to the moon"}).json()
+    edited = client.patch(f"/instructions/{item['id']}/text",
+                          json={"text": "slow down before the curves"})
+    assert edited.status_code == 200, edited.text
+    assert (edited.json()["id"], edited.json()["position"]) == (item["id"], item["position"])
+    assert client.patch(f"/instructions/{item['id']}/text", json={"text": " "}).status_code == 422
+    deleted = client.delete(f"/instructions/{doomed['id']}", params={"permanently": "true"})
+    assert deleted.status_code == 200 and deleted.json()["text"] == "fly to the moon"
+    assert _texts(client) == ["slow down before the curves"]
+    assert client.delete(f"/instructions/{doomed['id']}").status_code == 404
+    statuses = client.get("/instructions/status").json()
+    assert [(s["text"], s["status"]) for s in statuses] == [
+        ("slow down before the curves", "waiting")]  # not read until the next train-and-test
+    me = client.get("/me").json()
+    audit = experimenter.get("/admin/audit").json()
+    assert any(entry["target_id"] == str(doomed["id"])
+               and entry["actor"] == f"participant:{me['participant_id']}"
+               and entry["snapshot"]["text"] == "fly to the moon" for entry in audit), audit

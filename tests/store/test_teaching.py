@@ -83,6 +83,37 @@ def test_deleting_an_instruction_is_logged(client: StoreClient, participant_id: 
         client.delete_instruction(doomed.id, actor="dr-lee")
 
 
+def test_editing_an_instruction_keeps_old_and_new_text_in_the_log(
+        client: StoreClient, participant_id: int, server: StoreServer, token: str) -> None:
+    first = client.add_instruction(participant_id, "slow down befor the curves")
+    other = client.add_instruction(participant_id, "stay in the middle", used=False)
+    edited = client.edit_instruction_text(first.id, "  slow down before   the curves ")
+    assert (edited.id, edited.text, edited.position, edited.used) == (
+        first.id, "slow down before the curves", 0, True)
+    assert client.edit_instruction_text(first.id, "slow down before the curves") == edited
+    events = [e for e in client.list_events(participant_id) if e.kind == "instruction_edited"]
+    assert [(e.detail["old_text"], e.detail["new_text"]) for e in events] == [
+        ("slow down befor the curves", "slow down before the curves")]  # a no-op logs nothing
+    url = f"{server.url}/instructions/{other.id}/text"
+    for text in ("   ", "go " * 400):
+        response = httpx.patch(url, headers={TOKEN_HEADER: token}, json={"text": text})
+        assert response.status_code == 422, response.text
+    assert client.list_instructions(participant_id, used=False)[0].text == "stay in the middle"
+    with pytest.raises(NotFound):
+        client.edit_instruction_text(10**9, "go")
+
+
+def test_a_participant_deleting_an_instruction_is_audited_and_logged(
+        client: StoreClient, participant_id: int) -> None:
+    doomed = client.add_instruction(participant_id, "fly to the moon")
+    actor = f"participant:{participant_id}"
+    entry = client.delete_instruction(doomed.id, actor=actor)
+    assert (entry.actor, entry.snapshot["text"]) == (actor, "fly to the moon")
+    (event,) = [e for e in client.list_events(participant_id) if e.kind == "instruction_deleted"]
+    assert event.detail == {"instruction_id": doomed.id, "text": "fly to the moon",
+                            "actor": actor}
+
+
 # --- demonstrations -------------------------------------------------------------------------
 
 

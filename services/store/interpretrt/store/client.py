@@ -196,6 +196,11 @@ class _Endpoints(ABC):
         return self._call("PATCH", f"/instructions/{instruction_id}", _model(s.Instruction),
                           json={"used": used})
 
+    def edit_instruction_text(self, instruction_id: int, text: str) -> s.Instruction:
+        """New wording; the store logs `instruction_edited` with the old and the new text."""
+        return self._call("PATCH", f"/instructions/{instruction_id}/text", _model(s.Instruction),
+                          json={"text": text})
+
     def reorder_instructions(self, participant_id: int, ids: list[int]) -> list[s.Instruction]:
         return self._call("PUT", f"/participants/{participant_id}/instructions/order",
                           _models(s.Instruction), json={"ids": ids})

@@ -11,7 +11,7 @@ import hashlib
 from typing import Annotated
 
 from fastapi import APIRouter, File, Form, Request, Response, UploadFile, status
-from pydantic import ValidationError
+from pydantic import Field, ValidationError, field_validator
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, undefer
 from starlette.concurrency import run_in_threadpool
@@ -110,11 +110,43 @@ def set_instruction_used(instruction_id: IdPath, body: s.UsedUpdate, db: DbDep) 
         return instruction_view(row)
 
 
+class InstructionText(s.Input):
+    """A participant's new wording of an instruction (checked as a new instruction is)."""
+
+    text: str = Field(max_length=10 * s.MAX_INSTRUCTION_CHARS)
+
+    @field_validator("text")
+    @classmethod
+    def _check_text(cls, value: str) -> str:
+        return s.InstructionCreate._check_text(value)
+
+
+@router.patch("/instructions/{instruction_id}/text")
+def edit_instruction_text(instruction_id: IdPath, body: InstructionText,
+                          db: DbDep) -> s.Instruction:
+    """New wording for an instruction; the event log keeps the old and the new text, so an edit
+    never destroys what the participant wrote (the row keeps its id, place and `used` flag)."""
+    with db.transaction() as session:
+        row = get_or_404(session, InstructionRow, instruction_id, "instruction")
+        rules.require_teaching(_participant(session, row.participant_id),
+                               "editing an instruction")
+        if row.text != body.text:
+            rules.log_event(session, row.participant_id, "instruction_edited",
+                            instruction_id=row.id, old_text=row.text, new_text=body.text)
+            row.text = body.text
+            row.updated_at = utcnow()
+        session.flush()
+        return instruction_view(row)
+
+
 @router.delete("/instructions/{instruction_id}")
 def delete_instruction(instruction_id: IdPath, body: s.DeletionRequest, db: DbDep) -> s.AuditEntry:
     with db.transaction() as session:
         row = get_or_404(session, InstructionRow, instruction_id, "instruction")
         snapshot = instruction_view(row).model_dump(mode="json")
+        # the participant's own log says it went, and by whose hand (the audit entry holds it)
+        rules.log_event(session, row.participant_id, "instruction_deleted",
+                        instruction_id=row.id, text=row.text, actor=body.actor)
         session.delete(row)
         entry = audit.record(session, actor=body.actor, action="delete",
                              target_type="instruction", target_id=instruction_id,
