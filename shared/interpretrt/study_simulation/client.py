@@ -8,11 +8,25 @@ says what was waited for.
 
 from __future__ import annotations
 
+import asyncio
 from typing import Any
 
 import httpx
 
 API = "/api/v1"
+#: Answers worth another try after a pause: the server (or what it called) failed or timed out.
+RETRY_STATUSES = (500, 502, 503, 504)
+#: A sandbox failure of the simulator that the gateway passes on as a 422 `invalid_start`
+#: although the start was fine (see `server_side`).
+SANDBOX_FAILURE = "The sandboxed process"
+
+
+def server_side(failure: StepFailed) -> bool:
+    """Whether the server, not the request, failed: no answer, a 5xx, or (a workaround until
+    the gateway tells them apart) a sandbox crash of the simulator reported as a bad start."""
+    if failure.status is None or failure.status in RETRY_STATUSES:
+        return True
+    return failure.status == 422 and SANDBOX_FAILURE in failure.message
 
 
 class StepFailed(RuntimeError):
@@ -59,6 +73,27 @@ class ApiClient:
                    content: bytes | None = None, params: dict[str, Any] | None = None,
                    headers: dict[str, str] | None = None) -> Any:
         """The JSON (or bytes) of a 2xx answer; `StepFailed` for anything else."""
+        return await self._once(step, method, path, json=json, content=content, params=params,
+                                headers=headers)
+
+    async def call_with_retries(self, step: str, method: str, path: str, *, tries: int,
+                                pause_s: float, retried: list[str], json: Any = None) -> Any:
+        """`call`, tried again after a pause (n x `pause_s` before the n-th retry) when the
+        server failed (5xx) or did not answer, as a person clicks again; each failure that was
+        retried is appended to `retried`."""
+        for attempt in range(1, tries + 1):
+            try:
+                return await self._once(step, method, path, json=json)
+            except StepFailed as failure:
+                if not server_side(failure) or attempt == tries:
+                    raise
+                retried.append(str(failure))
+                await asyncio.sleep(pause_s * attempt)
+        raise AssertionError("unreachable")
+
+    async def _once(self, step: str, method: str, path: str, *, json: Any = None,
+                    content: bytes | None = None, params: dict[str, Any] | None = None,
+                    headers: dict[str, str] | None = None) -> Any:
         try:
             response = await self.http.request(method, path, json=json, content=content,
                                                params=params, headers=headers)

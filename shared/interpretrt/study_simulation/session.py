@@ -62,6 +62,10 @@ class Outcome:
     bonus_eas: float | None = None
     sus_sum: float | None = None
     failed_jobs: int = 0
+    #: The errors of the failed train-and-tests (each was tried again).
+    job_errors: list[str] = field(default_factory=list)
+    #: Requests the server failed (5xx) or left unanswered, each tried again after a pause.
+    retried_requests: list[str] = field(default_factory=list)
     #: Each train-and-test's seconds per stage (restructure, train, test), as the job reports.
     job_stages: list[dict[str, float]] = field(default_factory=list)
     #: Seconds each test drive took to answer (the gateway runs it while the request waits).

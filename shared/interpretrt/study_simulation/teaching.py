@@ -27,6 +27,12 @@ from interpretrt.study_simulation.session import Session
 #: A test drive below this average speed makes the next demonstration start where it started.
 WEAK_TEST = 35.0
 JOB_POLL_S = 1.5
+#: Tries of one train-and-test before the participant gives up, and the pause before the n-th
+#: retry (n x this many seconds).
+TRAIN_ATTEMPTS = 3
+RETRY_PAUSE_S = 20.0
+#: Tries of one test drive that the server failed (5xx) or did not answer.
+TEST_TRIES = 3
 TERMINAL = ("succeeded", "failed")
 
 
@@ -126,8 +132,9 @@ async def wait_job(s: Session, job_id: str, step: str, timeout_s: float) -> dict
 
 
 async def train_and_test(s: Session, step: str) -> None:
-    """One train-and-test; a failed job is tried once more, as a person would press again."""
-    for attempt in (1, 2):
+    """One train-and-test. A failed job is tried again after a pause, as a person would press
+    the button again after reading the error (the errors are kept in the outcome)."""
+    for attempt in range(1, TRAIN_ATTEMPTS + 1):
         job = await s.api.post(f"{step}: starting train-and-test", "/train-and-test", {})
         row = await wait_job(s, job["id"], f"{step}: train-and-test", s.timeouts.job_s)
         if row["state"] == "succeeded":
@@ -135,10 +142,12 @@ async def train_and_test(s: Session, step: str) -> None:
                                          in (row.get("stage_timings") or {}).items()})
             break
         s.outcome.failed_jobs += 1
+        s.outcome.job_errors.append(f"{step}, job {job['id']}: {row.get('error')}")
         s.experience.failed_jobs += 1
-        if attempt == 2:
-            raise StepFailed(s.who, f"{step}: train-and-test",
-                             f"job {job['id']} failed twice: {row.get('error')}")
+        if attempt == TRAIN_ATTEMPTS:
+            raise StepFailed(s.who, f"{step}: train-and-test", f"job {job['id']} failed, "
+                             f"{TRAIN_ATTEMPTS} tries in all; last error: {row.get('error')}")
+        await asyncio.sleep(RETRY_PAUSE_S * attempt)
     history = await s.api.get(f"{step}: reading the history", "/history")
     eas = history[-1]["nominal_eas"] if history else None
     s.outcome.trials.append(eas)
@@ -150,8 +159,10 @@ async def train_and_test(s: Session, step: str) -> None:
 
 async def _test(s: Session, start: StartConfig, step: str, weak: list[StartConfig]) -> None:
     began = time.perf_counter()
-    drive = await s.api.post(f"{step}: test drive from {start.to_dict()}", "/rollouts",
-                             {"start": start.to_dict(), "max_steps": 1000})
+    drive = await s.api.call_with_retries(
+        f"{step}: test drive from {start.to_dict()}", "POST", "/rollouts", tries=TEST_TRIES,
+        pause_s=RETRY_PAUSE_S, retried=s.outcome.retried_requests,
+        json={"start": start.to_dict(), "max_steps": 1000})
     s.outcome.test_seconds.append(round(time.perf_counter() - began, 2))
     eas = drive.get("eas")
     s.outcome.tests.append(eas)
