@@ -43,9 +43,9 @@ def simulate_command(
     experimenter_key: Annotated[str | None, typer.Option(help="The experimenter key (default: "
                                                          "INTERPRET_GATEWAY_EXPERIMENTER_KEY, "
                                                          "else the development key).")] = None,
-    out: Annotated[Path | None, typer.Option(help="Where analysis.zip, store.json and the "
-                                             "analysis go (default: "
-                                             "./study-simulation-<time>).")] = None,
+    out: Annotated[Path | None, typer.Option(help="Where analysis.zip, store.json, "
+                                             "simulation.json and the analysis go (default: "
+                                             "var/study-simulation-<time>).")] = None,
     arrival_spread: Annotated[float, typer.Option(min=0.0, help="Seconds over which the "
                                                   "participants arrive.")] = 10.0,
     job_timeout: Annotated[float, typer.Option(min=1.0, help="Seconds one train-and-test may "
@@ -72,7 +72,7 @@ def simulate_command(
         participants=participants, quick=quick, seed=seed,
         workers_per_queue=workers_per_queue, gateway_url=gateway_url, experimenter_key=key,
         decliners=decline,
-        out_dir=out or Path.cwd() / f"study-simulation-{time.strftime('%Y%m%d-%H%M%S')}",
+        out_dir=out or Path("var") / f"study-simulation-{time.strftime('%Y%m%d-%H%M%S')}",
         arrival_spread_s=arrival_spread, live_progress=not no_progress,
         train_batches=train_batches,
         timeouts=Timeouts(job_s=job_timeout, bonus_s=evaluations, evaluations_s=evaluations))

@@ -86,6 +86,9 @@ async def _protocol(s: Session) -> None:
     with s.phase("submit"):
         await submit(s)
     status = await s.api.get("after submitting: reading the stage", "/protocol")
+    s.outcome.stage = status["stage"]
+    if not status["has_protocol"]:
+        return  # a teaching-only study ends at the submission: no survey, bonus or debrief
     if status["stage"] == "questionnaire":
         with s.phase("questionnaire"):
             answers = post_study_answers(s.profile, settings["post_study_questions"],

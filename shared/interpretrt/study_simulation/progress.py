@@ -1,12 +1,14 @@
 """The live display of a simulated study: one bar per protocol phase, counting the participants
 who finished it, and a line per runner phase (system, enrolment, export, analysis).
 
-With `--json` the display goes to stderr (stdout holds only the JSON object); `quiet` turns the
-bars off altogether and keeps only the lines, for logs and subprocess tests.
+With `--json` the display goes to stderr (stdout holds only the JSON object). Without bars (not
+a terminal, or `--no-progress`) each finished phase is one line with the running count instead,
+so a log shows the study move.
 """
 
 from __future__ import annotations
 
+import time
 from types import TracebackType
 
 from rich.console import Console
@@ -43,12 +45,14 @@ class StudyProgress:
         self.failed = 0
         self.progress: Progress | None = None
         self.tasks: dict[str, TaskID] = {}
-        if live:
+        self.began = time.monotonic()
+        if live and console.is_terminal:
             self.progress = Progress(TextColumn("{task.description:<18}"), BarColumn(),
                                      MofNCompleteColumn(), TimeElapsedColumn(), console=console,
                                      transient=False)
 
     def __enter__(self) -> StudyProgress:
+        self.began = time.monotonic()  # the lines count from the participants' start
         if self.progress is not None:
             self.progress.start()
             self.tasks = {name: self.progress.add_task(text, total=self.totals.get(name, 0))
@@ -60,10 +64,13 @@ class StudyProgress:
         if self.progress is not None:
             self.progress.stop()
 
-    def done(self, phase: str) -> None:
+    def done(self, phase: str, who: str = "") -> None:
         self.counts[phase] += 1
         if self.progress is not None and phase in self.tasks:
             self.progress.advance(self.tasks[phase])
+        elif self.progress is None:
+            self.say(f"{time.monotonic() - self.began:7.1f} s  {who}: {PHASES.get(phase, phase)}"
+                     f" ({self.counts[phase]} of {self.totals.get(phase, 0)})")
 
     def say(self, line: str) -> None:
         self.console.print(escape(line), highlight=False)

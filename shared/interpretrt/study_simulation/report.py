@@ -9,6 +9,7 @@ and `simulation` (the study, the options, and every participant's outcome).
 from __future__ import annotations
 
 import statistics
+from datetime import datetime
 from typing import Any
 
 from rich.markup import escape
@@ -19,18 +20,43 @@ from interpretrt.study_simulation.session import Outcome
 LABELS = {"interpret": "InterPReT", "baseline": "baseline"}
 
 
-def timings_block(phases: dict[str, float], outcomes: list[Outcome],
-                  total_s: float) -> dict[str, Any]:
+def _figures(values: list[float]) -> dict[str, float]:
+    return {"n": len(values), "mean_s": round(statistics.fmean(values), 1),
+            "median_s": round(statistics.median(values), 1), "max_s": round(max(values), 1)}
+
+
+def _seconds_between(row: dict[str, Any], start: str, end: str) -> float | None:
+    if not row.get(start) or not row.get(end):
+        return None
+    return (datetime.fromisoformat(row[end]) - datetime.fromisoformat(row[start])).total_seconds()
+
+
+def timings_block(phases: dict[str, float], outcomes: list[Outcome], total_s: float,
+                  evaluations: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+    """Total and phase seconds; per participant step; the train-and-test stages and the
+    evaluation jobs (queued -> started, started -> finished) as the jobs report them."""
     steps: dict[str, list[float]] = {}
     for outcome in outcomes:
         for name, seconds in outcome.seconds.items():
             steps.setdefault(name, []).append(seconds)
-    return {"total_s": round(total_s, 1), "phases": phases,
-            "participant_steps": {
-                name: {"n": len(values), "mean_s": round(statistics.fmean(values), 1),
-                       "median_s": round(statistics.median(values), 1),
-                       "max_s": round(max(values), 1)}
-                for name, values in steps.items()}}
+    stages: dict[str, list[float]] = {}
+    for outcome in outcomes:
+        for job in outcome.job_stages:
+            for name, seconds in job.items():
+                stages.setdefault(name, []).append(seconds)
+    tests = [seconds for outcome in outcomes for seconds in outcome.test_seconds]
+    block: dict[str, Any] = {
+        "total_s": round(total_s, 1), "phases": phases,
+        "participant_steps": {name: _figures(values) for name, values in steps.items()},
+        "train_and_test_stages": {name: _figures(values) for name, values in stages.items()},
+        "test_drives": _figures(tests) if tests else None}
+    waits = [w for row in evaluations or [] if (w := _seconds_between(row, "created_at",
+                                                                      "started_at")) is not None]
+    runs = [r for row in evaluations or [] if (r := _seconds_between(row, "started_at",
+                                                                     "finished_at")) is not None]
+    block["evaluation_jobs"] = {"queued": _figures(waits) if waits else None,
+                                "running": _figures(runs) if runs else None}
+    return block
 
 
 def simulation_block(study: dict[str, Any], options: dict[str, Any], outcomes: list[Outcome],
@@ -52,8 +78,9 @@ def _mean_sd(values: list[float]) -> str:
 def participants_table(outcomes: list[Outcome]) -> Table:
     """Per condition, what the simulated participants did: means (SD)."""
     table = Table(title="What the simulated participants did (mean (SD) per participant)")
-    for column in ("condition", "done", "withdrawn", "failed", "practice laps", "trials",
-                   "demos kept", "steps used", "tests", "submitted AS", "bonus"):
+    for column in ("condition", "done", "withdrawn", "failed", "jobs failed", "retried",
+                   "practice laps",
+                   "trials", "demos kept", "steps used", "tests", "submitted AS", "bonus"):
         table.add_column(column, justify="left" if column == "condition" else "right")
     for condition in LABELS:
         group = [o for o in outcomes if o.condition == condition]
@@ -63,6 +90,8 @@ def participants_table(outcomes: list[Outcome]) -> Table:
         table.add_row(
             LABELS[condition], str(len(done)), str(sum(o.stage == "withdrawn" for o in group)),
             str(sum(o.error is not None for o in group)),
+            str(sum(o.failed_jobs for o in group)),
+            str(sum(len(o.retried_requests) for o in group)),
             _mean_sd([float(o.practice_attempts) for o in done]),
             _mean_sd([float(len(o.trials)) for o in done]),
             _mean_sd([float(o.demonstrations - o.discarded) for o in done]),
@@ -127,7 +156,15 @@ def timings_table(timings: dict[str, Any]) -> Table:
     table.add_column("seconds", justify="right")
     for name, seconds in timings["phases"].items():
         table.add_row(name.removesuffix("_s").replace("_", " "), f"{seconds:.1f}")
-    for name, figures in timings["participant_steps"].items():
-        table.add_row(f"  per participant: {name}",
-                      f"mean {figures['mean_s']:.1f}, max {figures['max_s']:.1f}")
+    for group, label in (("participant_steps", "per participant"),
+                         ("train_and_test_stages", "train-and-test stage")):
+        for name, figures in timings[group].items():
+            table.add_row(f"  {label}: {name}",
+                          f"mean {figures['mean_s']:.1f}, max {figures['max_s']:.1f}")
+    singles = {"test drive (request)": timings.get("test_drives"),
+               **{f"evaluation job {k}": v for k, v in timings["evaluation_jobs"].items()}}
+    for label, figures in singles.items():
+        if figures:
+            table.add_row(f"  {label}", f"mean {figures['mean_s']:.1f}, max "
+                          f"{figures['max_s']:.1f} (n {figures['n']})")
     return table

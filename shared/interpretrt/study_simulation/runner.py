@@ -49,7 +49,7 @@ class SimulationOptions:
     #: Extra participants who decline the consent form (withdrawn, not analysed).
     decliners: int = 0
     #: Where analysis.zip, store.json and the analysis (report.html, results.csv) go.
-    out_dir: Path = Path("study-simulation")
+    out_dir: Path = Path("var/study-simulation")
     #: Seconds over which the participants arrive (the first at 0).
     arrival_spread_s: float = 10.0
     recorder_processes: int = 2
@@ -70,6 +70,8 @@ class StudyRun:
     snapshot: dict[str, Any] | None
     failures: list[str]
     timings: dict[str, float]
+    #: The evaluation jobs' final rows (created, started, finished).
+    evaluations: list[dict[str, Any]] = field(default_factory=list)
 
 
 def _recorder(pool: ProcessPoolExecutor) -> Recorder:
@@ -99,8 +101,9 @@ async def _participants(base_url: str, profiles: list[Profile], codes: list[str]
 
         async def one(index: int, profile: Profile, code: str) -> Outcome:
             await asyncio.sleep(index * gap)
-            outcome = await run_participant(profile, code, base_url, recorder,
-                                            options.timeouts, progress.done)
+            outcome = await run_participant(
+                profile, code, base_url, recorder, options.timeouts,
+                lambda phase: progress.done(phase, profile.label))
             if outcome.error:
                 progress.failure(outcome.error)
             return outcome
@@ -129,12 +132,13 @@ async def _run_study(base_url: str, options: SimulationOptions, progress: StudyP
         with _timed(timings, "evaluations_s"):
             jobs = [o.evaluation_job_id for o in outcomes if o.evaluation_job_id]
             progress.say(f"waiting for {len(jobs)} evaluation(s) to finish")
-            failures += await study.wait_for_evaluations(api, jobs,
-                                                         options.timeouts.evaluations_s)
+            failed, evaluations = await study.wait_for_evaluations(
+                api, jobs, options.timeouts.evaluations_s)
+            failures += failed
         export, snapshot = await _export(api, int(created["id"]), options, progress, timings,
                                          failures)
         return StudyRun(study=enrolled, outcomes=outcomes, export=export, snapshot=snapshot,
-                        failures=failures, timings=timings)
+                        failures=failures, timings=timings, evaluations=evaluations)
     finally:
         await api.aclose()
 

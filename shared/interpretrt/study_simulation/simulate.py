@@ -38,6 +38,7 @@ from interpretrt.study_simulation.runner import (
 from interpretrt.study_simulation.system import SystemUnavailable
 
 TITLE = "Simulated InterPReT study"
+RESULT_FILE = "simulation.json"
 
 
 def analyse(export: Path, out_dir: Path, title: str) -> dict[str, Any]:
@@ -90,14 +91,19 @@ def simulate(options: SimulationOptions, as_json: bool = False) -> int:
     analysis, error = _analysis_of(run, options, progress)
     if error:
         run.failures.append(error)
-    timings = timings_block(run.timings, run.outcomes, time.perf_counter() - began)
+    timings = timings_block(run.timings, run.outcomes, time.perf_counter() - began,
+                            run.evaluations)
     files = {"export": str(run.export) if run.export else None,
              "store": str(options.out_dir / STORE_FILE),
+             "result": str(options.out_dir / RESULT_FILE),
              "report": analysis.get("report") if analysis else None}
     block = simulation_block(run.study, _options_dict(options), run.outcomes, run.failures,
                              files)
+    body = {**(analysis or {"error": error}), "timings": timings, "simulation": block}
+    options.out_dir.mkdir(parents=True, exist_ok=True)
+    # kept beside the export and the report, so a run printed as tables has its JSON too
+    (options.out_dir / RESULT_FILE).write_text(json.dumps(body, indent=1), encoding="utf-8")
     if as_json:
-        body = {**(analysis or {"error": error}), "timings": timings, "simulation": block}
         sys.stdout.write(json.dumps(body) + "\n")
     else:
         _print(console, analysis, timings, run)

@@ -58,11 +58,14 @@ async def enrol(api: ApiClient, study_id: int, profiles: list[Profile]) -> list[
     return codes
 
 
-async def wait_for_evaluations(api: ApiClient, job_ids: list[str], timeout_s: float) -> list[str]:
-    """Wait until every evaluation job finished; the errors of those that failed."""
+async def wait_for_evaluations(api: ApiClient, job_ids: list[str],
+                               timeout_s: float) -> tuple[list[str], list[dict[str, Any]]]:
+    """Wait until every evaluation job finished: the errors of those that failed, and the
+    final job rows (for their queue and run times)."""
     deadline = time.monotonic() + timeout_s
     pending = set(job_ids)
     failures: list[str] = []
+    rows: list[dict[str, Any]] = []
     while pending:
         if time.monotonic() > deadline:
             raise StepFailed(api.who, "waiting for the evaluations",
@@ -74,9 +77,10 @@ async def wait_for_evaluations(api: ApiClient, job_ids: list[str], timeout_s: fl
                 failures.append(f"evaluation job {job_id} failed: {row.get('error')}")
             if row["state"] in ("succeeded", "failed"):
                 pending.discard(job_id)
+                rows.append(row)
         if pending:
             await asyncio.sleep(EVALUATION_POLL_S)
-    return failures
+    return failures, rows
 
 
 async def download_export(api: ApiClient, study_id: int) -> bytes:
