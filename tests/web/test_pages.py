@@ -16,6 +16,7 @@ from typing import Any
 
 import pytest
 
+from tests.web.axe import assert_accessible
 from tests.web.conftest import skip_reason
 from tests.web.system import EXPERIMENTER_KEY, WebSystem
 
@@ -77,6 +78,7 @@ def _check_page_basics(page: Any) -> None:
       }).map((e) => e.outerHTML.slice(0, 120))""")
     assert not unnamed, f"controls without a name on {page.url}: {unnamed}"
     assert not page.js_errors, f"script errors on {page.url}: {page.js_errors}"
+    assert_accessible(page)  # axe-core: no serious or critical violation
 
 
 def _join(page: Any, code: str) -> None:
@@ -137,6 +139,10 @@ def test_participant_instructs_demonstrates_trains_and_reviews(browser: Any,
     used = page.locator('[data-list="instruction-used"] li')
     used.first.wait_for()
     assert "slow down before sharp turns" in used.first.inner_text()
+    # one the agent cannot use: after training it is marked with the reason and a hint
+    page.get_by_label("New instruction").fill("fly to the moon")
+    page.get_by_role("button", name="Add", exact=True).click()
+    used.nth(1).wait_for()
     assert page.get_by_role("button", name="Submit the agent").is_disabled()
     assert "at least 4 times" in page.locator("#submit-reason").inner_text()
 
@@ -196,9 +202,22 @@ def test_participant_instructs_demonstrates_trains_and_reviews(browser: Any,
     # The strategy: the description, the instructions, the diagram.
     page.get_by_role("link", name="Show agent strategy").click()
     page.wait_for_url("**/strategy")
+    # plain words by default, each part with the instruction it came from
+    page.locator("#points li").first.wait_for()
+    points = page.locator("#points").inner_text()
+    assert "How far ahead it looks" in points and "-0.00" not in points, points
+    assert "`" not in points and "v_corner" not in points, points
+    assert page.locator("#summary").is_hidden()
+    page.get_by_role("button", name="Show the technical version").click()
+    toggle = page.locator("#technical-toggle")
+    assert toggle.get_attribute("aria-expanded") == "true"
+    assert toggle.inner_text() == "Hide the technical version"
     page.locator("#summary p").first.wait_for()
     assert len(page.locator("#summary").inner_text()) > 40
     assert "slow down before sharp turns" in page.locator("#instructions").inner_text()
+    unusable = page.locator("#unusable-list")
+    assert "fly to the moon" in unusable.inner_text() and \
+        "I could not use this one" in unusable.inner_text()
     page.locator("#diagram g.node").nth(2).wait_for()
     assert page.locator("#diagram path.edge").count() >= 2
     _check_page_basics(page)
@@ -229,9 +248,32 @@ def test_items_move_between_boxes_by_button_and_by_drag(browser: Any, web_system
     used = page.locator('[data-list="instruction-used"] li')
     unused = page.locator('[data-list="instruction-unused"] li')
     used.first.wait_for()
-    used.first.get_by_role("button").click()
+    moon = used.filter(has_text="fly to the moon")
+    assert "I could not use this one" in moon.inner_text()
+    # an exact duplicate (case and spaces aside) is refused next to the field
+    page.get_by_label("New instruction").fill("  Slow down before SHARP turns")
+    page.get_by_role("button", name="Add", exact=True).click()
+    error = page.locator("#instruction-text-error")
+    error.wait_for()
+    assert "already have this instruction" in error.inner_text()
+    assert page.get_by_label("New instruction").get_attribute("aria-invalid") == "true"
+    # edit (new wording) and delete for good, by keyboard-reachable buttons
+    moon.get_by_role("button", name=re.compile("^Edit")).click()
+    page.get_by_label(re.compile("^New wording of instruction")).fill("stay on the road")
+    page.get_by_role("button", name="Save").click()
+    used.filter(has_text="stay on the road").wait_for()
+    _shot(page, screenshots, "home-instruction-edited")
+    page.once("dialog", lambda dialog: dialog.accept())
+    used.filter(has_text="stay on the road").get_by_role(
+        "button", name=re.compile("^Delete")).click()
+    page.wait_for_function("![...document.querySelectorAll('[data-list=\"instruction-used\"] li')]"
+                           ".some((li) => li.textContent.includes('stay on the road'))")
+    used.first.get_by_role("button", name=re.compile("^Don’t use")).click()
     unused.first.wait_for()
     assert "slow down before sharp turns" in unused.first.inner_text()
+    # the keyboard stays on the moved item
+    assert page.evaluate("document.activeElement.closest('li')?.dataset.id") == \
+        unused.first.get_attribute("data-id")
     unused.first.drag_to(page.locator('[data-box="instruction"][data-used="true"]'))
     page.wait_for_function("document.querySelectorAll('[data-list=\"instruction-unused\"] li')"
                            ".length === 0")
@@ -239,7 +281,8 @@ def test_items_move_between_boxes_by_button_and_by_drag(browser: Any, web_system
     demo.drag_to(page.locator('[data-box="demo"][data-used="false"]'))
     page.locator('[data-list="demo-unused"] li').first.wait_for()
     _shot(page, screenshots, "home-moved")
-    page.locator('[data-list="demo-unused"] li').first.get_by_role("button").click()
+    page.locator('[data-list="demo-unused"] li').first.get_by_role(
+        "button", name=re.compile("^Use")).click()
     page.locator('[data-list="demo-used"] li').first.wait_for()
     page.context.close()
 

@@ -18,6 +18,8 @@ import { loadTrack, poseOfStart } from "../track.js";
 
 const STEP_MS = 40; // the simulator's decision step: 25 actions a second
 const WATCH = location.pathname.startsWith("/watch");
+// one page, two uses: its (visually hidden) main heading says which
+document.getElementById("page-h1").textContent = WATCH ? "Watch the agent drive" : "Give a demonstration";
 
 const status = document.getElementById("status");
 const view = new DriveView({

@@ -71,22 +71,26 @@ async function move(kind, id, used) {
   try {
     await request(path, { method: "PATCH", json: { used } });
     await (kind === "demo" ? refreshDemonstrations() : refreshInstructions());
+    // the button that was pressed is gone with its list: keep the keyboard on the moved item
+    document.querySelector(`[data-list="${kind}-${used ? "used" : "unused"}"] li[data-id="${id}"] button.move`)?.focus();
     say(status, `Moved to “${used ? "used in training" : "not used in training"}”. Train again to apply it.`, "ok");
   } catch (error) {
     say(status, `Could not move it: ${error.message}`, "error");
   }
 }
 
-function item(kind, id, used, content, label) {
+function item(kind, id, used, content, label, extra = []) {
   const open = teachingOpen();
+  const word = used ? "Don’t use" : "Use";
   const button = el("button", {
-    type: "button", class: "move", disabled: !open,
+    type: "button", class: "move", disabled: !open, "data-teaching": true,
     title: used ? "Move to “not used in training”" : "Move to “used in training”",
-    "aria-label": `${used ? "Stop using" : "Use"} ${label} in training`,
+    // the accessible name starts with the visible word, so speech control finds it by it
+    "aria-label": `${word} ${label} in training`,
     onclick: () => move(kind, id, !used),
-    text: used ? "Don’t use" : "Use",
+    text: word,
   });
-  const node = el("li", { draggable: String(open), dataset: { id: String(id) }, "aria-label": label }, content, button);
+  const node = el("li", { draggable: String(open), dataset: { id: String(id) }, "aria-label": label }, content, button, ...extra);
   node.addEventListener("dragstart", (event) => {
     event.dataTransfer.setData(`application/x-interpret-${kind}`, String(id));
     event.dataTransfer.effectAllowed = "move";
@@ -180,21 +184,101 @@ function setUpInstructions(instructing) {
       input.focus();
       return;
     }
+    fieldError(input, null);
     try {
       await request("/instructions", { method: "POST", json: { text } });
       input.value = "";
       await refreshInstructions();
       say(status, "Instruction added. Train and test the agent to restructure it.", "ok");
     } catch (error) {
-      say(status, `Could not add the instruction: ${error.message}`, "error");
+      if (error.details?.field === "text") fieldError(input, `Not added: ${error.message}.`);
+      else say(status, `Could not add the instruction: ${error.message}`, "error");
     }
   });
 }
 
+// A refusal about the text (a duplicate, too long) is shown under its field, which is marked
+// invalid and keeps the focus, so the person can fix what they typed.
+function fieldError(input, message) {
+  const id = `${input.id}-error`;
+  let box = document.getElementById(id);
+  if (!box) {
+    box = el("p", { id, class: "field-error", role: "alert", hidden: true });
+    (input.closest("form") || input).after(box);
+  }
+  box.hidden = !message;
+  box.textContent = message || "";
+  if (message) {
+    input.setAttribute("aria-invalid", "true");
+    input.setAttribute("aria-describedby", id);
+    input.focus();
+  } else {
+    input.removeAttribute("aria-invalid");
+    input.removeAttribute("aria-describedby");
+  }
+}
+
+function editInstruction(ins, node) {
+  const input = el("input", { id: `edit-${ins.id}`, type: "text", maxlength: "300", value: ins.text,
+    "aria-label": `New wording of instruction “${ins.text}”` });
+  const form = el("form", { class: "edit-row" }, input,
+    el("button", { type: "submit", text: "Save" }),
+    el("button", { type: "button", text: "Cancel", onclick: () => refreshInstructions() }));
+  form.addEventListener("submit", async (event) => {
+    event.preventDefault();
+    fieldError(input, null);
+    try {
+      await request(`/instructions/${ins.id}/text`, { method: "PATCH", json: { text: input.value } });
+      await refreshInstructions();
+      document.querySelector(`[data-list^="instruction-"] li[data-id="${ins.id}"] button.edit`)?.focus();
+      say(status, "Instruction changed (the old wording stays in the study's log). Train again to apply it.", "ok");
+    } catch (error) {
+      if (error.details?.field === "text") fieldError(input, `Not changed: ${error.message}.`);
+      else say(status, `Could not change the instruction: ${error.message}`, "error");
+    }
+  });
+  node.replaceChildren(form);
+  node.draggable = false;
+  input.focus();
+  input.select();
+}
+
+async function deleteInstruction(ins) {
+  if (!window.confirm(`Delete the instruction “${ins.text}”? It leaves your lists; the study's log keeps a record of it.`)) return;
+  try {
+    await request(`/instructions/${ins.id}?permanently=true`, { method: "DELETE" });
+    await refreshInstructions();
+    document.getElementById("instruction-text").focus();
+    say(status, `Deleted “${ins.text}”. Train again to apply it.`, "ok");
+  } catch (error) {
+    say(status, `Could not delete the instruction: ${error.message}`, "error");
+  }
+}
+
 async function refreshInstructions() {
-  const instructions = await request("/instructions");
-  const node = (ins) => item("instruction", ins.id, ins.used, el("span", { class: "text", text: ins.text }),
-    `instruction “${ins.text}”`);
+  const [instructions, statuses] = await Promise.all([request("/instructions"),
+    request("/instructions/status").catch(() => [])]);
+  const statusOf = new Map(statuses.map((entry) => [entry.instruction_id, entry]));
+  const node = (ins) => {
+    const label = `instruction “${ins.text}”`;
+    const open = teachingOpen();
+    const known = statusOf.get(ins.id);
+    // an instruction the agent could not use says so, with what to try instead
+    const note = known?.status === "unusable"
+      ? el("span", { class: "caption unusable-note", text: `${known.reason} ${known.hint}` }) : null;
+    const content = el("div", { class: "ins-text" }, el("span", { class: "text", text: ins.text }), note);
+    const buttons = [
+      el("button", { type: "button", class: "edit", disabled: !open, "data-teaching": true,
+        "aria-label": `Edit ${label}`, title: "Change the wording", text: "Edit" }),
+      el("button", { type: "button", class: "delete", disabled: !open, "data-teaching": true,
+        "aria-label": `Delete ${label}`, title: "Delete it (the study's log keeps a record)", text: "Delete" }),
+    ];
+    const li = item("instruction", ins.id, ins.used, content, label, buttons);
+    buttons[0].addEventListener("click", () => editInstruction(ins, li));
+    buttons[1].addEventListener("click", () => deleteInstruction(ins));
+    if (note) li.classList.add("unusable");
+    return li;
+  };
   const ordered = [...instructions].sort((a, b) => a.position - b.position);
   fill("instruction-used", ordered.filter((i) => i.used).map(node));
   fill("instruction-unused", ordered.filter((i) => !i.used).map(node));

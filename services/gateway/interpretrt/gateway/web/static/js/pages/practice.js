@@ -263,7 +263,7 @@ async function main() {
   }
   gate = protocol.practice;
   showTally();
-  renderLegend(document.getElementById("legend"), { Reset: "Give up", "Stop and save": "Give up" });
+  renderLegend(document.getElementById("legend"), { Reset: "Restart the attempt", "Stop and save": "Give up" });
   const go = document.getElementById("go");
   go.disabled = false;
   go.addEventListener("click", startAttempt);
