@@ -157,6 +157,69 @@ def test_requeue_of_lost_jobs_and_exhausted_attempts(client: StoreClient) -> Non
     assert (back.state, back.worker, back.resends, back.attempts) == ("queued", None, 1, 1)
 
 
+def _claim_with_heartbeat(server: StoreServer, token: str, job_id: str, worker: str,
+                          heartbeat_s: float) -> httpx.Response:
+    return httpx.post(f"{server.url}/jobs/{job_id}/claim", headers={TOKEN_HEADER: token},
+                      params={"heartbeat_s": heartbeat_s}, json={"worker": worker})
+
+
+def test_a_silent_worker_loses_its_claim_after_the_heartbeat_window(
+        client: StoreClient, server: StoreServer, token: str) -> None:
+    job = client.create_job("train", lease_seconds=3600)  # the lease alone would wait an hour
+    assert _claim_with_heartbeat(server, token, job.id, "worker-a", 0.4).status_code == 200
+    with pytest.raises(Conflict, match="heartbeat due by") as held:
+        client.claim_job(job.id, "worker-b")
+    assert held.value.details["heartbeat_deadline"] is not None
+    time.sleep(0.6)  # no beat: the window closed while the lease runs
+    listing = client.reconcile_listing(queued_older_than_s=3600)
+    assert job.id in {j.id for j in listing.running_past_deadline}
+    second = client.claim_job(job.id, "worker-b")  # no window asked: the lease alone
+    assert (second.attempts, second.worker) == (2, "worker-b")
+    with pytest.raises(Conflict) as stale:
+        client.report_progress(job.id, 0.5, attempt=1)
+    assert stale.value.code == "stale_attempt"
+    time.sleep(0.6)
+    assert job.id not in {j.id for j in client.reconcile_listing(3600).running_past_deadline}
+
+
+def test_beats_renew_the_heartbeat_window(client: StoreClient, server: StoreServer,
+                                          token: str) -> None:
+    job = client.create_job("train", lease_seconds=3600)
+    # generous margins: a loaded machine may take a second to answer a request
+    assert _claim_with_heartbeat(server, token, job.id, "worker-a", 5.0).status_code == 200
+    for _ in range(2):  # 6 s in all, more than one window, beating every 3 s
+        time.sleep(3.0)
+        client.report_progress(job.id, 0.1, attempt=1)
+    assert job.id not in {j.id for j in client.reconcile_listing(3600).running_past_deadline}
+    with pytest.raises(Conflict, match="running"):
+        client.requeue_job(job.id)
+    done = client.complete_job(job.id, {"ok": True})
+    assert done.state == "succeeded"
+
+
+def test_a_job_lost_by_heartbeat_is_given_back_once(client: StoreClient, server: StoreServer,
+                                                    token: str) -> None:
+    job = client.create_job("rollout", lease_seconds=3600, max_attempts=3)
+    assert _claim_with_heartbeat(server, token, job.id, "worker-a", 0.3).status_code == 200
+    time.sleep(0.5)
+    back = client.requeue_job(job.id)
+    assert (back.state, back.worker, back.resends, back.deadline) == ("queued", None, 1, None)
+    assert job.id not in {j.id for j in client.reconcile_listing(3600).running_past_deadline}
+    retaken = client.claim_job(job.id, "worker-b")
+    assert retaken.attempts == 2
+
+
+def test_a_heartbeat_window_must_be_positive_and_bounded(client: StoreClient,
+                                                         server: StoreServer,
+                                                         token: str) -> None:
+    job = client.create_job("train")
+    for bad in (0, -1, 10**6):
+        answer = _claim_with_heartbeat(server, token, job.id, "worker-a", bad)
+        assert answer.status_code == 422, answer.text
+        assert "heartbeat_s" in answer.text
+    assert client.get_job(job.id).state == "queued"
+
+
 def test_reconciler_lists_jobs_queued_too_long(client: StoreClient) -> None:
     job = client.create_job("rollout")
     time.sleep(0.3)

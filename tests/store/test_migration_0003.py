@@ -14,7 +14,7 @@ from sqlalchemy.orm import Session
 
 from interpretrt.store.database import make_engine
 from interpretrt.store.migrate import upgrade
-from interpretrt.store.models import JobRow, PolicyRow, RolloutRow
+from interpretrt.store.models import PolicyRow, RolloutRow
 
 NOW = datetime(2026, 12, 1, 12, 0, tzinfo=UTC)
 
@@ -51,11 +51,12 @@ def _doubled_rows(session: Session) -> tuple[int, int, int]:
         "INSERT INTO participants (study_id, join_code, condition, created_at) "
         "VALUES (:s, 'AAAA-BBBB', 'baseline', :t) RETURNING id"),
         {"s": study_id, "t": at}).scalar_one()
-    for job_id, kind in (("c-train", "train"), ("c-test", "rollout")):
-        session.add(JobRow(id=job_id, kind=kind, state="succeeded", participant_id=None,
-                           payload={}, stage_timings={}, max_attempts=3, lease_seconds=10.0,
-                           created_at=NOW, queued_at=NOW))
-    session.flush()
+    for job_id, kind in (("c-train", "train"), ("c-test", "rollout")):  # jobs too (0005)
+        session.execute(text(
+            "INSERT INTO jobs (id, kind, state, payload, stage_timings, retryable, progress, "
+            "attempts, max_attempts, lease_seconds, resends, created_at, queued_at) VALUES "
+            "(:id, :kind, 'succeeded', '{}', '{}', false, 0.0, 0, 3, 10.0, 0, :t, :t)"),
+            {"id": job_id, "kind": kind, "t": at})
     policies = [_policy(person_id, "c-train") for _ in range(2)]
     session.add_all(policies)
     session.flush()

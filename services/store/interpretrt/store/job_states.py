@@ -5,14 +5,17 @@
                  │   fail(retryable, attempts left)   └──fail──> failed   (fail again: no-op)
                  └─────────────────┘
                  ^                 │
-                 └─requeue─────────┘  (reconciler: running past its deadline, attempts left;
-                                       with no attempts left requeue moves it to failed)
+                 └─requeue─────────┘  (reconciler: running past its lease or heartbeat window,
+                                       attempts left; with none left requeue moves it to failed)
 
 Every transition is one conditional `UPDATE ... WHERE state = ...` whose row count says whether
 it happened, so two workers that race for a job (a redelivered Celery message, two store
 replicas) cannot both win: the database, not this process, decides. A claim holds a lease of
-`lease_seconds`; each progress report renews it. A `running` job past its lease (`deadline`) is
-presumed lost and may be claimed again, which counts another attempt.
+`lease_seconds`; each progress report renews it. A claim may also ask for a heartbeat window
+(`heartbeat_seconds`, a few of its worker's beats), which every report moves ahead too. A
+`running` job past its lease (`deadline`) or past its heartbeat window (`heartbeat_deadline`) is
+presumed lost and may be claimed again, which counts another attempt: the window notices a dead
+worker in seconds, the lease stays the bound for claims that never beat.
 """
 
 from __future__ import annotations
@@ -54,6 +57,25 @@ def load(session: Session, job_id: str) -> JobRow:
     return row
 
 
+def lost(now: datetime) -> Any:
+    """The SQL condition of a running job whose worker is presumed dead: past its lease or past
+    its heartbeat window (NULL for a claim without heartbeats, which never matches)."""
+    return and_(JobRow.state == "running",
+                or_(JobRow.deadline < now, JobRow.heartbeat_deadline < now))
+
+
+def _is_lost(row: JobRow, now: datetime) -> bool:
+    """`lost(now)` for a row already loaded."""
+    return row.state == "running" and any(
+        moment is not None and moment < now for moment in (row.deadline, row.heartbeat_deadline))
+
+
+def _heartbeat_deadline(row: JobRow, now: datetime) -> datetime | None:
+    if row.heartbeat_seconds is None:
+        return None
+    return now + timedelta(seconds=row.heartbeat_seconds)
+
+
 def _guarded_update(session: Session, job_id: str, guard: Any, **values: Any) -> bool:
     """Apply `values` to the job if `guard` holds; True if the row changed."""
     result = session.execute(
@@ -73,10 +95,14 @@ def _closed_timings(row: JobRow, now: datetime) -> dict[str, float]:
 
 def _refusal(row: JobRow, wanted: str) -> Conflict:
     details = {"state": row.state, "worker": row.worker, "attempts": row.attempts,
-               "deadline": row.deadline.isoformat() if row.deadline else None}
+               "deadline": row.deadline.isoformat() if row.deadline else None,
+               "heartbeat_deadline": (row.heartbeat_deadline.isoformat()
+                                      if row.heartbeat_deadline else None)}
     if row.state == "running":
+        beat = (f", heartbeat due by {details['heartbeat_deadline']}"
+                if row.heartbeat_deadline else "")
         return Conflict(f"job {row.id} is running on {row.worker} (attempt {row.attempts}, "
-                        f"lease until {details['deadline']}); it cannot {wanted}",
+                        f"lease until {details['deadline']}{beat}); it cannot {wanted}",
                         code="job_running", details=details)
     if row.state in ("succeeded", "failed"):
         return Conflict(f"job {row.id} has {row.state}; it cannot {wanted}",
@@ -147,20 +173,23 @@ def _same_job(existing: JobRow, body: s.JobCreate) -> JobRow:
     return existing
 
 
-def claim(session: Session, job_id: str, worker: str, now: datetime) -> JobRow:
+def claim(session: Session, job_id: str, worker: str, now: datetime,
+          heartbeat_s: float | None = None) -> JobRow:
+    """`queued` (or lost) -> `running` under a new attempt. `heartbeat_s`: the window after
+    which the claim is lost unless a report renewed it (None: the lease alone)."""
     row = load(session, job_id)
-    claimable = or_(JobRow.state == "queued",
-                    and_(JobRow.state == "running", JobRow.deadline < now))
+    claimable = or_(JobRow.state == "queued", lost(now))
     won = _guarded_update(
         session, job_id, and_(claimable, JobRow.attempts < JobRow.max_attempts),
         state="running", attempts=JobRow.attempts + 1, worker=worker, started_at=now,
-        deadline=now + timedelta(seconds=row.lease_seconds), stage=None,
-        stage_started_at=None, message=None, progress=0.0)
+        deadline=now + timedelta(seconds=row.lease_seconds), heartbeat_seconds=heartbeat_s,
+        heartbeat_deadline=None if heartbeat_s is None else now + timedelta(seconds=heartbeat_s),
+        stage=None, stage_started_at=None, message=None, progress=0.0)
     row = load(session, job_id)
     if won:
         return row
     if row.state in ("queued", "running") and row.attempts >= row.max_attempts and (
-            row.state == "queued" or (row.deadline is not None and row.deadline < now)):
+            row.state == "queued" or _is_lost(row, now)):
         raise Conflict(f"job {job_id} used all {row.max_attempts} attempts; the reconciler "
                        "marks it failed", code="attempts_exhausted")
     raise _refusal(row, "be claimed")
@@ -173,8 +202,10 @@ def progress(session: Session, job_id: str, body: s.JobProgress, now: datetime) 
     if body.attempt is not None and body.attempt != row.attempts:
         raise Conflict(f"attempt {body.attempt} of job {job_id} was superseded by attempt "
                        f"{row.attempts}; stop working on it", code="stale_attempt")
+    # A report is also a heartbeat: it renews the lease and the heartbeat window.
     values: dict[str, Any] = {"progress": body.fraction,
-                              "deadline": now + timedelta(seconds=row.lease_seconds)}
+                              "deadline": now + timedelta(seconds=row.lease_seconds),
+                              "heartbeat_deadline": _heartbeat_deadline(row, now)}
     if body.message is not None:
         values["message"] = body.message
     if body.stage is not None and body.stage != row.stage:
@@ -197,7 +228,8 @@ def complete(session: Session, job_id: str, body: s.JobComplete, now: datetime) 
     timings = _closed_timings(row, now) | body.timings
     if _guarded_update(session, job_id, JobRow.state == "running", state="succeeded",
                        result=body.result, progress=1.0, finished_at=now, deadline=None,
-                       stage_timings=timings, stage_started_at=None, error=None):
+                       heartbeat_deadline=None, stage_timings=timings,
+                       stage_started_at=None, error=None):
         return load(session, job_id)
     row = load(session, job_id)
     if row.state == "succeeded":
@@ -217,7 +249,8 @@ def fail(session: Session, job_id: str, body: s.JobFail, now: datetime) -> JobRo
     retry = body.retryable and row.attempts < row.max_attempts
     values: dict[str, Any] = {"error": body.error, "retryable": body.retryable,
                               "stage_timings": _closed_timings(row, now),
-                              "stage_started_at": None, "deadline": None}
+                              "stage_started_at": None, "deadline": None,
+                              "heartbeat_deadline": None}
     if retry:
         values.update(state="queued", queued_at=now, worker=None)
     else:
@@ -235,17 +268,20 @@ def requeue(session: Session, job_id: str, now: datetime) -> JobRow:
         _guarded_update(session, job_id, JobRow.state == "queued", queued_at=now,
                         resends=JobRow.resends + 1)
         return load(session, job_id)
-    lost = and_(JobRow.state == "running", JobRow.deadline < now)
-    if row.state == "running" and row.deadline is not None and row.deadline < now:
+    if _is_lost(row, now):
         if row.attempts >= row.max_attempts:
             values: dict[str, Any] = {
                 "state": "failed", "finished_at": now, "retryable": False, "deadline": None,
+                "heartbeat_deadline": None,
                 "error": f"the worker was lost on all {row.attempts} attempts (no progress "
-                         f"within the {row.lease_seconds:g} s lease); gave up"}
+                         f"within the {row.lease_seconds:g} s lease or its heartbeat window); "
+                         "gave up"}
         else:
             values = {"state": "queued", "queued_at": now, "worker": None, "deadline": None,
-                      "resends": JobRow.resends + 1}
-        if _guarded_update(session, job_id, lost, **values):
+                      "heartbeat_deadline": None, "resends": JobRow.resends + 1}
+        # Guarded by the attempt too: a claim that lands in between is not given back.
+        guard = and_(lost(now), JobRow.attempts == row.attempts)
+        if _guarded_update(session, job_id, guard, **values):
             return load(session, job_id)
         row = load(session, job_id)
     raise _refusal(row, "be sent again")
@@ -254,8 +290,7 @@ def requeue(session: Session, job_id: str, now: datetime) -> JobRow:
 def reconcile(session: Session, queued_older_than_s: float,
               now: datetime) -> tuple[list[JobRow], list[JobRow]]:
     running = session.scalars(
-        select(JobRow).where(JobRow.state == "running", JobRow.deadline < now)
-        .order_by(JobRow.deadline).limit(RECONCILE_LIMIT)).all()
+        select(JobRow).where(lost(now)).order_by(JobRow.deadline).limit(RECONCILE_LIMIT)).all()
     cutoff = now - timedelta(seconds=queued_older_than_s)
     queued = session.scalars(
         select(JobRow).where(JobRow.state == "queued", JobRow.queued_at < cutoff)

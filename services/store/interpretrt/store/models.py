@@ -198,6 +198,12 @@ class JobRow(Base):
     worker: Mapped[str | None] = mapped_column(String(200))
     #: End of the current claim's lease; a `running` job past it may be claimed again.
     deadline: Mapped[datetime | None] = mapped_column(UtcDateTime)
+    #: Seconds without a heartbeat after which the claim's worker is presumed dead, as the
+    #: claiming worker asked (a few missed beats); None: the claim has only its lease.
+    heartbeat_seconds: Mapped[float | None] = mapped_column(Float)
+    #: End of the current heartbeat window; a `running` job past it may be claimed again even
+    #: while its lease runs.
+    heartbeat_deadline: Mapped[datetime | None] = mapped_column(UtcDateTime)
     #: How often the reconciler sent the job again.
     resends: Mapped[int] = mapped_column(Integer, default=0)
     created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)

@@ -61,10 +61,18 @@ def get_job(job_id: JobIdPath, db: DbDep) -> s.Job:
         return job_view(job_states.load(session, job_id))
 
 
+#: Longest heartbeat window a claim may ask for: beyond it the lease is the better tool.
+MAX_HEARTBEAT_S = 3600.0
+
+
 @router.post("/{job_id}/claim")
-def claim_job(job_id: JobIdPath, body: s.JobClaim, db: DbDep) -> s.Job:
+def claim_job(job_id: JobIdPath, body: s.JobClaim, db: DbDep,
+              heartbeat_s: Annotated[float | None, Query(gt=0, le=MAX_HEARTBEAT_S)] = None
+              ) -> s.Job:
+    """Claim the job; `heartbeat_s` asks for a heartbeat window (the claim is lost after that
+    many seconds without a progress report, even within its lease)."""
     with db.transaction() as session:
-        return job_view(job_states.claim(session, job_id, body.worker, utcnow()))
+        return job_view(job_states.claim(session, job_id, body.worker, utcnow(), heartbeat_s))
 
 
 @router.post("/{job_id}/progress")
