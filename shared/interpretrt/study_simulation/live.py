@@ -3,10 +3,10 @@ does it, with a `LaypersonDriver` at the controls.
 
 The driver acts on the observation the simulator sends with each state (`"observations": true`),
 one action per message, as fast as the server answers. The drive ends when the episode does (lap
-complete, the 40 s cutoff, or hopeless), or when the driver stops early (a stretch of road); then
-`stop` saves it and the gateway measures (practice) or stores (the study's track) the recording.
-A practice lap must be driven to the episode's end: the simulator computes a drive's metrics
-only then, and the gateway scores a lap from them.
+complete, the 40 s cutoff, or hopeless), when the driver stops early (a stretch of road), or —
+a practice lap, as the practice page does it — once the readouts show the share of the lap the
+gate asks for; then `stop` saves it and the gateway measures (practice) or stores (the study's
+track) the recording.
 """
 
 from __future__ import annotations
@@ -63,11 +63,23 @@ async def _receive(ws: ClientConnection, who: str, step: str, timeout_s: float,
     return message
 
 
+#: Progress (of 1000 per lap) past the gate's share before a practice lap is stopped, as the
+#: practice page does (its PAST_THE_LINE).
+PAST_THE_LINE = 1.0
+
+
+def covered(state: dict[str, Any], dt: float) -> float:
+    """Progress so far (1000 per lap) from a state's readouts: average speed x time."""
+    return float(state["readouts"]["average_speed"]) * int(state["step"]) * dt
+
+
 async def drive_live(base_url: str, token: str, driver: LaypersonDriver, *, who: str, step: str,
                      seed: int, track_seed: int | None = None,
                      start: StartConfig | None = None, max_steps: int = 1000,
+                     stop_at_share: float | None = None,
                      timeout_s: float = 60.0) -> LiveDrive:
-    """Open a session (the study's track when `track_seed` is None), drive it, stop it."""
+    """Open a session (the study's track when `track_seed` is None), drive it, stop it; with
+    `stop_at_share`, stop once that share of the lap is covered."""
     opening: dict[str, Any] = {"type": "open", "observations": True}
     if track_seed is not None:
         opening["track_seed"] = track_seed
@@ -81,7 +93,11 @@ async def drive_live(base_url: str, token: str, driver: LaypersonDriver, *, who:
             ready = await _receive(ws, who, step, timeout_s, "'ready' after 'open'")
             driver.reset(seed)
             state, steps = ready["state"], 0
+            dt = float(ready.get("dt") or 0.04)
+            goal = None if stop_at_share is None else stop_at_share * 1000 + PAST_THE_LINE
             while steps < max_steps and not state["done"] and not driver.wants_to_stop(steps):
+                if goal is not None and covered(state, dt) >= goal:
+                    break
                 seen = state["observation"]
                 action = driver.act(np.asarray(seen["tiles"], np.float32),
                                     np.asarray(seen["indicators"], np.float32))

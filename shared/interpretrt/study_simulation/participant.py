@@ -115,6 +115,7 @@ async def practise(s: Session) -> None:
         drive = await drive_live(s.base_url, s.token, LaypersonDriver(skill), who=s.who,
                                  step=step, seed=s.next_seed(),
                                  track_seed=int(gate["next_track_seed"]),
+                                 stop_at_share=float(gate["pass_progress"]),
                                  timeout_s=s.timeouts.socket_s)
         measured = drive.stopped.get("practice")
         if measured is None:
