@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import builtins
 import contextlib
+import logging
 import multiprocessing
 import os
 import resource
@@ -56,6 +57,8 @@ from interpretrt.policy.errors import (
     StructureFailed,
     from_child,
 )
+
+log = logging.getLogger(__name__)
 
 STRUCTURE_FILENAME = "<structure>"
 # Imported once by the fork server. `warmup` imports the environment and the rollout code inside
@@ -218,10 +221,7 @@ def run_sandboxed(
             raise SandboxProtocolError(_protocol_message(error)) from None
     finally:
         receiver.close()
-        if process.is_alive():
-            process.kill()
-        process.join(5)
-        process.close()
+        _reap(process)
 
 
 def _protocol_message(error: wire.WireError) -> str:
@@ -243,6 +243,20 @@ class _Watch:
             self.cpu_seconds = (int(fields[11]) + int(fields[12])) / _CLOCK_TICKS
 
 
+def _reap(process: Any) -> None:
+    """Kill and wait for a child; on a loaded machine a killed child can take longer than one
+    join to go, and `close()` refuses a process that still runs: never let cleanup raise."""
+    for _ in range(12):
+        if process.is_alive():
+            process.kill()
+        process.join(5)
+        if not process.is_alive():
+            process.close()
+            return
+    log.warning("sandbox child %s did not exit after SIGKILL; leaving it to the reaper",
+                process.pid)
+
+
 def _collect(
     process: Any, receiver: Connection, limits: SandboxLimits, progress: ProgressCallback | None
 ) -> Any:
@@ -262,9 +276,16 @@ def _collect(
         except (EOFError, OSError):
             ready = True
         if not ready:
-            if not process.is_alive():
+            if process.is_alive():
+                continue
+            # The child may have sent its result and exited between the poll and this check:
+            # look at the pipe once more before calling its exit a failure.
+            try:
+                ready = receiver.poll(0)
+            except (EOFError, OSError):
+                ready = True
+            if not ready:
                 _raise_for_exit(process, limits, watch)
-            continue
         kind, body = _receive(process, receiver, limits, watch)
         if kind == "progress":
             if progress is not None:
