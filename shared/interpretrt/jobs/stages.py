@@ -6,11 +6,10 @@ This is where at-least-once delivery becomes exactly-once results:
    re-send that raced the original) returns at once; a job that another worker holds under a
    live lease is refused by the store's claim, and the message is dropped: if that worker dies,
    its lease runs out and the reconciler sends the job again.
-2. A heartbeat thread beats every `INTERPRET_JOBS_HEARTBEAT_INTERVAL_S` while the stage runs,
-   and every progress report counts as a beat too: each renews the claim's heartbeat window (a
-   few beats long: a dead worker is noticed in seconds) and its lease. Both carry the claim's
-   attempt number and are refused once a newer attempt took over, and the superseded worker
-   stops. A beat or report the store does not answer is skipped, not retried: the next one is.
+2. A heartbeat thread renews the lease while the stage runs, and every progress report does
+   too; both carry the claim's attempt number and are refused once a newer attempt took over,
+   and the superseded worker stops. A beat or report the store does not answer is skipped, not
+   retried: the next one is.
 3. Stage code writes its results keyed by the job id (a policy, a rollout, a history entry) and
    the store keeps one row per key, so a stage re-run after a crash between "wrote" and
    "completed" gets its own result back instead of writing a second one. Each write carries the
@@ -32,7 +31,6 @@ from typing import Any
 
 from interpretrt.jobs import chain
 from interpretrt.jobs.context import JobContext
-from interpretrt.jobs.store_client import JobStoreClient
 from interpretrt.store import schemas as s
 from interpretrt.store.errors import Conflict, NotFound, StoreError, Unavailable
 
@@ -186,22 +184,15 @@ class StageRun:
 StageFn = Callable[[StageRun], dict[str, Any]]
 
 
-def beat_interval_s(context: JobContext, job: s.Job) -> float:
-    """Seconds between two heartbeats: the configured interval, or a third of the lease when
-    heartbeats are off (the lease alone then says "the worker is alive")."""
-    interval = context.settings.heartbeat_interval_s
-    return interval if interval > 0 else max(0.2, job.lease_seconds / 3)
-
-
 @contextmanager
-def heartbeats(run: StageRun, interval_s: float) -> Iterator[None]:
-    """Beat every `interval_s` while the stage runs, so that the claim says "the worker is
-    alive" rather than "the stage reported lately"; a killed worker takes its heartbeat thread
-    with it, and the store notices the silence after the claim's heartbeat window."""
+def heartbeats(run: StageRun, lease_s: float) -> Iterator[None]:
+    """Renew the job's lease every third of it while the stage runs, so that the lease says
+    "the worker is alive" rather than "the stage reported lately"; a killed worker takes its
+    heartbeat thread with it."""
     stop = threading.Event()
 
     def beat() -> None:
-        while not stop.wait(interval_s):
+        while not stop.wait(max(0.2, lease_s / 3)):
             run.heartbeat()
 
     thread = threading.Thread(target=beat, name=f"heartbeat-{run.job.id}", daemon=True)
@@ -233,7 +224,7 @@ def _claim(context: JobContext, job_id: str) -> tuple[s.Job, s.Job | None] | Non
     if parent is not None and parent.state in ("succeeded", "failed"):
         return None
     try:
-        job = _claim_with_heartbeat(context, job_id)
+        job = context.store.claim_job(job_id, worker=worker_name())
     except Conflict:
         log.info("job %s is held by another worker or finished; dropping this copy", job_id)
         return None
@@ -243,15 +234,6 @@ def _claim(context: JobContext, job_id: str) -> tuple[s.Job, s.Job | None] | Non
         except Conflict:
             parent = context.store.get_job(parent.id)
     return job, parent
-
-
-def _claim_with_heartbeat(context: JobContext, job_id: str) -> s.Job:
-    """Claim the job, asking for the heartbeat window of the settings. (A plain `StoreClient`
-    handed in by a caller cannot ask: its claim has the lease alone.)"""
-    window = context.settings.heartbeat_window_s
-    if window is not None and isinstance(context.store, JobStoreClient):
-        return context.store.claim_job(job_id, worker=worker_name(), heartbeat_s=window)
-    return context.store.claim_job(job_id, worker=worker_name())
 
 
 def run_stage(context: JobContext, job_id: str, stage_fn: StageFn) -> dict[str, Any] | None:
@@ -264,7 +246,7 @@ def run_stage(context: JobContext, job_id: str, stage_fn: StageFn) -> dict[str, 
     run = StageRun(context, job, parent, KIND_STAGE[job.kind])
     started = time.monotonic()
     try:
-        with heartbeats(run, beat_interval_s(context, job)):
+        with heartbeats(run, job.lease_seconds):
             run.report(0.0, force=True, message=f"{run.stage} started")
             result = stage_fn(run)
     except Superseded:
