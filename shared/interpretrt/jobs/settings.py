@@ -31,14 +31,6 @@ class JobsSettings(BaseSettings):
     #: while the job runs; a job whose lease ran out is presumed dead and re-sent by the
     #: reconciler.
     lease_s: float = Field(120.0, gt=0)
-    #: Seconds a worker waits before it tries a store call again that the store did not answer
-    #: (a refused connection, 502/503/504), for the calls that are safe to repeat; each later
-    #: wait is twice as long.
-    store_retry_first_s: float = Field(0.2, gt=0)
-    #: The longest wait between two tries of a store call.
-    store_retry_max_s: float = Field(5.0, gt=0)
-    #: Seconds a worker keeps trying one store call before it gives up (0: no retries).
-    store_retry_total_s: float = Field(60.0, ge=0)
     #: Seconds a job may sit `queued` in the store before the reconciler checks that its message
     #: is still in Redis (and re-sends it if not).
     queued_grace_s: float = Field(30.0, gt=0)

@@ -8,8 +8,7 @@ This is where at-least-once delivery becomes exactly-once results:
    its lease runs out and the reconciler sends the job again.
 2. A heartbeat thread renews the lease while the stage runs, and every progress report does
    too; both carry the claim's attempt number and are refused once a newer attempt took over,
-   and the superseded worker stops. A beat or report the store does not answer is skipped, not
-   retried: the next one is.
+   and the superseded worker stops.
 3. Stage code writes its results keyed by the job id (a policy, a rollout, a history entry) and
    the store keeps one row per key, so a stage re-run after a crash between "wrote" and
    "completed" gets its own result back instead of writing a second one. Each write carries the
@@ -32,16 +31,16 @@ from typing import Any
 from interpretrt.jobs import chain
 from interpretrt.jobs.context import JobContext
 from interpretrt.store import schemas as s
-from interpretrt.store.errors import Conflict, NotFound, StoreError, Unavailable
+from interpretrt.store.errors import Conflict, NotFound, StoreError
 
 log = logging.getLogger(__name__)
 
 #: Seconds between two progress reports to the store (events to Redis are sent more often).
 STORE_REPORT_INTERVAL_S = 0.5
 EVENT_INTERVAL_S = 0.1
+#: The stage name a child of each kind reports first.
 #: The store's refusal of a write whose claim a newer attempt took over.
 CLAIM_LOST = "claim_lost"
-#: The stage name a child of each kind reports first.
 KIND_STAGE = {"restructure": "restructure", "train": "train", "rollout": "rollout",
               "evaluate": "evaluate"}
 
@@ -66,8 +65,6 @@ class StageRun:
     _last_event: float = field(default=0.0, repr=False)
     _fraction: float = field(default=0.0, repr=False)
     _superseded: threading.Event = field(default_factory=threading.Event, repr=False)
-    _unreported: bool = field(default=False, repr=False)
-    _beat_failing: bool = field(default=False, repr=False)
 
     @property
     def store(self):  # type: ignore[no-untyped-def]
@@ -131,37 +128,23 @@ class StageRun:
         overall = self._overall(fraction)
         if force or now - self._last_store >= STORE_REPORT_INTERVAL_S:
             self._last_store = now
-            self._store_report(fraction, overall, message)
-        if force or now - self._last_event >= EVENT_INTERVAL_S:
-            self._last_event = now
-            event = {"state": "running", "stage": self.stage, "fraction": overall,
-                     "stage_fraction": fraction, "message": message, **extra}
-            self.context.publisher.publish(self.parent.id if self.parent else self.job.id, event)
-
-    def _store_report(self, fraction: float, overall: float, message: str | None) -> None:
-        """Record progress in the store. A store that does not answer costs the report, not
-        the stage: the results are written (with retries) when the stage gets there, and the
-        next report or heartbeat renews the claim."""
-        try:
-            self.store.report_progress(self.job.id, fraction, stage=self.stage,
-                                       message=message, attempt=self.job.attempts)
+            try:
+                self.store.report_progress(self.job.id, fraction, stage=self.stage,
+                                           message=message, attempt=self.job.attempts)
+            except Conflict as exc:
+                raise Superseded(str(exc)) from exc
             if self.parent is not None:
                 try:
                     self.store.report_progress(self.parent.id, overall, stage=self.stage,
                                                message=message)
                 except Conflict as exc:  # the chain was finished by another path
                     raise Superseded(str(exc)) from exc
-        except Conflict as exc:
-            raise Superseded(str(exc)) from exc
-        except Unavailable as exc:
-            if not self._unreported:  # once per outage, not every half second
-                log.warning("progress of job %s not recorded, the stage goes on: %s",
-                            self.job.id, exc)
-            self._unreported = True
-            return
-        if self._unreported:
-            log.info("progress of job %s recorded again", self.job.id)
-            self._unreported = False
+        if force or now - self._last_event >= EVENT_INTERVAL_S:
+            self._last_event = now
+            event = {"state": "running", "stage": self.stage, "fraction": overall,
+                     "stage_fraction": fraction, "message": message, **extra}
+            self.context.publisher.publish(self.parent.id if self.parent else self.job.id, event)
+
 
     def heartbeat(self) -> None:
         """Renew the lease without news (a phase with no progress: loading, a cold sandbox)."""
@@ -171,14 +154,7 @@ class StageRun:
         except Conflict:
             self._superseded.set()
         except StoreError as exc:  # the store is restarting: the next beat may get through
-            if not self._beat_failing:  # once per outage, not every beat
-                log.warning("heartbeat of job %s failed (the next beats keep trying): %s",
-                            self.job.id, exc)
-            self._beat_failing = True
-        else:
-            if self._beat_failing:
-                log.info("heartbeat of job %s got through again", self.job.id)
-            self._beat_failing = False
+            log.warning("heartbeat of job %s failed: %s", self.job.id, exc)
 
 
 StageFn = Callable[[StageRun], dict[str, Any]]
@@ -277,12 +253,7 @@ def _record_failure(context: JobContext, job: s.Job, error: str, *, retryable: b
         failed = context.store.fail_job(job.id, error=error, retryable=retryable,
                                         attempt=job.attempts)
     except Conflict:
-        # Either a newer attempt owns the job, or this call was repeated after the store
-        # applied it without answering (store_retry): then the job is back in the queue under
-        # this attempt and still needs its message.
-        failed = context.store.get_job(job.id)
-        if not (retryable and failed.state == "queued" and failed.attempts == job.attempts):
-            return
+        return  # a newer attempt owns the job now
     if failed.state == "queued":  # attempts remain: straight back on the queue
         chain.send(context, failed)
         return
