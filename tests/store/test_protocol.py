@@ -162,6 +162,8 @@ def test_the_bonus_follows_the_study_rule(client: StoreClient) -> None:
         client.set_submission_evaluation(person.id, 45.0)
     _trained(client, person.id, trials=1, tests=2)
     client.submit(person.id)
+    with pytest.raises(InvalidInput, match="no job"):
+        client.set_submission_evaluation(person.id, 45.0, job_id="no-such-job")
     evaluated = client.set_submission_evaluation(person.id, 45.0, job_id=None)
     assert (evaluated.bonus_eas, evaluated.bonus, evaluated.base_payment) == (45.0, 2.5, 15.0)
     again = client.set_submission_evaluation(person.id, 60.0)  # the first evaluation stands

@@ -18,10 +18,11 @@ from sqlalchemy.orm import Session
 from interpretrt.store import protocol as rules
 from interpretrt.store import protocol_schemas as p
 from interpretrt.store.deps import DbDep, IdPath, get_or_404
-from interpretrt.store.errors import Conflict, NotFound
+from interpretrt.store.errors import Conflict, InvalidInput, NotFound
 from interpretrt.store.models import (
     EventRow,
     HistoryRow,
+    JobRow,
     ParticipantRow,
     PracticeAttemptRow,
     StudyRow,
@@ -272,6 +273,7 @@ def set_submission_evaluation(participant_id: IdPath, body: p.SubmissionEvaluati
         if row is None:
             raise NotFound(f"participant {participant_id} has not submitted an agent",
                            code="submission_not_found")
+        _known_job(session, body.job_id)
         if row.evaluated_at is None:
             row.evaluation_job_id = body.job_id or row.evaluation_job_id
             row.bonus_eas = body.bonus_eas
@@ -294,11 +296,18 @@ def set_submission_evaluation_job(participant_id: IdPath, body: p.SubmissionEval
         if row is None:
             raise NotFound(f"participant {participant_id} has not submitted an agent",
                            code="submission_not_found")
+        _known_job(session, body.job_id)
         row.evaluation_job_id = body.job_id
         session.flush()
         view = submission_view(session, row)
         assert view is not None
         return view
+
+
+def _known_job(session: Session, job_id: str | None) -> None:
+    if job_id is not None and session.get(JobRow, job_id) is None:
+        raise InvalidInput(f"no job with id {job_id!r}; send the evaluation job's id",
+                           code="unknown_job")
 
 
 # --- study-wide listings (exports) ----------------------------------------------------------
