@@ -70,6 +70,14 @@ def _submission(session: Session, participant_id: int) -> SubmissionRow | None:
                           .where(SubmissionRow.participant_id == participant_id))
 
 
+def _required_submission(session: Session, participant_id: int) -> SubmissionRow:
+    row = _submission(session, participant_id)
+    if row is None:
+        raise NotFound(f"participant {participant_id} has not submitted an agent",
+                       code="submission_not_found")
+    return row
+
+
 def protocol_status(session: Session, participant: ParticipantRow) -> p.ProtocolStatus:
     study = session.get(StudyRow, participant.study_id)
     protocol = rules.study_protocol(study)
@@ -269,10 +277,7 @@ def set_submission_evaluation(participant_id: IdPath, body: p.SubmissionEvaluati
     bonus it earns under the study's rule (the store computes it, not the worker)."""
     with db.transaction() as session:
         participant, protocol = _participant_and_protocol(session, participant_id)
-        row = _submission(session, participant_id)
-        if row is None:
-            raise NotFound(f"participant {participant_id} has not submitted an agent",
-                           code="submission_not_found")
+        row = _required_submission(session, participant_id)
         _known_job(session, body.job_id)
         if row.evaluated_at is None:
             row.evaluation_job_id = body.job_id or row.evaluation_job_id
@@ -292,10 +297,7 @@ def set_submission_evaluation_job(participant_id: IdPath, body: p.SubmissionEval
                                   db: DbDep) -> p.SubmissionView:
     with db.transaction() as session:
         get_or_404(session, ParticipantRow, participant_id, "participant")
-        row = _submission(session, participant_id)
-        if row is None:
-            raise NotFound(f"participant {participant_id} has not submitted an agent",
-                           code="submission_not_found")
+        row = _required_submission(session, participant_id)
         _known_job(session, body.job_id)
         row.evaluation_job_id = body.job_id
         session.flush()
