@@ -13,6 +13,7 @@ import httpx
 import redis.asyncio as aioredis
 from fastapi import Request
 
+from interpretrt.gateway.driving_now import DrivingNow
 from interpretrt.gateway.limits import InFlight, UploadLocks
 from interpretrt.gateway.settings import GatewaySettings
 from interpretrt.gateway.strategy_text import StrategyText
@@ -37,6 +38,8 @@ class GatewayState:
     test_drives: InFlight = field(default_factory=lambda: InFlight(1, "", "", ""))
     live_drives: InFlight = field(default_factory=lambda: InFlight(1, "", "", ""))
     upload_locks: UploadLocks = field(default_factory=UploadLocks)
+    #: The socket each participant is driving on: one live drive at a time.
+    driving_now: DrivingNow = field(default_factory=DrivingNow)
 
     @classmethod
     def open(cls, settings: GatewaySettings) -> GatewayState:

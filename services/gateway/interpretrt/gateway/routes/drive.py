@@ -9,7 +9,9 @@ session itself and stores what was recorded.
 
 Authentication: `Authorization: Bearer <token>`, or `?token=<token>` for browsers (which cannot
 set headers on a WebSocket). A refused token gets an `error` message and close code 4401; the
-experimenter key gets 4403; a participant already at `max_live_drives` open sockets gets 4429.
+experimenter key gets 4403; a participant already at `max_live_drives` open sockets gets 4429;
+one who starts driving while already driving on another socket gets 4409
+(`interpretrt.gateway.driving_now`).
 Which frames the gateway answers itself (binary frames, tracks the study does not drive on) is
 `interpretrt.gateway.drive_messages`; recordings of practice tracks are never stored.
 """
@@ -37,6 +39,7 @@ from interpretrt.gateway.drive_messages import (
     ready_track,
     rewrite_open,
 )
+from interpretrt.gateway.driving_now import CLOSE_DRIVING_ELSEWHERE
 from interpretrt.gateway.errors import ApiError, store_failure
 from interpretrt.gateway.routes.demonstrations import check_npz, save_demonstration
 from interpretrt.gateway.state import GatewayState
@@ -120,6 +123,7 @@ async def drive(websocket: WebSocket) -> None:
         await _drive(websocket, state, participant.id)
     finally:
         state.live_drives.release(participant.id)
+        state.driving_now.release(participant.id, websocket)
 
 
 async def _drive(websocket: WebSocket, state: GatewayState, participant_id: int) -> None:
@@ -203,11 +207,24 @@ class _Relay:
                         return
                     continue
                 assert forward is not None
+                elsewhere = self.state.driving_now.refusal(self.participant_id, self.client,
+                                                           forward)
+                if elsewhere is not None:
+                    await self._driving_elsewhere(elsewhere)
+                    return
                 await self.upstream.send(forward)
         except WebSocketDisconnect:
             self.client_gone = True
         except ConnectionClosed:
             return
+
+    async def _driving_elsewhere(self, refusal: str) -> None:
+        """Refuse a second drive of the participant; the relay then ends its simulator session
+        (which recorded nothing: the frame that would have started it was not forwarded)."""
+        await self._send_client(refusal)
+        with contextlib.suppress(RuntimeError):
+            await self.client.close(code=CLOSE_DRIVING_ELSEWHERE)
+        self.client_gone = True
 
     async def _send_client(self, text: str) -> bool:
         """Send one frame to the client; False once the client is gone."""
