@@ -202,6 +202,32 @@ class EpisodeSlot:
         self.base.close()
 
 
+class ReportingSlot(EpisodeSlot):
+    """An `EpisodeSlot` that tells `on_step(values)` of every state as the episode is driven,
+    for a drive watched while it is computed. `values` is `[step, *STREAMED_STATE]`: the state in
+    which action `step` was chosen (the trajectory's row `step`). It only reads the car, so a
+    drive through it is the same drive as through a plain slot; `on_step` may raise to stop it.
+    """
+
+    def __init__(self, on_step: Any) -> None:
+        super().__init__()
+        self.on_step = on_step
+
+    def step(self, action: np.ndarray) -> tuple[bool, dict[str, Any]]:
+        car = self.unwrapped
+        pose, values = car.car_pose(), car.readouts()
+        self.on_step([self.steps, pose["x"], pose["y"], pose["angle"], pose["speed"],
+                      values["average_speed"], values["distance_to_centre"], values["angle"]])
+        return super().step(action)
+
+
+#: The names of the numbers after `step` in a `ReportingSlot` report (the readouts' `speed` is
+#: the pose's, so it is sent once; `road_angle` is the readout `angle`, the car's angle to the
+#: road).
+STREAMED_STATE = ("x", "y", "angle", "speed", "average_speed", "distance_to_centre",
+                  "road_angle")
+
+
 def rollout(
     policy: Any,
     track_seed: int,

@@ -12,19 +12,23 @@ The child bodies (`drive_artifact`, `drive_runs`) import only what the fork serv
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, model_validator
 
 from interpretrt.policy import wire
-from interpretrt.policy.errors import reportable
-from interpretrt.policy.sandbox import SandboxLimits, run_sandboxed
+from interpretrt.policy.errors import SandboxProtocolError, reportable
+from interpretrt.policy.sandbox import SandboxLimits, report_progress, run_sandboxed
 
 READOUT_NAMES = ("speed", "average_speed", "distance_to_centre", "angle")
 _STRICT = ConfigDict(extra="forbid", strict=True, arbitrary_types_allowed=True)
 _STEPS = wire.array("float32", (None,))
 _ACTIONS = wire.array("float32", (None, 3))
+#: A streamed state: the step, then the numbers of `interpretrt.carracing.rollout.STREAMED_STATE`.
+STREAMED_VALUES = 8
 
 
 class EpisodeMetrics(BaseModel):
@@ -102,30 +106,55 @@ def check_artifact(artifact: bytes) -> None:
 
 def drive_in_sandbox(artifact: bytes, track_seed: int, start: Any, noise: str | None = None,
                      noise_seed: int = 0, max_steps: int = 1000,
-                     limits: SandboxLimits | None = None) -> Any:
-    """Drive the artefact once from `start` (a StartConfig); returns a checked `Trajectory`."""
+                     limits: SandboxLimits | None = None,
+                     on_step: Callable[[list[float]], None] | None = None) -> Any:
+    """Drive the artefact once from `start` (a StartConfig); returns a checked `Trajectory`.
+
+    `on_step(values)`, when given, hears each state as the child drives it (`STREAMED_VALUES`
+    finite numbers, the step first); it may raise to stop the drive (the child is killed). The
+    trajectory is the same with or without it.
+    """
     check_artifact(artifact)
+    progress = None if on_step is None else _checked_steps(on_step)
     episode = run_sandboxed(drive_artifact, artifact, track_seed, start.to_dict(), noise,
-                            noise_seed, max_steps, result=DrivenEpisode, limits=limits)
+                            noise_seed, max_steps, on_step is not None, result=DrivenEpisode,
+                            limits=limits, progress=progress)
     return episode.trajectory(track_seed, start, noise)
+
+
+def _checked_steps(on_step: Callable[[list[float]], None]) -> Callable[[Any], None]:
+    """The child's step reports are hostile numbers: only well-formed ones reach `on_step`."""
+    def forward(payload: Any) -> None:
+        if not (isinstance(payload, list) and len(payload) == STREAMED_VALUES
+                and all(math.isfinite(value) for value in payload)
+                and float(payload[0]).is_integer() and 0 <= payload[0] <= 10**6):
+            raise SandboxProtocolError("The sandboxed drive sent a malformed step report and "
+                                       "was stopped.")
+        on_step([float(value) for value in payload])
+    return forward
 
 
 # --- the child side ------------------------------------------------------------------------
 
 
 def drive_artifact(artifact: bytes, track_seed: int, start: dict[str, Any], noise: str | None,
-                   noise_seed: int, max_steps: int) -> dict[str, Any]:
-    """Sandbox body: load the artefact here, in the child, drive once, send the numbers."""
-    from interpretrt.carracing.rollout import PolicyOutputError, rollout
+                   noise_seed: int, max_steps: int, stream: bool = False) -> dict[str, Any]:
+    """Sandbox body: load the artefact here, in the child, drive once, send the numbers
+    (with `stream`, each state as a progress message while driving)."""
+    from interpretrt.carracing.rollout import PolicyOutputError, ReportingSlot, rollout
     from interpretrt.carracing.start import StartConfig
     from interpretrt.policy.runtime import load_batch_policy
 
+    slot = ReportingSlot(report_progress) if stream else None
     try:
         trajectory = rollout(load_batch_policy(artifact), track_seed,
                              StartConfig.from_dict(start), noise, max_steps,
-                             noise_seed=noise_seed)
+                             noise_seed=noise_seed, slot=slot)
     except PolicyOutputError:
         raise reportable("drive.bad_action") from None
+    finally:
+        if slot is not None:
+            slot.close()
     steps = {name: np.asarray(getattr(trajectory, name), np.float32)
              for name in ("x", "y", "angle", "speed")}
     return {**steps, "actions": np.asarray(trajectory.actions, np.float32),

@@ -1,7 +1,8 @@
 """The simulator service's FastAPI application: `create_app(settings=None, sink=None)`.
 
 Routes: `/health`; `WS /v1/drive` (live driving, see `protocol.py`); `GET /v1/tracks/{seed}`;
-`POST /v1/rollouts`; `POST /v1/evaluations`; `GET /v1/demonstrations/{id}`;
+`POST /v1/rollouts` (and `/v1/rollouts/stream`, the same drive streamed as NDJSON while it
+is computed); `POST /v1/evaluations`; `GET /v1/demonstrations/{id}`;
 `GET /v1/sessions/{id}`. A request the simulator cannot serve gets a 422 whose `detail` names the
 field, in FastAPI's own validation-error shape, so clients read one format.
 """
@@ -14,9 +15,9 @@ from typing import Annotated, Any
 
 from fastapi import Depends, FastAPI, HTTPException, Path, Request, WebSocket
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import Response
+from fastapi.responses import Response, StreamingResponse
 
-from interpretrt.carracing.rollout import PolicyOutputError, rollout
+from interpretrt.carracing.rollout import PolicyOutputError, ReportingSlot, rollout
 from interpretrt.carracing.start import StartConfig
 from interpretrt.carracing.suite import evaluate, evaluate_artifact, results_table, summarise
 from interpretrt.carracing.suite_conditions import TRACK_SEED_LIMIT, suite_runs
@@ -28,6 +29,7 @@ from interpretrt.simulator.policies import (
     teacher_policy,
 )
 from interpretrt.simulator.protocol import PROTOCOL_VERSION
+from interpretrt.simulator.rollout_stream import MEDIA_TYPE, StepCallback, stream_lines
 from interpretrt.simulator.schemas import EvaluationRequest, PolicySpec, RolloutRequest
 from interpretrt.simulator.session import SessionRegistry
 from interpretrt.simulator.settings import SimulatorSettings
@@ -96,6 +98,17 @@ def create_app(
     def make_rollout(body: RolloutRequest) -> dict[str, Any]:
         return _rollout(body)
 
+    @app.post("/v1/rollouts/stream", response_class=StreamingResponse,
+              responses={200: {"content": {MEDIA_TYPE: {}}, "description": "NDJSON: a `start` "
+                               "line, one `step` line per state, then `result` or `error`"}})
+    def stream_rollout(body: RolloutRequest) -> StreamingResponse:
+        """The same drive as `POST /v1/rollouts`, streamed as it is computed (see
+        `rollout_stream`); the `result` line holds the same trajectory."""
+        _check_rollout(body)  # a bad request is a plain 422, before the stream starts
+        return StreamingResponse(
+            stream_lines(lambda on_step: _rollout(body, on_step), body.max_steps),
+            media_type=MEDIA_TYPE, headers={"Cache-Control": "no-store"})
+
     @app.post("/v1/evaluations")
     def make_evaluation(body: EvaluationRequest, settings: SettingsDep) -> dict[str, Any]:
         return _evaluation(body, settings.evaluation_processes)
@@ -103,19 +116,34 @@ def create_app(
     return app
 
 
-def _rollout(body: RolloutRequest) -> dict[str, Any]:
+def _check_rollout(body: RolloutRequest) -> None:
+    """What can be refused before a drive starts: the start, the teacher's name, artefacts."""
+    check_start_fits(body.track_seed, body.start_config(), ("body", "start"))
+    if body.policy.teacher is not None:
+        _teacher(body.policy)
+    else:
+        _require_artifacts()
+
+
+def _rollout(body: RolloutRequest, on_step: StepCallback | None = None) -> dict[str, Any]:
+    """Drive once; `on_step` (streaming) hears each state as it is driven."""
     start = body.start_config()
-    check_start_fits(body.track_seed, start, ("body", "start"))
+    _check_rollout(body)
     try:
         if body.policy.teacher is not None:
             policy = _teacher(body.policy)
-            return rollout(policy, body.track_seed, start, body.noise, body.max_steps,
-                           noise_seed=body.noise_seed).to_dict()
-        _require_artifacts()
+            slot = None if on_step is None else ReportingSlot(on_step)
+            try:
+                return rollout(policy, body.track_seed, start, body.noise, body.max_steps,
+                               noise_seed=body.noise_seed, slot=slot).to_dict()
+            finally:
+                if slot is not None:
+                    slot.close()
         from interpretrt.policy.drives import drive_in_sandbox
 
         return drive_in_sandbox(body.policy.artifact_bytes(), body.track_seed, start,
-                                body.noise, body.noise_seed, body.max_steps).to_dict()
+                                body.noise, body.noise_seed, body.max_steps,
+                                on_step=on_step).to_dict()
     except PolicyOutputError as error:
         raise unprocessable(("body", "policy"), str(error)) from error
     except Exception as error:
