@@ -108,3 +108,21 @@ def test_teachers_are_seeded() -> None:
 def test_unknown_teacher_is_refused() -> None:
     with pytest.raises(ValueError, match="unknown teacher 'pro'"):
         drive_demonstration("pro", 0)
+
+
+@pytest.mark.slow
+def test_gamepad_driver_is_a_human_below_the_practice_bar() -> None:
+    # The independent demonstrator of #13: finishes laps, but slowly (below the paper's 42)
+    runs = profile_runs("gamepad", seeds=(0, 1, 3))
+    assert sum(run["completed"] for run in runs) >= 2
+    assert 20 < mean(runs, "eas") < 42
+
+
+def test_gamepad_driver_presses_not_proportional() -> None:
+    # Another family than the expert: the stick takes a few positions, the triggers two each.
+    demo = drive_demonstration("gamepad", 1, seed=2, max_steps=300)
+    assert len(set(np.round(demo.actions[:, 0], 4))) <= 5
+    assert set(demo.actions[:, 1].tolist()) <= {0.0, float(np.float32(0.3))}
+    assert set(demo.actions[:, 2].tolist()) <= {0.0, float(np.float32(0.1))}
+    again = drive_demonstration("gamepad", 1, seed=2, max_steps=300)
+    np.testing.assert_array_equal(demo.actions, again.actions)

@@ -279,6 +279,67 @@ class PartialTeacher(ExpertTeacher):
         return step >= self.budget
 
 
+class GamepadTeacher(Teacher):
+    """A person on a gamepad, of another family than the expert and the offline structures.
+
+    Nothing here is pure pursuit or a curvature speed plan: it steers by presses of the stick
+    towards the road four to six tiles ahead (nothing inside a dead band, a light press, a firm
+    one when far out, never a proportional angle), pulls the gas trigger part way or not at all to
+    hold a cruise speed, drops to a corner speed when it sees a sharp corner coming, and dabs the
+    brake when too fast. Every decision uses what it saw 3-5 steps (0.12-0.2 s) ago, and a press
+    is held for at least 3 steps. About 29 average speed on tracks 0-3 (below the paper's practice
+    bar of 42), off the road about 2 s a lap. The constants were set so (docs/teachers.md).
+    """
+
+    name = "gamepad"
+    description = ("A person on a gamepad: reacts 0.12-0.2 s late, presses the stick (dead band, "
+                   "light, firm), gas and brake triggers on or off.")
+    #: Track units from the aimed road centre inside which the stick is left alone.
+    dead_band = 0.03
+    #: Beyond this the firm press.
+    firm_error = 0.2
+    light_press = 0.06  # radians of wheel angle (the lock is 0.4)
+    firm_press = 0.2
+    hold_steps = 3
+    look_tiles = [4, 5, 6]
+    min_delay, max_delay = 3, 5  # decision steps of 0.04 s
+    cruise_range = (0.30, 0.38)  # speed / 100 the trigger holds, drawn per demonstration
+    corner_range = (0.20, 0.25)
+    gas_press = 0.3  # how far the trigger goes when pulled
+    brake_press = 0.1
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.delay = int(self.rng.integers(self.min_delay, self.max_delay + 1))
+        self.cruise = float(self.rng.uniform(*self.cruise_range))
+        self.corner_speed = float(self.rng.uniform(*self.corner_range))
+        self._seen: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=self.delay + 1)
+        self._steer, self._held = 0.0, 0
+
+    def _stick(self, tiles: np.ndarray) -> float:
+        # > 0: the road a few tiles down lies to the right
+        error = float(tiles[self.look_tiles, 0].mean())
+        if abs(error) < self.dead_band:
+            return 0.0
+        size = self.firm_press if abs(error) > self.firm_error else self.light_press
+        return math.copysign(size, error)
+
+    def act(self, tiles: np.ndarray, indicators: np.ndarray) -> np.ndarray:
+        self._seen.append((np.array(tiles), np.array(indicators)))
+        seen_tiles, seen_indicators = self._seen[0]
+        wanted = self._stick(seen_tiles)
+        self._held += 1
+        if wanted != self._steer and self._held >= self.hold_steps:
+            self._steer, self._held = wanted, 0
+        speed = float(seen_indicators[0])
+        on_grass = seen_indicators[5] > 0
+        corner_ahead = bool((seen_tiles[1:6, 6] > 0).any())
+        limit = 0.2 if on_grass else (self.corner_speed if corner_ahead else self.cruise)
+        brake = self.brake_press if speed > limit + 0.08 else 0.0
+        gas = self.gas_press if speed < limit and brake == 0.0 else 0.0
+        return np.array([self._steer, gas, brake], dtype=np.float32)
+
+
 #: Every teacher by name; each value builds a fresh teacher.
 TEACHERS: dict[str, Callable[[], Teacher]] = {
     cls.name: cls
@@ -291,6 +352,7 @@ TEACHERS: dict[str, Callable[[], Teacher]] = {
         CornerCutter,
         DrifterTeacher,
         PartialTeacher,
+        GamepadTeacher,
     )
 }
 
