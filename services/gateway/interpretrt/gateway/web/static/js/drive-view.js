@@ -9,7 +9,9 @@ import { chaseTransform, drawCar, drawPath, drawTrack, fitTransform, sizeCanvas 
 const ZOOM = 8.5;
 
 export class DriveView {
-  constructor({ canvas, minimap, readouts }) {
+  // `rate` (optional, sim-rate.js): told of every state, to notice a simulation slower than 25 Hz.
+  constructor({ canvas, minimap, readouts, rate = null }) {
+    this.rate = rate;
     this.canvas = canvas;
     this.minimap = minimap;
     this.readouts = readouts;
@@ -39,6 +41,7 @@ export class DriveView {
     this.previous = this.current;
     this.current = pose;
     this.arrivedAt = performance.now();
+    this.rate?.tick(this.arrivedAt);
     this.path.x.push(pose.x);
     this.path.y.push(pose.y);
     if (values) this.showReadouts(values);
