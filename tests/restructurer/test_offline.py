@@ -24,7 +24,8 @@ STYLES = [
     ("Turn a corner", {"align_heading"}),
     ("slow down before turns", {"corner_speed"}),
     ("Slow down at turns", {"corner_speed"}),
-    ("stay in the midle of the raod", {"centre_line"}),
+    # both typos corrected: the same concepts as "stay in the middle of the road"
+    ("stay in the midle of the raod", {"centre_line", "grass_recovery"}),
     ("never leave the road", {"centre_line", "grass_recovery"}),
     ("If on the edge of the track, move over so as to not go off the track",
      {"centre_line", "grass_recovery"}),
@@ -130,13 +131,19 @@ def test_concept_examples_map_to_their_own_concept() -> None:
 @pytest.mark.slow
 def test_embedding_fallback_maps_paraphrases_and_refuses_noise() -> None:
     matches = match_instructions([
-        "hug the centreline of the asphalt",  # no keyword rule fires
+        "position yourself halfway between the two edges of the asphalt",  # no rule fires
         "ease up ahead of the bends",
         "I had pizza for lunch",
     ])
     assert matches[0].method == "embedding" and "centre_line" in matches[0].concepts
     assert matches[1].mapped
     assert not matches[2].mapped and matches[2].method == "none"
+
+
+def test_a_run_together_keyword_is_split_before_the_rules() -> None:
+    match = match_rules("hug the centreline of the asphalt")
+    assert match.normalised == "hug the center line of the asphalt"
+    assert match.method == "rule" and match.concepts == ["centre_line"]
 
 
 def test_the_offline_structures_use_no_abs_on_a_weight() -> None:

@@ -76,22 +76,92 @@ def _vocabulary() -> frozenset[str]:
     return frozenset(words)
 
 
+#: Words people write for a keyword that sounds the same; real words, so never "corrected".
+HOMOPHONES = {"break": "brake", "breaks": "brakes", "breaking": "braking", "brakeing": "braking",
+              "coarse": "course"}
+#: "faster then 50": "then" after a comparison means "than".
+_THEN = re.compile(r"\b(\w+er|more|less|rather) then\b")
+
+
 def normalise(text: str) -> str:
     """Lower case, single spaces, typos fixed against the library's vocabulary."""
     lowered = text.lower().replace("’", "'").replace("centre", "center")
     lowered = re.sub(r"([,;.!?()])", r" \1 ", lowered)
     vocabulary = _vocabulary()
-    words = []
-    for word in lowered.split():
-        words.append(_correct(word, vocabulary))
-    return " ".join(words)
+    words = [_correct(word, vocabulary) for word in lowered.split()]
+    return _THEN.sub(r"\1 than", " ".join(words))
+
+
+def max_edits(word: str) -> int:
+    """How many typing slips a word of this length may hold and still be recognised."""
+    return 1 if len(word) < 8 else 2
+
+
+def edit_distance(a: str, b: str, limit: int) -> int:
+    """Optimal-string-alignment distance (a swap of two neighbours is one edit), or `limit + 1`
+    as soon as it is certain to exceed `limit`."""
+    if abs(len(a) - len(b)) > limit:
+        return limit + 1
+    before: list[int] | None = None
+    previous = list(range(len(b) + 1))
+    for i, ca in enumerate(a, 1):
+        row = [i] + [0] * len(b)
+        for j, cb in enumerate(b, 1):
+            row[j] = min(previous[j] + 1, row[j - 1] + 1, previous[j - 1] + (ca != cb))
+            if before is not None and i > 1 and j > 1 and ca == b[j - 2] and a[i - 2] == cb:
+                row[j] = min(row[j], before[j - 2] + 1)
+        if min(row) > limit:
+            return limit + 1
+        before, previous = previous, row
+    return previous[-1]
 
 
 def _correct(word: str, vocabulary: frozenset[str]) -> str:
-    if len(word) < 4 or word in vocabulary or not word.isalpha():
+    """The library word a typo stands for, or the word unchanged.
+
+    Only a word that is neither a library word nor an English word is corrected ("show" and
+    "master" are real words and stay; "slwo" and "fsat" are typos): that keeps sentences that are
+    not instructions from turning into one. The nearest library word within `max_edits` wins;
+    a tie goes to two swapped letters ("donw" is "down", not "don"), then to the more alike.
+    A run-together pair ("slowdown") is split when both halves are library words.
+    """
+    if word in HOMOPHONES:
+        return HOMOPHONES[word]
+    if len(word) < 4 or word in vocabulary or not word.isalpha() or word in _english():
         return word
-    close = difflib.get_close_matches(word, sorted(vocabulary), n=1, cutoff=0.8)
-    return close[0] if close else word
+    limit = max_edits(word)
+    best: tuple[tuple[int, bool, float], str] | None = None
+    for candidate in vocabulary:
+        distance = edit_distance(word, candidate, limit)
+        if distance > limit:
+            continue
+        rank = (distance, not _swapped(word, candidate),
+                -difflib.SequenceMatcher(None, word, candidate).ratio())
+        if best is None or rank < best[0]:
+            best = (rank, candidate)
+    if best is not None:
+        return best[1]
+    for cut in range(3, len(word) - 1):
+        head, tail = word[:cut], word[cut:]
+        if head in vocabulary and tail in vocabulary:
+            return f"{head} {tail}"
+    return word
+
+
+def _swapped(a: str, b: str) -> bool:
+    """Whether `a` is `b` with two neighbouring letters swapped."""
+    if len(a) != len(b):
+        return False
+    differ = [i for i, (x, y) in enumerate(zip(a, b, strict=True)) if x != y]
+    return (len(differ) == 2 and differ[1] == differ[0] + 1
+            and a[differ[0]] == b[differ[1]] and a[differ[1]] == b[differ[0]])
+
+
+@lru_cache(maxsize=1)
+def _english() -> frozenset[str]:
+    from interpretrt.restructurer import embedding
+
+    return embedding.english_words()
 
 
 def rule_concepts(normalised: str) -> list[str]:
