@@ -215,8 +215,9 @@ class _Endpoints(ABC):
 
     def add_demonstration(self, participant_id: int, npz: bytes, used: bool = True,
                           thumbnail: bytes | None = None, *, interrupted: bool = False,
-                          note: str = "") -> s.Demonstration:
-        """Upload `Demonstration.to_npz()` bytes (and an optional PNG thumbnail)."""
+                          note: str = "", drive_key: str | None = None) -> s.Demonstration:
+        """Upload `Demonstration.to_npz()` bytes (and an optional PNG thumbnail). A live drive's
+        `drive_key` makes the upload idempotent: the drive's existing record comes back."""
         files: dict[str, Any] = {"demonstration": ("demonstration.npz", npz,
                                                    "application/octet-stream")}
         if thumbnail is not None:
@@ -225,7 +226,7 @@ class _Endpoints(ABC):
                           _model(s.Demonstration), files=files,
                           data={"used": "true" if used else "false",
                                 "interrupted": "true" if interrupted else "false",
-                                "note": note})
+                                "note": note, **_clean({"drive_key": drive_key})})
 
     def list_demonstrations(self, participant_id: int, used: bool | None = None,
                             discarded: bool | None = None) -> list[s.Demonstration]:

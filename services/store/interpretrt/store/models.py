@@ -135,6 +135,7 @@ class InstructionRow(Base):
 
 class DemonstrationRow(Base):
     __tablename__ = "demonstrations"
+    __table_args__ = (Index("uq_demonstrations_drive_key", "drive_key", unique=True),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"), index=True)
@@ -157,6 +158,9 @@ class DemonstrationRow(Base):
                                               server_default=text("false"))
     #: Why it was stored as it was, in words ("shorter than 50 steps: stored as not used").
     note: Mapped[str] = mapped_column(Text, default="", server_default="")
+    #: The simulator's id of the live drive it was recorded in (None: an upload). The gateway
+    #: and the simulator both store a drive under it; the second gets the first's row back.
+    drive_key: Mapped[str | None] = mapped_column(String(64), nullable=True)
     created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
 

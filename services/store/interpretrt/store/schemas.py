@@ -259,12 +259,18 @@ class Instruction(Output):
 # --- demonstrations -------------------------------------------------------------------------
 
 
+#: A drive key: the simulator's recording ids are 32 hex digits; any short token is accepted.
+DRIVE_KEY_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
+
+
 class DemonstrationFlags(Input):
     """How a stored drive starts out: used or not, cut off or not, and why, in words."""
 
     used: bool = True
     interrupted: bool = False
     note: Prose = Field("", max_length=MAX_TEXT_CHARS)
+    #: The live drive's recording id (the simulator's): one demonstration per key.
+    drive_key: str | None = Field(None, pattern=DRIVE_KEY_PATTERN)
 
 
 class Demonstration(Output):

@@ -24,6 +24,7 @@ from interpretrt.store.deps import DbDep, IdPath, SettingsDep, get_or_404, rows_
 from interpretrt.store.errors import Conflict, InvalidInput, NotFound
 from interpretrt.store.models import DemonstrationRow, InstructionRow, ParticipantRow, utcnow
 from interpretrt.store.payloads import check_png, check_size, read_demonstration, read_upload
+from interpretrt.store.result_keys import insert_once
 from interpretrt.store.views import audit_view, demonstration_view, instruction_view
 
 router = APIRouter()
@@ -160,43 +161,71 @@ def delete_instruction(instruction_id: IdPath, body: s.DeletionRequest, db: DbDe
 @router.post("/participants/{participant_id}/demonstrations",
              status_code=status.HTTP_201_CREATED)
 async def add_demonstration(participant_id: IdPath, db: DbDep, settings: SettingsDep,
+                            response: Response,
                             demonstration: Annotated[UploadFile, File()],
                             thumbnail: Annotated[UploadFile | None, File()] = None,
                             used: Annotated[bool, Form()] = True,
                             interrupted: Annotated[bool, Form()] = False,
-                            note: Annotated[str, Form(max_length=s.MAX_TEXT_CHARS)] = ""
+                            note: Annotated[str, Form(max_length=s.MAX_TEXT_CHARS)] = "",
+                            drive_key: Annotated[str | None, Form()] = None
                             ) -> s.Demonstration:
+    """Store a demonstration; with a `drive_key` that is already stored, that demonstration
+    again (200), so the gateway and the simulator storing the same drive make one row."""
     npz = await read_upload(demonstration, MAX_NPZ_BYTES, "demonstration")
     png = None
     if thumbnail is not None:
         png = check_png(await read_upload(thumbnail, settings.max_blob_bytes, "thumbnail"))
     # Parsing and the database work are blocking: keep them off the event loop.
     try:
-        flags = s.DemonstrationFlags(used=used, interrupted=interrupted, note=note)
+        flags = s.DemonstrationFlags(used=used, interrupted=interrupted, note=note,
+                                     drive_key=drive_key or None)
     except ValidationError as error:
-        raise InvalidInput(f"note: {error.errors()[0]['msg']}", code="invalid_note") from None
-    return await run_in_threadpool(_store_demonstration, db, participant_id, npz, png, flags)
+        first = error.errors()[0]
+        field = str(first["loc"][0]) if first["loc"] else "note"
+        raise InvalidInput(f"{field}: {first['msg']}", code=f"invalid_{field}") from None
+    stored, created = await run_in_threadpool(_store_demonstration, db, participant_id, npz,
+                                              png, flags)
+    if not created:
+        response.status_code = status.HTTP_200_OK
+    return stored
 
 
 def _store_demonstration(db: DbDep, participant_id: int, npz: bytes, png: bytes | None,
-                         flags: s.DemonstrationFlags) -> s.Demonstration:
+                         flags: s.DemonstrationFlags) -> tuple[s.Demonstration, bool]:
     demo = read_demonstration(npz)
     with db.transaction() as session:
-        rules.require_teaching(_participant(session, participant_id),
-                               "recording a demonstration")
+        participant = _participant(session, participant_id)
+        # A drive already stored is the answer even once teaching closed: its second road
+        # (the simulator after a gateway crash, or the reverse) must not fail.
+        found = _demonstration_of_drive(session, flags.drive_key)
+        if found is None:
+            rules.require_teaching(participant, "recording a demonstration")
         row = DemonstrationRow(
             participant_id=participant_id, track_seed=int(demo.track_seed),
             start=demo.start.to_dict(), length=len(demo), source=demo.source,
             metrics=demo.metrics, npz=npz, npz_bytes=len(npz),
             sha256=hashlib.sha256(npz).hexdigest(), thumbnail=png,
             has_thumbnail=png is not None, used=flags.used, interrupted=flags.interrupted,
-            note=flags.note)
-        session.add(row)
+            note=flags.note, drive_key=flags.drive_key)
+        row, created = insert_once(session, row,
+                                   lambda: _demonstration_of_drive(session, flags.drive_key))
+        if row.participant_id != participant_id:
+            raise Conflict(f"drive {flags.drive_key} is stored already, as demonstration "
+                           f"{row.id} of another participant; a drive belongs to the "
+                           "participant who drove it", code="drive_key_taken")
         session.flush()
-        rules.log_event(session, participant_id, "demonstration_stored",
-                        demonstration_id=row.id, steps=row.length, used=row.used,
-                        interrupted=row.interrupted)
-        return demonstration_view(row)
+        if created:
+            rules.log_event(session, participant_id, "demonstration_stored",
+                            demonstration_id=row.id, steps=row.length, used=row.used,
+                            interrupted=row.interrupted)
+        return demonstration_view(row), created
+
+
+def _demonstration_of_drive(session: Session, drive_key: str | None) -> DemonstrationRow | None:
+    if drive_key is None:
+        return None
+    return session.scalars(select(DemonstrationRow)
+                           .where(DemonstrationRow.drive_key == drive_key)).first()
 
 
 @router.get("/participants/{participant_id}/demonstrations")
