@@ -1,4 +1,9 @@
-"""Track geometry as JSON: what a browser needs to draw a track, built once per seed and cached."""
+"""Track geometry as JSON: what a browser needs to draw a track, built once per seed and cached.
+
+Besides the shapes it carries `default_start`: the start the driving pages suggest on this track
+(`interpretrt.carracing.beginner_start`: the first tile with a straight ahead, not tile 0, which
+on most tracks has a sharp corner within 3 s).
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from interpretrt.carracing.beginner_start import beginner_start
 from interpretrt.carracing.rollout import EpisodeSlot
 
 _CACHE_SIZE = 64
@@ -16,7 +22,8 @@ _lock = threading.Lock()
 
 
 def track_geometry_of(track_seed: int) -> dict[str, Any]:
-    """The geometry of the track `track_seed` (tile polygons, centre line, borders, bounds)."""
+    """The geometry of the track `track_seed` (tile polygons, centre line, borders, bounds) and
+    its suggested `default_start` (a StartConfig dict)."""
     with _lock:
         if track_seed in _cache:
             _cache.move_to_end(track_seed)
@@ -25,6 +32,7 @@ def track_geometry_of(track_seed: int) -> dict[str, Any]:
     try:
         slot.begin(track_seed)
         geometry = jsonable(slot.unwrapped.track_geometry())
+        geometry["default_start"] = beginner_start(slot.unwrapped.geometry).to_dict()
     finally:
         slot.close()
     geometry["track_seed"] = track_seed
