@@ -1,31 +1,38 @@
-"""`interpret bench load`: read latency and job throughput of the gateway with 34 participants.
+"""`interpret bench load`: a lab's load on the system, measured — N participants reading their
+pages as the web UI does and pressing train-and-test at a pace, for a fixed time.
 
-Bounded and loopback only. It enrols N simulated participants (the paper's 34, half per
-condition) in a fresh study, gives each a demonstration (and instructions in the InterPReT
-condition), then:
+Phases, in one run (so every figure has its baseline beside it):
 
-1. reads: every participant reads its own state concurrently (`/me`, `/instructions`,
-   `/demonstrations`, `/history`) for a fixed number of rounds; p50/p95 per endpoint. The
-   baseline, measured in the same run at the same concurrency, is the gateway's `/health` (no auth,
-   no store hop), so the ratio is what auth and the store cost per read. Participants start
-   spread over one think time, as people do not all click at the same instant, and then keep
-   their own pace (each read, then the think time), so reads do not arrive in lockstep.
-2. jobs: one train-and-test while the workers are idle (its queue-to-start latency: the goal is
-   under 1 s), then a wave of train-and-tests submitted at once (throughput, jobs per minute).
-   While the wave trains, every participant keeps reading at the same pace: the latency of
-   reads while the workers take the CPU (`reads_while_training`), as in a study where some
-   participants wait for their agent while others look at theirs.
+1. **idle**: every participant reads pages (`load_lab`: the home page's reads and thumbnails,
+   the strategy page, a test drive's replay) with think times, while no job runs: the reads'
+   and `/health`'s baseline on this machine at this moment.
+2. **warm-up**, then **calibration**: two train-and-tests per train worker at once (each
+   worker's first job starts its sandbox's fork server, a one-off cost reported apart), then a
+   few one at a time, nobody reading: what one costs in CPU-seconds (the workers and their
+   sandboxed children, from /proc) and in wall time alone.
+3. **one phase per pace** (`study`: a train-and-test every 2-4 minutes each, as people teach
+   between tries; `stress`: every 30-60 s): reads and train-and-tests together for `duration_s`,
+   then the jobs still running are followed to their end (no new presses, no reads). Reads
+   p50/p95/p99, queued -> started and queued -> finished p50/p95, jobs per minute, the CPU each
+   part of the system used, and from the measured cost the cores a lab of N needs at that pace
+   for a given job-start p95 (`load_model`).
 
-With no gateway at `--url` it starts a local system through the launcher with training cut short
-(`INTERPRET_JOBS_TRAIN_BATCHES`), and stops it at the end. The bench's own clients share the
-machine's cores with the system measured (every figure, the baseline included, pays for them);
-`--json` prints the figures as one object (`report_dict`).
+At the end every job is checked to have ended once, with exactly one history entry if it
+succeeded and none if it failed. `/health` is asked every half second throughout: its
+latency per phase is the machine's own baseline (no auth, no store). The load average and the
+CPU the rest of the machine used are reported per phase: on a shared machine they say how far
+a figure can be trusted.
+
+With no gateway at `--url` it starts a whole local system through the launcher
+(`workers_per_queue` workers per queue) and stops it at the end; only then can it measure the
+system's CPU (its processes are the bench's children). Loopback addresses only.
 """
 
 from __future__ import annotations
 
 import asyncio
 import os
+import random
 import statistics
 import time
 import uuid
@@ -36,14 +43,17 @@ from typing import Any
 from urllib.parse import urlsplit
 
 import httpx
-import numpy as np
 
-READ_PATHS = ("/me", "/instructions", "/demonstrations", "/history")
-#: The key of the baseline's latencies, measured in the same run at the same concurrency.
-BASELINE = "baseline /health"
-#: The goal for the p95 of all reads, in milliseconds.
-READ_GOAL_MS = 50.0
+from interpretrt.bench import load_lab as lab
+from interpretrt.bench.load_cpu import CpuSample, SystemCpu
+from interpretrt.bench.load_model import lab_estimate, percentile
+
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
+#: The goals of issue #16 at the study's pace: reads p95 and job start p95.
+READ_GOAL_MS = 100.0
+WAIT_GOAL_S = 30.0
+PACES = {pace.name: pace for pace in (lab.STUDY_PACE, lab.STRESS_PACE)}
+HEALTH_EVERY_S = 0.5
 
 
 @dataclass
@@ -51,33 +61,50 @@ class LoadOptions:
     url: str = "http://127.0.0.1:8000"
     experimenter_key: str = "dev-experimenter-key"
     participants: int = 34
-    read_rounds: int = 10
-    #: Seconds each simulated participant waits between two reads (a person clicking, a page
-    #: polling); 0 is a saturation test where latency is mostly queueing.
-    think_s: float = 0.5
-    wave: int = 4
-    max_seconds: float = 300.0
+    #: Seconds a participant spends on a page before opening the next one (drawn uniformly).
+    think_s: tuple[float, float] = (0.5, 1.0)
+    idle_s: float = 30.0
+    calibration_jobs: int = 3
+    paces: tuple[str, ...] = ("study", "stress")
+    #: Seconds of load per pace; the jobs still running then are followed to their end.
+    duration_s: float = 180.0
+    drain_s: float = 300.0
+    wait_goal_s: float = WAIT_GOAL_S
+    read_goal_ms: float = READ_GOAL_MS
+    #: For a system started here: workers per queue, and training cut short (None: the
+    #: paper's 800 batches, as a lab runs it).
+    workers_per_queue: int = 2
+    train_batches: int | None = None
     start_system: bool = True
-    train_batches: int = 50
+    seed: int = 0
+    #: Run the first pace once more before the others with the workers at nice 0 (the
+    #: services' priority): the same-run baseline of the launcher's lower worker priority.
+    compare_nice: bool = False
 
 
 @dataclass
-class Participant:
-    id: int
-    condition: str
-    client: httpx.AsyncClient
+class Phase:
+    name: str
+    began: float
+    window_end: float | None = None
+    ended: float | None = None
+    load_start: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    load_end: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    cpu_window: CpuSample | None = None
+    cpu_all: CpuSample | None = None
+    pace: lab.Pace | None = None
 
 
 @dataclass
-class LoadReport:
-    latencies_ms: dict[str, list[float]] = field(default_factory=dict)
-    #: Reads (and the /health baseline) measured while the wave of train-and-tests ran.
-    busy_latencies_ms: dict[str, list[float]] = field(default_factory=dict)
-    idle_start_s: float | None = None
-    wave_start_s: list[float] = field(default_factory=list)
-    wave_seconds: float | None = None
-    wave_jobs: int = 0
-    failures: list[str] = field(default_factory=list)
+class LoadRun:
+    recorder: lab.Recorder = field(default_factory=lab.Recorder)
+    phases: list[Phase] = field(default_factory=list)
+    people: list[lab.LabParticipant] = field(default_factory=list)
+    calibration: list[dict[str, Any]] = field(default_factory=list)
+    #: job id -> its row and its children's, fetched after the load.
+    details: dict[str, dict[str, Any]] = field(default_factory=dict)
+    exactly_once: dict[str, Any] = field(default_factory=dict)
+    cpu_measured: bool = False
 
 
 def check_loopback(url: str) -> None:
@@ -87,241 +114,428 @@ def check_loopback(url: str) -> None:
                          f"{host!r}: use http://127.0.0.1:<port>")
 
 
-def percentile(values: Sequence[float], q: float) -> float:
-    return float(np.percentile(np.asarray(values, dtype=np.float64), q))
+def parse_range(text: str, what: str) -> tuple[float, float]:
+    """'0.5-1' -> (0.5, 1.0); one number is a fixed value."""
+    parts = text.split("-")
+    try:
+        low, high = (float(parts[0]), float(parts[-1])) if len(parts) <= 2 else (None, None)
+    except ValueError:
+        low = high = None
+    if low is None or high is None or low < 0 or high < low:
+        raise ValueError(f"{what} must be seconds as 'LOW-HIGH' (e.g. 0.5-1) or one number, "
+                         f"not {text!r}")
+    return low, high
 
 
-def _demo_npz(seed: int) -> bytes:
-    from interpretrt.carracing.start import NOMINAL_START
-    from interpretrt.demonstration import Demonstration
-
-    rng = np.random.default_rng(seed)
-    steps = 200
-    actions = np.stack([rng.uniform(-0.3, 0.3, steps), rng.uniform(0.2, 0.6, steps),
-                        np.zeros(steps)], axis=1).astype(np.float32)
-    return Demonstration(track_seed=0, start=NOMINAL_START,
-                         tiles=rng.uniform(-1, 1, (steps, 8, 7)).astype(np.float32),
-                         indicators=rng.uniform(-1, 1, (steps, 7)).astype(np.float32),
-                         actions=actions, source="teacher:load").to_npz()
+# --- setting up the lab --------------------------------------------------------------------
+_DEMOS: list[bytes] = []
 
 
-async def _enrol(api: httpx.AsyncClient, url: str, study_id: int, index: int) -> Participant:
+def _demonstrations() -> list[bytes]:
+    """Two real drives on the study's track (expert and slow teacher), made once per process:
+    a policy cloned from them drives the whole test lap, as a lab's does."""
+    if not _DEMOS:
+        from interpretrt.carracing.teachers import drive_demonstration
+
+        _DEMOS.extend(drive_demonstration(teacher, 0, seed=seed, max_steps=600).to_npz()
+                      for teacher, seed in (("expert", 0), ("slow", 1)))
+    return _DEMOS
+
+
+async def _enrol(api: httpx.AsyncClient, url: str, study_id: int, index: int,
+                 seed: int) -> lab.LabParticipant:
     condition = "interpret" if index % 2 == 0 else "baseline"
-    enrolled = (await api.post(f"/studies/{study_id}/participants",
-                               json={"label": f"load-{index}", "condition": condition})).json()
-    joined = (await api.post("/join", json={"join_code": enrolled["join_code"]})).json()
-    client = httpx.AsyncClient(base_url=url + "/api/v1", timeout=60.0,
-                               headers={"Authorization": f"Bearer {joined['token']}"})
-    if condition == "interpret":
-        for text in ("stay in the middle of the road", "slow down before sharp turns"):
+    enrolled = await api.post(f"/studies/{study_id}/participants",
+                              json={"label": f"load-{index}", "condition": condition})
+    enrolled.raise_for_status()
+    joined = await api.post("/join", json={"join_code": enrolled.json()["join_code"]})
+    joined.raise_for_status()
+    body = joined.json()
+    client = httpx.AsyncClient(base_url=url + "/api/v1", timeout=120.0,
+                               headers={"Authorization": f"Bearer {body['token']}"})
+    person = lab.LabParticipant(index, body["participant_id"], condition, client,
+                                random.Random(seed * 1000 + index))
+    if person.interpret:
+        for text in lab.INSTRUCTIONS[:2]:
             (await client.post("/instructions", json={"text": text})).raise_for_status()
-    (await client.post("/demonstrations", content=_demo_npz(index))).raise_for_status()
-    return Participant(joined["participant_id"], condition, client)
+        person.instructions_given = 2
+    for npz in _demonstrations():
+        (await client.post("/demonstrations", content=npz)).raise_for_status()
+    return person
 
 
-async def _timed(client: httpx.AsyncClient, path: str, report: LoadReport, key: str,
-                 into: dict[str, list[float]]) -> None:
-    began = time.perf_counter()
-    response = await client.get(path)
-    elapsed = (time.perf_counter() - began) * 1000.0
-    if response.status_code >= 400:
-        report.failures.append(f"GET {path}: {response.status_code}")
-        return
-    into.setdefault(key, []).append(elapsed)
+# --- phases --------------------------------------------------------------------------------
+def _begin(run: LoadRun, name: str) -> Phase:
+    phase = Phase(name, time.monotonic(), load_start=os.getloadavg())
+    run.phases.append(phase)
+    run.recorder.phase = name
+    return phase
 
 
-async def _reads(people: list[Participant], health: httpx.AsyncClient, rounds: int,
-                 think_s: float, report: LoadReport, deadline: float,
-                 until: asyncio.Event | None = None) -> None:
-    """`rounds` rounds of reads per participant; with `until`, rounds until it is set."""
-    into = report.latencies_ms if until is None else report.busy_latencies_ms
-
-    def more(round_index: int) -> bool:
-        return round_index < rounds if until is None else not until.is_set()
-
-    async def one_user(index: int, person: Participant) -> None:
-        # Staggered starts, as people do not all click at the same instant.
-        await asyncio.sleep(think_s * index / max(1, len(people)))
-        round_index = 0
-        while more(round_index):
-            round_index += 1
-            for path in (*READ_PATHS, "/health"):
-                if time.monotonic() > deadline or (until is not None and until.is_set()):
-                    return
-                if path == "/instructions" and person.condition != "interpret":
-                    continue
-                if path == "/health":
-                    await _timed(health, path, report, BASELINE, into)
-                else:
-                    await _timed(person.client, path, report, path, into)
-                await asyncio.sleep(think_s)
-
-    await asyncio.gather(*(one_user(i, person) for i, person in enumerate(people)))
+async def _health(rec: lab.Recorder, url: str, stop: asyncio.Event) -> None:
+    async with httpx.AsyncClient(base_url=url, timeout=30.0) as client:
+        while not stop.is_set():
+            await rec.get(client, "/health", "/health")
+            await asyncio.sleep(HEALTH_EVERY_S)
 
 
+async def _idle(run: LoadRun, options: LoadOptions, cpu: SystemCpu) -> None:
+    phase = _begin(run, "idle")
+    before = cpu.sample()
+    until = time.monotonic() + options.idle_s
+    await asyncio.gather(*(lab.read_pages(p, run.recorder, options.think_s, until)
+                           for p in run.people))
+    phase.window_end = phase.ended = time.monotonic()
+    phase.cpu_window = phase.cpu_all = cpu.sample().minus(before)
+    phase.load_end = os.getloadavg()
+
+
+async def _warm_up(run: LoadRun, options: LoadOptions, cpu: SystemCpu) -> None:
+    """Train-and-tests at once, two per train worker, so each worker has started its sandbox's
+    fork server (torch imported, warmed) before a job's cost is measured: the first job of a
+    worker pays for that once, several times a warm job's CPU."""
+    phase = _begin(run, "warm-up")
+    before = cpu.sample()
+    until = time.monotonic() + options.drain_s
+    people = run.people[:2 * options.workers_per_queue]
+    await asyncio.gather(*(lab.train_and_test(p, run.recorder, "warm-up", until)
+                           for p in people))
+    phase.window_end = phase.ended = time.monotonic()
+    phase.cpu_window = phase.cpu_all = cpu.sample().minus(before)
+    phase.load_end = os.getloadavg()
+
+
+async def _calibrate(run: LoadRun, options: LoadOptions, cpu: SystemCpu) -> None:
+    """Train-and-tests one at a time on a quiet system: CPU-seconds and wall time of one."""
+    phase = _begin(run, "calibration")
+    before = cpu.sample()
+    for number in range(options.calibration_jobs):
+        person = run.people[number % len(run.people)]
+        start = cpu.sample()
+        record = await lab.train_and_test(person, run.recorder, "calibration",
+                                          time.monotonic() + options.drain_s)
+        await asyncio.sleep(0.5)  # the worker's last store calls after the end event
+        spent = cpu.sample().minus(start)
+        if record is None or record.row is None:
+            continue
+        run.calibration.append({"job_id": record.job_id, "condition": person.condition,
+                                "cpu_s": round(spent.of("worker:"), 2),
+                                "system_cpu_s": round(spent.system_s, 2),
+                                "wall_s": round((record.ended or 0) - record.pressed, 2),
+                                "state": record.row.get("state"),
+                                "stage_timings": record.row.get("stage_timings", {})})
+    phase.window_end = phase.ended = time.monotonic()
+    phase.cpu_window = phase.cpu_all = cpu.sample().minus(before)
+    phase.load_end = os.getloadavg()
+
+
+async def _paced(run: LoadRun, options: LoadOptions, pace: lab.Pace, cpu: SystemCpu,
+                 label: str | None = None) -> None:
+    phase = _begin(run, label or pace.name)
+    phase.pace = pace
+    before = cpu.sample()
+    until = time.monotonic() + options.duration_s
+    drain_until = until + options.drain_s
+    readers = [asyncio.create_task(lab.read_pages(p, run.recorder, options.think_s, until))
+               for p in run.people]
+    pressers = [asyncio.create_task(lab.press_at_pace(p, run.recorder, pace, until,
+                                                      drain_until, phase.name))
+                for p in run.people]
+    await asyncio.gather(*readers)
+    phase.window_end = time.monotonic()
+    phase.cpu_window = cpu.sample().minus(before)
+    phase.load_end = os.getloadavg()
+    await asyncio.gather(*pressers)
+    phase.ended = time.monotonic()
+    phase.cpu_all = cpu.sample().minus(before)
+
+
+# --- after the load ------------------------------------------------------------------------
 def _parse(value: str | None) -> datetime | None:
     return datetime.fromisoformat(value) if value else None
 
 
-async def _start_latency(person: Participant, job: dict[str, Any], deadline: float) -> float:
-    """Seconds from the job's creation until its first stage was claimed by a worker."""
+async def _details(run: LoadRun) -> None:
+    """Every job's final row and its first stage's start (not part of the measured reads)."""
     from interpretrt.jobs.chain import child_id
 
-    created = _parse(job["created_at"])
-    while time.monotonic() < deadline:
+    by_id = {p.participant_id: p for p in run.people}
+    for record in run.recorder.jobs:
+        client = by_id[record.participant].client
+        row = (await client.get(f"/jobs/{record.job_id}")).json()
+        starts = []
         for step in ("restructure", "train"):
-            response = await person.client.get(f"/jobs/{child_id(job['id'], step)}")
-            if response.status_code == 200 and response.json()["started_at"]:
-                started = _parse(response.json()["started_at"])
-                assert created is not None and started is not None
-                return (started - created).total_seconds()
-        await asyncio.sleep(0.05)
-    raise TimeoutError(f"job {job['id']} did not start before the bench's time limit")
+            child = await client.get(f"/jobs/{child_id(record.job_id, step)}")
+            if child.status_code == 200 and child.json().get("started_at"):
+                starts.append(_parse(child.json()["started_at"]))
+        created, finished = _parse(row.get("created_at")), _parse(row.get("finished_at"))
+        started = min(starts) if starts else None
+        run.details[record.job_id] = {
+            "state": row.get("state"), "stage_timings": row.get("stage_timings") or {},
+            "queued_to_started_s": (started - created).total_seconds()
+            if started and created else None,
+            "queued_to_finished_s": (finished - created).total_seconds()
+            if finished and created else None,
+            "restructured": "restructure" in (row.get("stage_timings") or {})}
 
 
-async def _wait_done(person: Participant, job_id: str, deadline: float) -> dict[str, Any]:
-    while time.monotonic() < deadline:
-        row = (await person.client.get(f"/jobs/{job_id}")).json()
-        if row["state"] in ("succeeded", "failed"):
-            return row  # type: ignore[no-any-return]
-        await asyncio.sleep(0.25)
-    raise TimeoutError(f"job {job_id} did not finish before the bench's time limit")
+async def _check_exactly_once(run: LoadRun) -> None:
+    """Each job ended once: terminal, one history entry if it succeeded, none if it failed,
+    and no history entry without a job of the bench."""
+    from interpretrt.jobs.chain import child_id
+
+    problems: list[str] = []
+    jobs_of: dict[int, set[str]] = {}
+    for record in run.recorder.jobs:
+        jobs_of.setdefault(record.participant, set()).add(record.job_id)
+    for person in run.people:
+        history = (await person.client.get("/history")).json()
+        counts: dict[str | None, int] = {}
+        for entry in history:
+            # the entry is written by the chain's test step, under that child's id
+            job_id = entry.get("job_id") or ""
+            parent = job_id.removesuffix(child_id("", "test"))
+            counts[parent] = counts.get(parent, 0) + 1
+        for job_id in sorted(jobs_of.get(person.participant_id, set())):
+            state = run.details.get(job_id, {}).get("state")
+            expected = 1 if state == "succeeded" else 0
+            if state not in ("succeeded", "failed"):
+                problems.append(f"job {job_id} did not end (state {state})")
+            elif counts.get(job_id, 0) != expected:
+                problems.append(f"job {job_id} ({state}) has {counts.get(job_id, 0)} history "
+                                f"entries, not {expected}")
+        for job_id, count in counts.items():
+            if job_id not in jobs_of.get(person.participant_id, set()):
+                problems.append(f"participant {person.participant_id}: {count} history "
+                                f"entries of job {job_id}, which the bench did not start")
+    pressed = [record.job_id for record in run.recorder.jobs]
+    if len(set(pressed)) != len(pressed):
+        problems.append(f"{len(pressed) - len(set(pressed))} presses got a job already running")
+    run.exactly_once = {"jobs": len(set(pressed)), "ok": not problems, "problems": problems}
 
 
-async def _jobs(people: list[Participant], health: httpx.AsyncClient, wave: int,
-                think_s: float, report: LoadReport, deadline: float) -> None:
-    first = people[1] if len(people) > 1 else people[0]  # a baseline participant: no restructure
-    job = (await first.client.post("/train-and-test")).json()
-    report.idle_start_s = await _start_latency(first, job, deadline)
-    done = await _wait_done(first, job["id"], deadline)
-    if done["state"] != "succeeded":
-        report.failures.append(f"idle job {job['id']}: {done['error']}")
-    chosen = [p for p in people if p is not first][:wave]
-    if not chosen:
-        return
-    began = time.perf_counter()
-    jobs = [(p, (await p.client.post("/train-and-test")).json()) for p in chosen]
-    wave_done = asyncio.Event()
-    busy_reads = asyncio.create_task(
-        _reads(people, health, 0, think_s, report, deadline, until=wave_done))
-    try:
-        report.wave_start_s = list(await asyncio.gather(
-            *(_start_latency(p, j, deadline) for p, j in jobs)))
-        rows = await asyncio.gather(*(_wait_done(p, j["id"], deadline) for p, j in jobs))
-    finally:
-        wave_done.set()
-        await busy_reads
-    report.wave_seconds = time.perf_counter() - began
-    report.wave_jobs = len(rows)
-    report.failures += [f"wave job {row['id']}: {row['error']}" for row in rows
-                        if row["state"] != "succeeded"]
-
-
-async def run_load(url: str, options: LoadOptions) -> LoadReport:
-    report = LoadReport()
-    deadline = time.monotonic() + options.max_seconds
+async def run_load(url: str, options: LoadOptions) -> LoadRun:
+    run = LoadRun()
+    cpu = SystemCpu()
+    run.cpu_measured = bool(cpu.worker_pids())
     headers = {"Authorization": f"Bearer {options.experimenter_key}"}
-    limits = httpx.Limits(max_connections=200)
+    limits = httpx.Limits(max_connections=400, max_keepalive_connections=400)
+    stop_health = asyncio.Event()
     async with httpx.AsyncClient(base_url=url + "/api/v1", headers=headers, timeout=60.0,
-                                 limits=limits) as api, \
-            httpx.AsyncClient(base_url=url, timeout=60.0) as health:
+                                 limits=limits) as api:
         # unique per run: two runs within one second must not collide on the study's name
         name = f"load-{time.strftime('%Y%m%d-%H%M%S')}-{uuid.uuid4().hex[:6]}"
         created = await api.post("/studies", json={"name": name})
         if created.status_code != 201:
             raise RuntimeError(f"the gateway refused to create the bench's study "
                                f"({created.status_code}): {created.text[:300]}")
-        study = created.json()
-        people = [await _enrol(api, url, study["id"], i) for i in range(options.participants)]
+        study_id = created.json()["id"]
+        await asyncio.to_thread(_demonstrations)
+        enrol = asyncio.Semaphore(4)
+
+        async def one(index: int) -> lab.LabParticipant:
+            async with enrol:
+                return await _enrol(api, url, study_id, index, options.seed)
+
+        run.people = list(await asyncio.gather(*(one(i) for i in range(options.participants))))
+        health = asyncio.create_task(_health(run.recorder, url, stop_health))
         try:
-            await _reads(people, health, options.read_rounds, options.think_s, report, deadline)
-            if options.wave >= 0:
-                await _jobs(people, health, options.wave, options.think_s, report, deadline)
+            await _idle(run, options, cpu)
+            if options.calibration_jobs:
+                await _warm_up(run, options, cpu)
+                await _calibrate(run, options, cpu)
+            if options.compare_nice and run.cpu_measured:
+                # The same pace with the workers at the services' priority, then as launched.
+                launched = cpu.sample().nice.get("worker:train", 0)
+                cpu.renice(0)
+                await _paced(run, options, PACES[options.paces[0]], cpu,
+                             f"{options.paces[0]}, workers nice 0")
+                cpu.renice(launched)
+            for name in options.paces:
+                await _paced(run, options, PACES[name], cpu)
+            stop_health.set()
+            await health
+            run.recorder.recording = False
+            await _details(run)
+            await _check_exactly_once(run)
         finally:
-            await asyncio.gather(*(person.client.aclose() for person in people))
-    return report
+            stop_health.set()
+            await asyncio.gather(health, return_exceptions=True)
+            await asyncio.gather(*(person.client.aclose() for person in run.people))
+    return run
 
 
-def _figures(values: Sequence[float], base_p95: float) -> dict[str, float]:
-    p95 = percentile(values, 95)
-    return {"requests": len(values), "p50_ms": round(percentile(values, 50), 2),
-            "p95_ms": round(p95, 2), "p95_over_baseline": round(p95 / base_p95, 2)}
+# --- figures -------------------------------------------------------------------------------
+def _spread(values: Sequence[float], digits: int = 1) -> dict[str, Any]:
+    def r(q: float) -> float | None:
+        value = percentile(values, q)
+        return None if value is None else round(value, digits)
+    return {"n": len(values), "p50": r(50), "p95": r(95), "p99": r(99),
+            "max": round(max(values), digits) if values else None}
 
 
-def report_dict(report: LoadReport, options: LoadOptions) -> dict[str, Any]:
-    """The figures as one JSON-able object (what `--json` prints)."""
-    baseline = report.latencies_ms.get(BASELINE, [])
-    base_p95 = percentile(baseline, 95) if baseline else float("nan")
-    reads = [v for k, vs in report.latencies_ms.items() if k != BASELINE for v in vs]
+def _reads(rec: lab.Recorder, phase: str) -> dict[str, Any]:
+    routes = {route: values for (name, route), values in rec.reads.items()
+              if name == phase and route != "/health"}
+    everything = [v for values in routes.values() for v in values]
+    return {"all_ms": _spread(everything),
+            "routes_ms": {route: _spread(values) for route, values in sorted(routes.items())},
+            "pages_ms": {page: _spread(values) for (name, page), values
+                         in sorted(rec.pages.items()) if name == phase},
+            "health_ms": _spread(rec.reads.get((phase, "/health"), []))}
+
+
+def _cpu(sample: CpuSample | None, seconds: float, measured: bool) -> dict[str, Any] | None:
+    if sample is None or seconds <= 0:
+        return None
+    ours = sample.system_s + sample.bench_s
     result: dict[str, Any] = {
-        "participants": options.participants, "read_rounds": options.read_rounds,
-        "think_s": options.think_s,
-        "endpoints": {key: _figures(values, base_p95)
-                      for key, values in report.latencies_ms.items()},
-        "all_reads": None, "read_goal_ms": READ_GOAL_MS,
-        "idle_start_s": report.idle_start_s, "wave_jobs": report.wave_jobs,
-        "wave_seconds": report.wave_seconds, "wave_start_s": sorted(report.wave_start_s),
-        "failures": report.failures,
-    }
-    if reads:
-        result["all_reads"] = {**_figures(reads, base_p95),
-                               "meets_goal": percentile(reads, 95) < READ_GOAL_MS}
-    if report.wave_seconds:
-        result["wave_jobs_per_min"] = round(report.wave_jobs / report.wave_seconds * 60.0, 2)
-    busy = _busy_reads(report)
-    if busy:
-        busy_base = report.busy_latencies_ms.get(BASELINE) or baseline
-        result["reads_while_training"] = {
-            **_figures(busy, percentile(busy_base, 95) if busy_base else float("nan")),
-            "meets_goal": percentile(busy, 95) < READ_GOAL_MS}
+        "seconds": round(seconds, 1),
+        "machine_busy_cores": round(sample.machine_busy_s / seconds, 2),
+        "bench_clients_cores": round(sample.bench_s / seconds, 2)}
+    if measured:
+        result.update({
+            "roles_cpu_s": {role: round(value, 1) for role, value in sorted(sample.roles.items())},
+            "workers_cores": round(sample.of("worker:") / seconds, 2),
+            "reads_side_cores": round(sum(sample.of(r) for r in ("gateway", "store", "simulator",
+                                                                 "redis")) / seconds, 2),
+            "others_cores": round(max(0.0, sample.machine_busy_s - ours) / seconds, 2),
+            "nice": dict(sorted(sample.nice.items()))})
     return result
 
 
-def _busy_reads(report: LoadReport) -> list[float]:
-    return [v for k, vs in report.busy_latencies_ms.items() if k != BASELINE for v in vs]
+def _job_figures(run: LoadRun, phase: Phase) -> dict[str, Any]:
+    records = [r for r in run.recorder.jobs if r.phase == phase.name]
+    details = [run.details.get(r.job_id, {}) for r in records]
+    starts = [d["queued_to_started_s"] for d in details if d.get("queued_to_started_s") is not None]
+    finishes = [d["queued_to_finished_s"] for d in details
+                if d.get("queued_to_finished_s") is not None]
+    window = (phase.window_end or phase.began) - phase.began
+    in_window = [r for r in records if r.ended is not None and phase.window_end is not None
+                 and r.ended <= phase.window_end and r.row is not None]
+    stages: dict[str, list[float]] = {}
+    for d in details:
+        for stage, seconds in d.get("stage_timings", {}).items():
+            stages.setdefault(stage, []).append(seconds)
+    return {
+        "pressed": len(records),
+        "succeeded": sum(d.get("state") == "succeeded" for d in details),
+        "failed": sum(d.get("state") == "failed" for d in details),
+        "restructured": sum(bool(d.get("restructured")) for d in details),
+        "queued_to_started_s": _spread(starts), "queued_to_finished_s": _spread(finishes),
+        "finished_in_window_per_min": round(len(in_window) / window * 60.0, 2) if window else None,
+        "stage_s": {stage: _spread(values) for stage, values in sorted(stages.items())},
+        "sse_reopened": sum(max(0, r.streams - 1) for r in records)}
 
 
-def print_report(report: LoadReport, options: LoadOptions) -> None:
+def report_dict(run: LoadRun, options: LoadOptions) -> dict[str, Any]:
+    """The figures as one JSON-able object (what `--json` prints)."""
+    rec = run.recorder
+    calibrated = [c for c in run.calibration if c["state"] == "succeeded"]
+    job_cpu = statistics.median(c["cpu_s"] for c in calibrated) if calibrated else None
+    job_wall = statistics.median(c["wall_s"] for c in calibrated) if calibrated else None
+    result: dict[str, Any] = {
+        "participants": options.participants, "think_s": list(options.think_s),
+        "duration_s": options.duration_s, "cores_here": os.cpu_count(),
+        "cpu_measured": run.cpu_measured,
+        "goals": {"reads_p95_ms": options.read_goal_ms, "start_p95_s": options.wait_goal_s},
+        "phases": {}, "calibration": {"jobs": run.calibration, "job_cpu_s": job_cpu,
+                                      "job_wall_s": job_wall},
+        "exactly_once": run.exactly_once, "failures": rec.failures[:50],
+        "failure_count": len(rec.failures)}
+    for phase in run.phases:
+        window = (phase.window_end or phase.began) - phase.began
+        figures: dict[str, Any] = {
+            "seconds": round(window, 1),
+            "drain_s": round((phase.ended or phase.began) - (phase.window_end or phase.began), 1),
+            "loadavg_start": [round(v, 2) for v in phase.load_start],
+            "loadavg_end": [round(v, 2) for v in phase.load_end],
+            **_reads(rec, phase.name),
+            "cpu": _cpu(phase.cpu_window, window, run.cpu_measured)}
+        if phase.pace is not None:
+            pace = phase.pace
+            jobs = _job_figures(run, phase)
+            figures["interval_s"] = list(pace.interval_s)
+            figures["jobs"] = jobs
+            total = (phase.ended or phase.began) - phase.began
+            if run.cpu_measured and phase.cpu_all is not None and jobs["pressed"]:
+                figures["worker_cpu_per_job_s"] = round(
+                    phase.cpu_all.of("worker:") / max(1, jobs["succeeded"] + jobs["failed"]), 2)
+                figures["cpu_including_drain"] = _cpu(phase.cpu_all, total, True)
+            reads_p95 = figures["all_ms"]["p95"]
+            start_p95 = jobs["queued_to_started_s"]["p95"]
+            figures["goal"] = {
+                "reads_p95_met": None if reads_p95 is None else reads_p95 < options.read_goal_ms,
+                "start_p95_met": None if start_p95 is None else start_p95 < options.wait_goal_s}
+            if job_cpu is not None and job_wall is not None:
+                read_cores = (figures["cpu"] or {}).get("reads_side_cores", 0.0)
+                figures["lab_needs"] = {
+                    f"wait_{int(wait)}s": lab_estimate(options.participants, pace.interval_s,
+                                                       job_cpu, job_wall, wait, read_cores)
+                    for wait in sorted({options.wait_goal_s, 10.0, 60.0})}
+        if phase.name == "warm-up" and run.cpu_measured and phase.cpu_all is not None:
+            jobs = [r for r in rec.jobs if r.phase == "warm-up" and r.row is not None]
+            figures["worker_cpu_per_job_s"] = round(
+                phase.cpu_all.of("worker:") / max(1, len(jobs)), 2)
+        result["phases"][phase.name] = figures
+    return result
+
+
+def print_report(figures: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.table import Table
 
     console = Console()
-    table = Table(title=f"Reads: {options.participants} participants at once, "
-                        f"{options.read_rounds} rounds each, {options.think_s:g} s between reads")
-    for column in ("endpoint", "requests", "p50 ms", "p95 ms", "p95 / baseline p95"):
-        table.add_column(column, justify="left" if column == "endpoint" else "right")
-    baseline = report.latencies_ms.get(BASELINE, [])
-    base_p95 = percentile(baseline, 95) if baseline else float("nan")
-    for key, values in report.latencies_ms.items():
-        p95 = percentile(values, 95)
-        table.add_row(key, str(len(values)), f"{percentile(values, 50):.1f}", f"{p95:.1f}",
-                      f"{p95 / base_p95:.2f}x")
+    table = Table(title=f"{figures['participants']} participants, a page every "
+                        f"{figures['think_s'][0]:g}-{figures['think_s'][1]:g} s")
+    for column in ("phase", "load avg", "reads p50/p95/p99 ms", "/health p95 ms",
+                   "start p50/p95 s", "finish p50/p95 s", "jobs/min", "workers cores",
+                   "others cores"):
+        table.add_column(column, justify="left" if column == "phase" else "right")
+    for name, phase in figures["phases"].items():
+        reads, health = phase["all_ms"], phase["health_ms"]
+        jobs = phase.get("jobs")
+        cpu = phase.get("cpu") or {}
+
+        def fmt(*values: Any) -> str:
+            return "/".join("-" if v is None else f"{v:g}" for v in values)
+        table.add_row(
+            name, f"{phase['loadavg_start'][0]:.1f}->{phase['loadavg_end'][0]:.1f}",
+            fmt(reads["p50"], reads["p95"], reads["p99"]), fmt(health["p95"]),
+            fmt(jobs["queued_to_started_s"]["p50"], jobs["queued_to_started_s"]["p95"])
+            if jobs else "",
+            fmt(jobs["queued_to_finished_s"]["p50"], jobs["queued_to_finished_s"]["p95"])
+            if jobs else "",
+            fmt(jobs["finished_in_window_per_min"]) if jobs else "",
+            fmt(cpu.get("workers_cores")), fmt(cpu.get("others_cores")))
     console.print(table)
-    reads = [v for k, vs in report.latencies_ms.items() if k != BASELINE for v in vs]
-    if reads:
-        p95 = percentile(reads, 95)
-        verdict = "meets" if p95 < READ_GOAL_MS else "misses"
-        console.print(f"all reads: p50 {percentile(reads, 50):.1f} ms, p95 {p95:.1f} ms "
-                      f"({verdict} the 50 ms goal; {p95 / base_p95:.2f}x the /health baseline)")
-    if report.idle_start_s is not None:
-        verdict = "meets" if report.idle_start_s < 1.0 else "misses"
-        console.print(f"train-and-test on idle workers: queued -> started in "
-                      f"{report.idle_start_s:.3f} s ({verdict} the 1 s goal)")
-    if report.wave_seconds:
-        rate = report.wave_jobs / report.wave_seconds * 60.0
-        starts = ", ".join(f"{s:.2f}" for s in sorted(report.wave_start_s))
-        console.print(f"wave of {report.wave_jobs} train-and-tests: {report.wave_seconds:.1f} s, "
-                      f"{rate:.1f} jobs/min; queued -> started (s): {starts}")
-        if report.idle_start_s:
-            console.print(f"median start in the wave / idle start: "
-                          f"{statistics.median(report.wave_start_s) / report.idle_start_s:.1f}x")
-    busy = _busy_reads(report)
-    if busy:
-        p95 = percentile(busy, 95)
-        verdict = "meets" if p95 < READ_GOAL_MS else "misses"
-        console.print(f"reads while the wave trained: {len(busy)} requests, p50 "
-                      f"{percentile(busy, 50):.1f} ms, p95 {p95:.1f} ms ({verdict} the 50 ms goal)")
-    for failure in report.failures[:10]:
+    warm = figures["phases"].get("warm-up", {}).get("worker_cpu_per_job_s")
+    if warm is not None:
+        console.print(f"first jobs of the workers (cold sandboxes): {warm:.1f} CPU-s each")
+    calibration = figures["calibration"]
+    if calibration["job_cpu_s"] is not None:
+        console.print(f"one train-and-test alone: {calibration['job_cpu_s']:.1f} CPU-s in the "
+                      f"workers, {calibration['job_wall_s']:.1f} s from press to end "
+                      f"(median of {len(calibration['jobs'])})")
+    for name, phase in figures["phases"].items():
+        if "goal" not in phase:
+            continue
+        goal = phase["goal"]
+        verdict = {True: "met", False: "missed", None: "not measured"}
+        console.print(f"{name} pace: reads p95 < {figures['goals']['reads_p95_ms']:g} ms "
+                      f"{verdict[goal['reads_p95_met']]}, job start p95 < "
+                      f"{figures['goals']['start_p95_s']:g} s {verdict[goal['start_p95_met']]}")
+        for need in (phase.get("lab_needs") or {}).values():
+            console.print(f"  for a start p95 of {need['wait_p95_s']:g} s: {need['cores']} cores "
+                          f"({need['cores_for_jobs']} for {need['jobs_per_min']:g} jobs/min of "
+                          f"{need['job_cpu_s']:g} CPU-s, {need['cores_for_reads']:g} busy on "
+                          f"reads) and {need['train_workers']} train workers")
+    once = figures["exactly_once"]
+    console.print(f"every job ended exactly once: {'yes' if once.get('ok') else 'NO'} "
+                  f"({once.get('jobs', 0)} jobs)")
+    for problem in once.get("problems", [])[:10]:
+        console.print(f"[red]{problem}[/red]")
+    for failure in figures["failures"][:10]:
         console.print(f"[red]failure: {failure}[/red]")
 
 
@@ -330,23 +544,30 @@ def run_bench(options: LoadOptions, as_json: bool = False) -> int:
 
     With `as_json` the only thing on stdout is one JSON object; progress goes to stderr."""
     import json
+    import sys
 
-    from rich.console import Console
-
-    from interpretrt.demo.api import gateway_answers
-    from interpretrt.demo.runner import DemoOptions, running_system
+    from interpretrt.study_simulation.system import gateway_answers, given_system, started_system
 
     check_loopback(options.url)
-    if not gateway_answers(options.url):
-        # Children inherit the environment: cut training short for the system started here.
-        os.environ.setdefault("INTERPRET_JOBS_TRAIN_BATCHES", str(options.train_batches))
-        os.environ.setdefault("INTERPRET_JOBS_ROLLOUT_MAX_STEPS", "300")
-    demo_options = DemoOptions(url=options.url, start_system=options.start_system)
-    with running_system(demo_options, Console(stderr=as_json)) as url:
-        check_loopback(url)
-        report = asyncio.run(run_load(url, options))
-    if as_json:
-        print(json.dumps(report_dict(report, options)))
+
+    def say(line: str) -> None:
+        print(line, file=sys.stderr if as_json else sys.stdout, flush=True)
+
+    if gateway_answers(options.url):
+        system = given_system(options.url)
+    elif not options.start_system:
+        raise SystemExit(f"no gateway answers at {options.url}: start one with `interpret up` "
+                         "or leave out --no-start")
     else:
-        print_report(report, options)
-    return 1 if report.failures else 0
+        env = {} if options.train_batches is None else {
+            "INTERPRET_JOBS_TRAIN_BATCHES": str(options.train_batches)}
+        system = started_system(options.workers_per_queue, say, env)
+    with system as url:
+        check_loopback(url)
+        run = asyncio.run(run_load(url, options))
+    figures = report_dict(run, options)
+    if as_json:
+        print(json.dumps(figures))
+    else:
+        print_report(figures)
+    return 1 if run.recorder.failures or not run.exactly_once.get("ok") else 0

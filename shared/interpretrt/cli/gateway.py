@@ -1,5 +1,5 @@
 """Gateway commands: `interpret gateway` (serve the public API), `interpret demo` (the teaching
-loop, headless), `interpret bench load` (read latency and job throughput, 34 participants)."""
+loop, headless), `interpret bench load` (a lab: reads and train-and-tests at a pace)."""
 
 from __future__ import annotations
 
@@ -51,19 +51,53 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         url: Annotated[str, typer.Option(help=_URL_HELP)] = "http://127.0.0.1:8000",
         key: Annotated[str | None, typer.Option(help=_KEY_HELP)] = None,
         participants: Annotated[int, typer.Option(min=1, max=200)] = 34,
-        read_rounds: Annotated[int, typer.Option(min=1, max=100)] = 10,
-        think: Annotated[float, typer.Option(min=0, max=10, help="Seconds each participant "
-                                             "waits between reads (0: saturation).")] = 0.5,
-        wave: Annotated[int, typer.Option(min=0, max=34, help="Train-and-tests submitted at "
-                                          "once for the throughput figure.")] = 4,
-        max_seconds: Annotated[float, typer.Option(min=10, max=1800)] = 300.0,
+        think: Annotated[str, typer.Option(help="Seconds a participant spends on a page before "
+                                           "the next, LOW-HIGH.")] = "0.5-1",
+        pace: Annotated[list[str] | None, typer.Option(
+            help="Pace of train-and-tests, repeatable: study (every 2-4 min each), stress "
+                 "(every 30-60 s).")] = None,
+        duration: Annotated[float, typer.Option(min=5, max=3600, help="Seconds of load per "
+                                                "pace.")] = 180.0,
+        idle: Annotated[float, typer.Option(min=0, max=600, help="Seconds of reads on idle "
+                                            "workers first (the baseline).")] = 30.0,
+        calibration_jobs: Annotated[int, typer.Option(min=0, max=20, help="Train-and-tests "
+                                                      "run alone to measure one's cost.")] = 3,
+        drain: Annotated[float, typer.Option(min=10, max=3600, help="Seconds to follow the "
+                                             "jobs still running after a pace.")] = 300.0,
+        wait_goal: Annotated[float, typer.Option(min=1, help="Job-start p95 goal (s), also "
+                                                 "the wait the core estimate is for.")]
+        = 30.0,
+        read_goal: Annotated[float, typer.Option(min=1, help="Reads p95 goal (ms).")] = 100.0,
+        workers_per_queue: Annotated[int, typer.Option(min=1, max=16, help="For a system "
+                                                       "started here.")] = 2,
+        train_batches: Annotated[int | None, typer.Option(min=1, help="Cut training short in "
+                                                          "a system started here (default: "
+                                                          "the paper's 800).")] = None,
+        compare_nice: Annotated[bool, typer.Option(
+            "--compare-nice", help="Run the first pace once more, first, with the workers at "
+            "the services' CPU priority (nice 0): the baseline of the launcher's nice.")]
+        = False,
+        no_start: Annotated[bool, typer.Option("--no-start", help="Fail instead of starting a "
+                                               "system when none answers.")] = False,
         as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     ) -> None:
-        """p50/p95 of the read endpoints and job throughput with 34 simulated participants."""
-        from interpretrt.bench.load import LoadOptions, run_bench
+        """A lab's load: participants reading pages and pressing train-and-test at a pace."""
+        from interpretrt.bench.load import PACES, LoadOptions, parse_range, run_bench
 
+        paces = tuple(pace or ("study", "stress"))
+        unknown = [name for name in paces if name not in PACES]
+        if unknown:
+            raise typer.BadParameter(f"unknown pace {unknown[0]!r}; use "
+                                     f"{' or '.join(PACES)}", param_hint="--pace")
+        try:
+            think_s = parse_range(think, "--think")
+        except ValueError as error:
+            raise typer.BadParameter(str(error), param_hint="--think") from None
         options = LoadOptions(url=url, experimenter_key=key or _default_key(),
-                              participants=participants, read_rounds=read_rounds,
-                              think_s=think, wave=wave,
-                              max_seconds=max_seconds)
+                              participants=participants, think_s=think_s, idle_s=idle,
+                              calibration_jobs=calibration_jobs, paces=paces,
+                              duration_s=duration, drain_s=drain, wait_goal_s=wait_goal,
+                              read_goal_ms=read_goal, workers_per_queue=workers_per_queue,
+                              train_batches=train_batches, compare_nice=compare_nice,
+                              start_system=not no_start)
         raise typer.Exit(run_bench(options, as_json=as_json))
