@@ -116,18 +116,22 @@ def load_structure_here(code: str) -> None:
 
 
 def fit_both_ways(code: str | None, arrays: tuple, n_batches: int = 40,
-                  kind: str = "structured") -> dict[str, Any]:
-    """Fit the same model with the compiled step and with eager autograd; what each gave."""
+                  kind: str = "structured", options: dict[str, Any] | None = None
+                  ) -> dict[str, Any]:
+    """Fit the same model with the compiled step and with eager autograd; what each gave
+    (`options`: more `BCConfig` fields, e.g. the prior anchor)."""
     from interpretrt.policy.training import BCConfig, build_model, fit, named_params
 
     out: dict[str, Any] = {}
     for compiled in (True, False):
-        config = BCConfig(n_batches=n_batches, batch_size=64, compiled_step=compiled)
+        config = BCConfig(n_batches=n_batches, batch_size=64, compiled_step=compiled,
+                          **(options or {}))
         model, _, _ = build_model(kind, config, code)
         outcome = fit(model, arrays, config)
         out["compiled" if compiled else "eager"] = {
             "curve": outcome.curve, "params": named_params(model),
             "step_mode": outcome.step_mode, "step_note": outcome.step_note,
+            "best_batch": outcome.best_batch, "validation": outcome.validation,
         }
     return out
 

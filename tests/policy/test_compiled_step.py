@@ -44,9 +44,10 @@ class RacecarPolicy(nn.Module):
 '''
 
 
-def _both_ways(code: str | None, kind: str = "structured", n_batches: int = 40) -> dict:
+def _both_ways(code: str | None, kind: str = "structured", n_batches: int = 40,
+               **options: Any) -> dict:
     return run_sandboxed(tasks.fit_both_ways, code, synthetic_arrays(n=1500), n_batches, kind,
-                         result=Any)
+                         options, result=Any)
 
 
 @pytest.mark.parametrize("name,code,kind", [
@@ -67,6 +68,20 @@ def test_the_compiled_step_trains_bit_for_bit_like_autograd(
     assert compiled["params"] == eager["params"]
     if name == "unused parameter":
         assert compiled["params"]["spare"] == 0.25  # skipped by Adam, as after backward()
+
+
+@pytest.mark.parametrize("code", [LANE_KEEPER, LLM_IDIOMS, UNUSED_PARAMETER])
+def test_the_prior_anchor_and_held_out_segments_stay_bit_for_bit(
+        warm_sandbox: float, code: str) -> None:
+    # the anchor's gradient is added outside the recording, the same way in both steps
+    runs = _both_ways(code, n_batches=60, anchor=3.0, holdout=0.2, segment_steps=50,
+                      eval_every=20)
+    compiled, eager = runs["compiled"], runs["eager"]
+    assert compiled["step_mode"] == "compiled", compiled["step_note"]
+    assert compiled["curve"] == eager["curve"] and compiled["params"] == eager["params"]
+    assert compiled["validation"] == eager["validation"]
+    assert [batch for batch, _ in compiled["validation"]] == [0, 20, 40, 60]
+    assert compiled["best_batch"] == eager["best_batch"]
 
 
 def test_data_dependent_code_trains_eagerly_and_says_why(warm_sandbox: float) -> None:

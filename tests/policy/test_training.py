@@ -219,7 +219,8 @@ def test_a_step_note_of_unknown_shape_never_reaches_people() -> None:
 
     fields = {"weights": b"", "initial": b"", "parameters": [], "loss_curve":
               np.zeros(1, np.float32), "call_mode": "batched", "best_batch": None, "seconds": 1.0,
-              "step_mode": "eager", "n_features": None}
+              "step_mode": "eager", "n_features": None,
+              "validation": np.zeros((0, 2), np.float32), "held_out_steps": 0}
     leaked = _Trained(**fields, step_note="the eager step failed (root:x:0:0:root:/root)")
     assert leaked.step_note is None
     known = _Trained(**fields, step_note="it draws random numbers (aten::rand)")

@@ -47,6 +47,7 @@ from interpretrt.policy import wire
 from interpretrt.policy.artifact import PolicyArtifact, save_artifact
 from interpretrt.policy.compiled_step import STEP_NOTE, StepNotCompiled, compile_step
 from interpretrt.policy.errors import SandboxProtocolError, TrainingError, reportable
+from interpretrt.policy.intent import Anchor, holdout_split
 from interpretrt.policy.optim import LeanAdam
 from interpretrt.policy.sandbox import SandboxLimits, report_progress, run_sandboxed
 from interpretrt.policy.validation import FEATURES_CLASS, POLICY_CLASS, validate_code
@@ -90,6 +91,15 @@ class BCConfig:
     structure takes about a second for 800 batches)."""
     batch_budget_s: float = 2.0
     """Stop at the first batch that takes longer than this."""
+    anchor: float = 0.0
+    """Prior anchor (structures only; 0 = the paper): adds anchor x mean(((p - p0) / s)^2) over
+    the parameters, p0 their restructured initial values (policy/intent.py). Set it with
+    `intent.anchor_strength(instructions)`."""
+    holdout: float = 0.0
+    """Share of demonstration segments held out of training (0 = the paper); the weights with
+    the lowest loss on them, the untrained start included, are kept."""
+    segment_steps: int = 100
+    """Length of a held-out segment in steps (4 s)."""
 
     def __post_init__(self) -> None:
         if not (self.lr > 0 and math.isfinite(self.lr)):
@@ -97,7 +107,12 @@ class BCConfig:
         for name in ("time_budget_s", "batch_budget_s"):
             if not getattr(self, name) > 0:
                 raise TrainingError(f"{name} must be a positive number of seconds.")
-        for name in ("batch_size", "n_batches", "eval_every", "hidden"):
+        if not (self.anchor >= 0 and math.isfinite(self.anchor)):
+            raise TrainingError(f"anchor must be 0 or a positive number, not {self.anchor}.")
+        if not 0 <= self.holdout <= 0.5:
+            raise TrainingError(f"holdout must be a share between 0 and 0.5, not "
+                                f"{self.holdout}.")
+        for name in ("batch_size", "n_batches", "eval_every", "hidden", "segment_steps"):
             if int(getattr(self, name)) < 1:
                 raise TrainingError(f"{name} must be at least 1, not {getattr(self, name)}.")
         if self.mlp_inputs not in ("paper58", "all63"):
@@ -132,6 +147,9 @@ class TrainResult:
     """How each batch ran: `compiled` (one recorded step, bit-identical) or `eager` autograd."""
     step_note: str | None = None
     """Why a step that could have been compiled was not (an experimenter's detail)."""
+    validation: list[tuple[int, float]] = field(default_factory=list)
+    """(batch, loss on the held-out segments); batch 0 is the untrained start."""
+    held_out_steps: int = 0
 
     @property
     def final_loss(self) -> float:
@@ -198,6 +216,9 @@ class FitOutcome:
     step_note: str | None = None
     """Why the step stayed eager, when compiling was asked for."""
     compile_seconds: float = 0.0
+    validation: list[tuple[int, float]] = field(default_factory=list)
+    """(batch, loss on the held-out segments), batch 0 being the untrained start."""
+    held_out_steps: int = 0
 
 
 def fit(
@@ -214,21 +235,34 @@ def fit(
     tiles, indicators, actions = (torch.from_numpy(a) for a in arrays)
     n = tiles.shape[0]
     generator = torch.Generator().manual_seed(config.seed)
-    batches = torch.randint(0, n, (config.n_batches, config.batch_size), generator=generator)
+    split = holdout_split(n, config.holdout, config.segment_steps, config.seed)
+    if split is None:
+        batches = torch.randint(0, n, (config.n_batches, config.batch_size), generator=generator)
+    else:  # batches only ever draw from the segments kept for training
+        train_rows = split[0]
+        batches = train_rows[torch.randint(0, len(train_rows),
+                                           (config.n_batches, config.batch_size),
+                                           generator=generator)]
     losses = torch.empty(config.n_batches)
     if not any(p.requires_grad for p in model.parameters()):
         return FitOutcome(_frozen_curve(model, tiles, indicators, actions, batches, losses,
                                         config))
     optimizer = _optimizer(model, config)
+    anchor = Anchor(optimizer.params, config.anchor) if config.anchor > 0 else None
     best: tuple[float, int, dict[str, torch.Tensor]] | None = None
-    eval_set = _eval_set(tiles, indicators, actions, config) if config.keep_best else None
+    outcome = FitOutcome(curve=[])
+    if split is not None:
+        eval_set = tuple(t.index_select(0, split[1]) for t in (tiles, indicators, actions))
+        outcome.held_out_steps = len(split[1])
+        best = _keep_if_best(model, eval_set, 0, None, outcome.validation)  # the prior itself
+    else:
+        eval_set = _eval_set(tiles, indicators, actions, config) if config.keep_best else None
     inputs, method = _prepared(model, tiles, indicators)
     model.train()
-    outcome = FitOutcome(curve=[])
     examples = [(tuple(tensor.index_select(0, index) for tensor in inputs),
                  actions.index_select(0, index))
                 for index in (batches[:2] if config.compiled_step else [])]
-    step_fn = _step_function(model, method, optimizer, config, outcome, examples)
+    step_fn = _step_function(model, method, optimizer, config, outcome, examples, anchor)
     clock = _Budget(config)
     for step in range(config.n_batches):
         index = batches[step]
@@ -244,7 +278,7 @@ def fit(
             progress(step + 1, value)
         if eval_set is not None and ((step + 1) % config.eval_every == 0
                                      or step + 1 == config.n_batches):
-            best = _keep_if_best(model, eval_set, step + 1, best)
+            best = _keep_if_best(model, eval_set, step + 1, best, outcome.validation)
     outcome.curve = losses.tolist()
     if best is not None:
         model.load_state_dict(best[2])
@@ -279,10 +313,13 @@ StepFn = Callable[[tuple[torch.Tensor, ...], torch.Tensor], torch.Tensor]
 
 def _step_function(model: nn.Module, method: str, optimizer: LeanAdam, config: BCConfig,
                    outcome: FitOutcome, examples: list[tuple[tuple[torch.Tensor, ...],
-                                                             torch.Tensor]]) -> StepFn:
+                                                             torch.Tensor]],
+                   anchor: Anchor | None = None) -> StepFn:
     """One batch's update, returning its loss: the compiled step where it can be, else eager.
 
-    `examples` are the first batches: the step is recorded on one and checked on each.
+    `examples` are the first batches: the step is recorded on one and checked on each. The
+    `anchor`'s gradient is added to the actions' one the same way in both (policy/intent.py), so
+    they stay bit-identical; the loss returned is the actions' MSE alone.
     """
     if config.compiled_step:
         start = time.perf_counter()
@@ -297,7 +334,7 @@ def _step_function(model: nn.Module, method: str, optimizer: LeanAdam, config: B
             def compiled_update(inputs: tuple[torch.Tensor, ...],
                                 target: torch.Tensor) -> torch.Tensor:
                 grads, loss = compiled(inputs, target)
-                optimizer.step(grads)
+                optimizer.step(grads if anchor is None else anchor.added(optimizer.params, grads))
                 return loss
 
             return compiled_update
@@ -309,7 +346,10 @@ def _step_function(model: nn.Module, method: str, optimizer: LeanAdam, config: B
         loss = mse(forward(*inputs), target)
         optimizer.zero_grad()
         loss.backward()
-        optimizer.step()
+        if anchor is None:
+            optimizer.step()
+        else:
+            optimizer.step(anchor.added(optimizer.params, [p.grad for p in optimizer.params]))
         return loss.detach()
 
     return eager_update
@@ -350,10 +390,13 @@ def _eval_set(tiles: torch.Tensor, indicators: torch.Tensor, actions: torch.Tens
 
 
 def _keep_if_best(model: nn.Module, eval_set: tuple[torch.Tensor, ...], step: int,
-                  best: tuple[float, int, dict[str, torch.Tensor]] | None
+                  best: tuple[float, int, dict[str, torch.Tensor]] | None,
+                  record: list[tuple[int, float]] | None = None,
                   ) -> tuple[float, int, dict[str, torch.Tensor]] | None:
     with torch.no_grad():
         loss = float(nn.functional.mse_loss(model(eval_set[0], eval_set[1]), eval_set[2]))
+    if record is not None:
+        record.append((step, loss))
     if math.isfinite(loss) and (best is None or loss < best[0]):
         return loss, step, copy.deepcopy(model.state_dict())
     return best
@@ -406,6 +449,9 @@ class _Trained(BaseModel):
     """Checked here against `compiled_step.STEP_NOTE`: a note of any other shape is dropped."""
     n_features: int | None
     """The feature layer's width (feature_mlp only)."""
+    validation: wire.array("float32", (None, 2))  # type: ignore[valid-type]
+    """(batch, held-out loss) rows; none without `holdout`."""
+    held_out_steps: int
 
     @field_validator("step_note")
     @classmethod
@@ -431,6 +477,8 @@ def _run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.n
         "seconds": time.perf_counter() - start, "step_mode": outcome.step_mode,
         "step_note": outcome.step_note,
         "n_features": int(options["n_features"]) if "n_features" in options else None,
+        "validation": np.asarray(outcome.validation, dtype=np.float32).reshape(-1, 2),
+        "held_out_steps": int(outcome.held_out_steps),
     }
 
 
@@ -530,6 +578,9 @@ def train(
     if kind not in KINDS:
         raise TrainingError(f"kind must be one of {', '.join(KINDS)}, not {kind!r}.")
     config = config or BCConfig()
+    if config.anchor > 0 and kind != "structured":
+        raise TrainingError(f"anchor is for structures: a {kind} starts from random weights, "
+                            f"which are no prior to hold it to; train it with anchor=0.")
     arrays = stack_arrays(demos)
     start = time.perf_counter()
     if kind != "mlp":
@@ -559,4 +610,6 @@ def train(
         initial_params=initial, learned_params=learned, seconds=time.perf_counter() - start,
         call_mode=raw.call_mode, best_batch=raw.best_batch, notes=notes,
         step_mode=raw.step_mode, step_note=raw.step_note,
+        validation=[(int(b), float(v)) for b, v in raw.validation.tolist()],
+        held_out_steps=raw.held_out_steps,
     )
