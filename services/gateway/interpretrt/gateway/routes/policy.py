@@ -1,7 +1,8 @@
 """The agent's policy: its strategy in English, test drives from a start, the performance history,
 and the submission of the final policy.
 
-A test drive (`POST /rollouts`) runs in the simulator with the policy's artefact and is recorded
+A test drive (`POST /rollouts`, or `POST /rollouts/stream` to watch it while it is computed) runs
+in the simulator with the policy's artefact and is recorded
 in the store as a `test` rollout: the store counts those (and the drive after each train-and-test)
 as the participant's tests, and refuses a submission before the study's minimum (four in the
 paper's study) with the reason.
@@ -16,6 +17,8 @@ from typing import Any
 import anyio
 import httpx
 from fastapi import APIRouter, Request, Response
+from fastapi.responses import StreamingResponse
+from starlette.background import BackgroundTask
 
 from interpretrt.gateway.auth import ParticipantDep
 from interpretrt.gateway.conditions import require_interpret_condition
@@ -33,6 +36,14 @@ from interpretrt.gateway.schemas import (
 )
 from interpretrt.gateway.state import GatewayState, get_state
 from interpretrt.gateway.strategy_text import StrategyText, strategy_of
+from interpretrt.gateway.test_drive_stream import (
+    MEDIA_TYPE,
+    STREAM_DESCRIPTION,
+    RelayedDrive,
+    open_simulator_stream,
+    simulator_message,
+    simulator_refusal,
+)
 from interpretrt.gateway.trajectories import trajectory_npz
 from interpretrt.store import schemas as store
 from interpretrt.store.errors import NotFound
@@ -109,14 +120,50 @@ async def test_drive(body: RolloutRequest, participant: ParticipantDep,
     async with state.test_drives.hold(participant.id):
         weights = await state.store.policy_weights(policy.id)
         trajectory = await _simulate(state, weights, start, body.max_steps)
+    return await _record_test(state, participant.id, policy.id, start, trajectory)
+
+
+@router.post("/rollouts/stream", response_class=StreamingResponse,
+             responses={200: {"content": {MEDIA_TYPE: {}}, "description": STREAM_DESCRIPTION}})
+async def test_drive_stream(body: RolloutRequest, participant: ParticipantDep,
+                            request: Request) -> StreamingResponse:
+    """`POST /rollouts`, streamed: the drive's states arrive as the simulator computes them, so
+    the page can show the car moving and "step 340 of 1000" instead of waiting for the whole
+    drive. The last line holds the stored rollout, the same as `POST /rollouts` answers."""
+    state = get_state(request)
+    await require_teaching(state, participant.id, "testing the agent")
+    policy = await _policy(state, participant, body.policy_id)
+    start = body.start.model_dump()
+    state.test_drives.acquire(participant.id)  # a 429 now, not inside the stream
+    try:
+        weights = await state.store.policy_weights(policy.id)
+        upstream = await open_simulator_stream(state.simulator, _rollout_body(
+            state, weights, start, body.max_steps))
+    except BaseException:
+        state.test_drives.release(participant.id)
+        raise
+
+    async def record(trajectory: dict[str, Any]) -> dict[str, Any]:
+        view = await _record_test(state, participant.id, policy.id, start, trajectory)
+        return view.model_dump(mode="json")
+
+    drive = RelayedDrive(upstream, record, lambda: state.test_drives.release(participant.id))
+    return StreamingResponse(drive.lines(), media_type=MEDIA_TYPE,
+                             headers={"Cache-Control": "no-store", "X-Accel-Buffering": "no"},
+                             background=BackgroundTask(drive.close))
+
+
+async def _record_test(state: GatewayState, participant_id: int, policy_id: int,
+                       start: dict[str, Any], trajectory: dict[str, Any]) -> RolloutView:
+    """Store a finished test drive as the participant's `test` rollout; its view."""
     metrics = dict(trajectory.get("metrics") or {})
     eas = metrics.get("eas")
-    record = await state.store.create_rollout(policy.id, {
+    record = await state.store.create_rollout(policy_id, {
         "purpose": "test", "track_seed": state.settings.track_seed, "start": start,
         "metrics": metrics, "eas": eas if isinstance(eas, int | float) else None},
         trajectory=trajectory_npz(trajectory))
-    refreshed = await state.store.get_participant(participant.id)
-    return RolloutView(id=record.id, policy_id=policy.id, track_seed=record.track_seed,
+    refreshed = await state.store.get_participant(participant_id)
+    return RolloutView(id=record.id, policy_id=policy_id, track_seed=record.track_seed,
                        start=record.start, eas=record.eas, metrics=record.metrics,
                        tested_count=refreshed.tested_count, trajectory=trajectory)
 
@@ -149,32 +196,22 @@ async def rollout_trajectory(rollout_id: RecordId, participant: ParticipantDep,
     return Response(data, media_type="application/octet-stream")
 
 
+def _rollout_body(state: GatewayState, weights: bytes, start: dict[str, Any],
+                  max_steps: int) -> dict[str, Any]:
+    return {"policy": {"artifact": base64.b64encode(weights).decode()},
+            "track_seed": state.settings.track_seed, "start": start, "max_steps": max_steps}
+
+
 async def _simulate(state: GatewayState, weights: bytes, start: dict[str, Any],
                     max_steps: int) -> dict[str, Any]:
-    body = {"policy": {"artifact": base64.b64encode(weights).decode()},
-            "track_seed": state.settings.track_seed, "start": start, "max_steps": max_steps}
+    body = _rollout_body(state, weights, start, max_steps)
     try:
         response = await state.simulator.post("/v1/rollouts", json=body)
     except httpx.TransportError as error:
         raise ApiError(503, "unavailable", f"the simulator does not answer: {error}") from error
-    if response.status_code == 422:
-        raise ApiError(422, "invalid_start", _simulator_message(response),
-                       {"from": "simulator"})
     if response.status_code >= 400:
-        raise ApiError(502, "upstream_error",
-                       f"the simulator failed the test drive: {_simulator_message(response)}")
+        raise simulator_refusal(response.status_code, simulator_message(response))
     return response.json()  # type: ignore[no-any-return]
-
-
-def _simulator_message(response: httpx.Response) -> str:
-    try:
-        body = response.json()
-    except ValueError:
-        return response.text[:300]
-    # The simulator answers every error in the shared envelope (interpretrt.http_errors).
-    if isinstance(body, dict) and isinstance(body.get("error"), dict):
-        return str(body["error"].get("message", body["error"]))
-    return str(body)[:300]
 
 
 @router.get("/history", response_model=list[store.HistoryEntry])

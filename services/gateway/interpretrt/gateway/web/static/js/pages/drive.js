@@ -1,6 +1,7 @@
 // The driving page, in two modes from its path: `/drive` records a demonstration over the live
-// socket (the person drives), `/watch` replays the agent's test drive (its trajectory JSON, or a
-// stored one with `?rollout=<id>`). Same view, same readouts, same start picker. Both are
+// socket (the person drives), `/watch` shows the agent's test drive as the simulator computes
+// it (test-drive.js), then replays it, or replays a stored one with `?rollout=<id>`. Same view,
+// same readouts, same start picker. Both are
 // teaching pages: closed (read-only) once the agent is submitted.
 
 import { driveSocketUrl, request } from "../api.js";
@@ -11,9 +12,11 @@ import { DriveView, readoutElements } from "../drive-view.js";
 import { showInterrupted } from "../interrupted.js";
 import { readNpz } from "../npz.js";
 import { HiddenTabPause } from "../pause.js";
+import { SimRate } from "../sim-rate.js";
 import { enterPage } from "../protocol.js";
 import { START_PICKER_HTML, StartPicker } from "../start-picker.js";
 import { teachingOpen, watchTeaching } from "../teaching.js";
+import { DriveProgress, streamTestDrive } from "../test-drive.js";
 import { loadTrack, poseOfStart } from "../track.js";
 
 const STEP_MS = 40; // the simulator's decision step: 25 actions a second
@@ -26,6 +29,7 @@ const view = new DriveView({
   canvas: document.getElementById("scene"),
   minimap: document.getElementById("minimap"),
   readouts: readoutElements(),
+  rate: WATCH ? null : new SimRate(status), // a live drive slower than 25 Hz is said so
 });
 window.interpretDriveView = view; // read by the end-to-end tests (frames drawn)
 
@@ -118,6 +122,7 @@ class LiveDrive {
   }
 
   paused(paused, seconds) {
+    view.rate?.reset();
     document.getElementById("paused").hidden = !paused;
     say(status, paused ? "Paused: the drive waits while this tab is hidden. Nothing is recorded meanwhile."
       : `Driving again after a pause of ${fmt(seconds)} s.`);
@@ -226,6 +231,7 @@ class LiveDrive {
     clearInterval(this.timer);
     this.timer = null;
     this.controls.enabled = false;
+    view.rate?.reset();
     this.pause.stop();
     document.getElementById("paused").hidden = true;
     window.dispatchEvent(new CustomEvent("interpret:drive-ended", { detail: this.saved }));
@@ -258,17 +264,34 @@ async function setUpWatching(track, picker, me) {
   } else {
     say(status, "Choose a start, then let the agent drive. Each drive counts as one test.");
   }
+  const progress = new DriveProgress(status);
   go.addEventListener("click", async () => {
     if (!teachingOpen()) return;
     go.disabled = true;
-    say(status, "The agent is driving (the simulator runs the whole drive, then it replays here)…");
+    say(status, "The agent is driving: you see the drive as the simulator computes it.");
     try {
-      const rollout = await request("/rollouts", { method: "POST", json: { start: picker.value() } });
-      replay.play(fromTrajectoryJson(rollout.trajectory));
+      // The car moves as the states arrive; the replay holds them at real speed when the
+      // simulator is faster than that, and the bar shows how far the computation got.
+      const rollout = await streamTestDrive({ start: picker.value() }, {
+        onStart: (line) => {
+          progress.begin(line.max_steps);
+          replay.begin(line.dt);
+        },
+        onStep: (state) => {
+          progress.step(state.step);
+          replay.append(state);
+        },
+      });
+      progress.finish(rollout.metrics.steps ?? rollout.trajectory.steps, rollout.metrics.ended_early);
+      replay.finish(fromTrajectoryJson(rollout.trajectory));
       say(status, `Test ${rollout.tested_count}: average speed ${fmt(rollout.eas)} ` +
         `(${Math.round((rollout.metrics.progress ?? 0) / 10)}% of the lap).`, "ok");
     } catch (error) {
-      say(status, `The test drive failed: ${error.message}`, "error");
+      progress.fail();
+      replay.finish(null);
+      say(status, error.code === "interrupted"
+        ? "The server stopped answering during the test drive, so it was not counted. Try again when it answers."
+        : `The test drive failed: ${error.message}`, "error");
     } finally {
       go.disabled = !teachingOpen();
     }
@@ -315,11 +338,48 @@ class Replay {
   }
 
   play(data) {
+    this.live = false;
     this.data = data;
     view.dt = data.dt;
     this.slider.max = String(Math.max(0, data.steps - 1));
     this.seek(0);
     this.setPlaying(true);
+  }
+
+  // A drive that is still being computed: states come with `append`, `finish` ends it.
+  begin(dt) {
+    this.live = true;
+    this.data = { x: [], y: [], angle: [], speed: [], steps: 0, dt,
+      readouts: { speed: [], average_speed: [], distance_to_centre: [], angle: [] } };
+    this.index = -1;
+    view.dt = dt;
+    view.clearPath();
+    this.setPlaying(true);
+  }
+
+  append(state) {
+    const d = this.data;
+    d.x.push(state.pose.x);
+    d.y.push(state.pose.y);
+    d.angle.push(state.pose.angle);
+    d.speed.push(state.pose.speed);
+    for (const [name, values] of Object.entries(d.readouts)) values.push(state.readouts[name]);
+    d.steps = d.x.length;
+    this.slider.max = String(d.steps - 1);
+    if (this.index < 0) {
+      this.index = 0;
+      this.show();
+    }
+  }
+
+  // The stored drive replaces the streamed states (the same numbers), where the replay is.
+  finish(data) {
+    this.live = false;
+    if (!data) return;
+    const at = Math.max(0, this.index);
+    this.data = data;
+    this.slider.max = String(Math.max(0, data.steps - 1));
+    if (at >= data.steps) this.seek(data.steps - 1);
   }
 
   setPlaying(on) {
@@ -347,13 +407,13 @@ class Replay {
       { speed: at("speed") ?? d.speed[i], average_speed: at("average_speed"),
         distance_to_centre: at("distance_to_centre"), angle: at("angle") });
     this.slider.value = String(i);
-    document.getElementById("replay-time").textContent = `${(i * d.dt).toFixed(1)} s / ${((d.steps - 1) * d.dt).toFixed(1)} s`;
+    document.getElementById("replay-time").textContent = `${(i * d.dt).toFixed(1)} s / ${((d.steps - 1) * d.dt).toFixed(1)} s${this.live ? " so far" : ""}`;
   }
 
   tick() {
     if (!this.playing || !this.data) return;
     if (this.index >= this.data.steps - 1) {
-      this.setPlaying(false);
+      if (!this.live) this.setPlaying(false); // a drive still computed: wait for its next state
       return;
     }
     this.index += 1;
