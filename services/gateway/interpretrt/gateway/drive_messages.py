@@ -6,6 +6,8 @@ The relay passes messages through unchanged, with these exceptions:
 - an `open` without a `track_seed` gets the study's track; an `open` naming a track this
   participant may not drive on (neither the study's track nor a practice track) gets an `error`
   saying which tracks are allowed, and is not forwarded;
+- an `open` gets the gateway's signed `owner` claim (`interpretrt.simulator.owners`), replacing
+  any the client sent, so the simulator can store the drive itself if the gateway dies;
 - a frame the gateway cannot read (not JSON, nested too deeply) goes to the simulator as it is,
   and the simulator answers with its own `error`.
 """
@@ -13,6 +15,7 @@ The relay passes messages through unchanged, with these exceptions:
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from typing import Any
 
 from interpretrt.gateway.settings import GatewaySettings
@@ -56,18 +59,23 @@ def allowed_tracks(settings: GatewaySettings) -> str:
             f"({settings.practice_track_seed_min} to {settings.practice_track_seed_max})")
 
 
-def rewrite_open(text: str, settings: GatewaySettings) -> tuple[str | None, str | None]:
-    """(the frame to forward, None) or (None, the error to answer) for one client frame."""
+def rewrite_open(text: str, settings: GatewaySettings,
+                 owner: Callable[[bool], dict[str, Any]] | None = None
+                 ) -> tuple[str | None, str | None]:
+    """(the frame to forward, None) or (None, the error to answer) for one client frame.
+    `owner(practice)` is the signed claim an `open` carries to the simulator."""
     message = read_frame(text)
     if not isinstance(message, dict) or message.get("type") != "open":
         return text, None
-    if "track_seed" not in message:
-        message["track_seed"] = settings.track_seed
-        return json.dumps(message), None
+    message.setdefault("track_seed", settings.track_seed)
     seed = message["track_seed"]
     if isinstance(seed, int) and not isinstance(seed, bool) \
             and (seed == settings.track_seed or settings.is_practice_track(seed)):
-        return text, None
+        if owner is None:
+            message.pop("owner", None)
+        else:
+            message["owner"] = owner(seed != settings.track_seed)
+        return json.dumps(message), None
     return None, error_frame(
         "bad_track_seed", f"this study drives on {allowed_tracks(settings)}, not on "
         f"{short_repr(seed)}: send one of those as 'track_seed', or leave it out for the "

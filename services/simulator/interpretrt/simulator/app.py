@@ -2,7 +2,7 @@
 
 Routes: `/health`; `WS /v1/drive` (live driving, see `protocol.py`); `GET /v1/tracks/{seed}`;
 `POST /v1/rollouts` (and `/v1/rollouts/stream`, the same drive streamed as NDJSON while it
-is computed); `POST /v1/evaluations`; `GET /v1/demonstrations/{id}`;
+is computed); `POST /v1/evaluations`; `GET`/`DELETE /v1/demonstrations/{id}`;
 `GET /v1/sessions/{id}`. A request the simulator cannot serve gets a 422 whose `detail` names the
 field, in FastAPI's own validation-error shape, so clients read one format.
 """
@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import functools
 import time
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
 from typing import Annotated, Any
 
 from fastapi import Depends, FastAPI, HTTPException, Path, Request, WebSocket
@@ -22,6 +24,7 @@ from interpretrt.carracing.start import StartConfig
 from interpretrt.carracing.suite import evaluate, evaluate_artifact, results_table, summarise
 from interpretrt.carracing.suite_conditions import TRACK_SEED_LIMIT, suite_runs
 from interpretrt.http_errors import install_error_handlers
+from interpretrt.simulator.delivery import Courier
 from interpretrt.simulator.live import drive
 from interpretrt.simulator.policies import (
     UnknownTeacher,
@@ -60,9 +63,20 @@ def create_app(
 ) -> FastAPI:
     """The application; `sink` defaults to a `DirectorySink` on the settings' folder."""
     settings = settings or SimulatorSettings()
-    app = FastAPI(title="InterPReT simulator", version="1")
+    sink = sink or DirectorySink(settings.demonstrations_dir)
+    courier = Courier(settings.demonstrations_dir, sink, grace_s=settings.delivery_grace_s,
+                      interval_s=settings.delivery_interval_s)
+
+    @asynccontextmanager
+    async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        courier.start()  # delivers at once what a crashed predecessor held
+        yield
+        courier.stop()
+
+    app = FastAPI(title="InterPReT simulator", version="1", lifespan=lifespan)
     app.state.settings = settings
-    app.state.sink = sink or DirectorySink(settings.demonstrations_dir)
+    app.state.sink = sink
+    app.state.courier = courier
     app.state.sessions = SessionRegistry()
     install_error_handlers(app, service="simulator", docs_path="/docs")
 
@@ -72,7 +86,7 @@ def create_app(
 
     @app.websocket("/v1/drive")
     async def drive_socket(websocket: WebSocket) -> None:
-        await drive(websocket, app.state.sessions, app.state.sink)
+        await drive(websocket, app.state.sessions, app.state.sink, app.state.courier)
 
     @app.get("/v1/tracks/{seed}")
     def track(seed: TrackSeed) -> dict[str, Any]:
@@ -93,6 +107,17 @@ def create_app(
             raise HTTPException(404, f"no demonstration {demonstration_id!r}") from None
         return Response(data, media_type="application/octet-stream", headers={
             "Content-Disposition": f'attachment; filename="{demonstration_id}.npz"'})
+
+    @app.delete("/v1/demonstrations/{demonstration_id}", status_code=204)
+    def release_demonstration(demonstration_id: str) -> Response:
+        """Delete a recording: the gateway's word that the store holds it (or never will)."""
+        try:
+            released = app.state.courier.release(demonstration_id)
+        except UnknownDemonstration:
+            released = False
+        if not released:
+            raise HTTPException(404, f"no demonstration {demonstration_id!r}")
+        return Response(status_code=204)
 
     @app.post("/v1/rollouts")
     def make_rollout(body: RolloutRequest) -> dict[str, Any]:

@@ -2,16 +2,21 @@
 
 A message the session refuses gets an `error` reply and the session goes on; so does a binary
 frame, and a message the service fails on. A connection that drops mid-drive still saves what it
-recorded, so a browser tab closed by accident loses nothing.
+recorded, so a browser tab closed by accident loses nothing; when the drive has an owner (the
+gateway's signed claim in `open`) and its peer went away without a stop — the gateway died —
+the simulator hands what it holds of the drive to the store itself (`delivery.Courier`).
 """
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from typing import Any
 
 from fastapi import WebSocket, WebSocketDisconnect
 
+from interpretrt.simulator.delivery import Courier
+from interpretrt.simulator.owners import parse_owner
 from interpretrt.simulator.protocol import (
     ProtocolError,
     error_message,
@@ -30,10 +35,11 @@ BINARY_FRAME = ProtocolError("bad_message", "binary frames are not part of the l
                              "object")
 
 
-async def drive(websocket: WebSocket, registry: SessionRegistry, sink: DemonstrationSink) -> None:
+async def drive(websocket: WebSocket, registry: SessionRegistry, sink: DemonstrationSink,
+                courier: Courier | None = None) -> None:
     """Serve one connection until the client stops or goes away."""
     await websocket.accept()
-    session = DrivingSession(registry.new(), sink)
+    session = DrivingSession(registry.new(), sink, courier)
     try:
         while True:
             frame = await websocket.receive()
@@ -50,10 +56,16 @@ async def drive(websocket: WebSocket, registry: SessionRegistry, sink: Demonstra
                 await websocket.close()
                 return
     except WebSocketDisconnect:
-        saved = session.save_recording()
+        saved = session.save_recording(interrupted=True)
         if saved is not None:
             log.info("session %s disconnected; kept demonstration %s (%d steps)",
                      session.record.session_id, saved["demonstration"], saved["steps"])
+        session.close()
+        if session.owner is not None and courier is not None:
+            # Shielded: the server cancelling this handler must not cut a delivery in half
+            # (a half-done one is safe too: the sweep finishes it under the same key).
+            await asyncio.shield(asyncio.to_thread(courier.deliver,
+                                                   list(session.record.demonstrations)))
     finally:
         session.close()
 
@@ -64,7 +76,10 @@ def _handle(session: DrivingSession, text: str) -> tuple[list[dict[str, Any]], b
         message = parse_message(text)
         kind = message["type"]
         if kind == "open":
-            return [session.open(parse_open(message))], False
+            request = parse_open(message)
+            owner = None if session.courier is None else \
+                parse_owner(message.get("owner"), session.courier.secret)
+            return [session.open(request, owner)], False
         if kind == "action":
             return [session.act(parse_action(message))], False
         if kind == "reset":

@@ -12,15 +12,19 @@ import threading
 import uuid
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from interpretrt.carracing.rollout import STEP_SECONDS, EpisodeSlot
 from interpretrt.carracing.start import StartConfig
 from interpretrt.demonstration import Demonstration
+from interpretrt.simulator.owners import DriveOwner
 from interpretrt.simulator.protocol import PROTOCOL_VERSION, OpenRequest, ProtocolError
 from interpretrt.simulator.sinks import DemonstrationSink
+
+if TYPE_CHECKING:
+    from interpretrt.simulator.delivery import Courier
 from interpretrt.simulator.tracks import track_geometry_of
 
 #: Sessions the registry remembers after they closed (oldest forgotten first).
@@ -65,9 +69,14 @@ class SessionRegistry:
 class DrivingSession:
     """The state of one connection: its environment, its episode, its recording."""
 
-    def __init__(self, record: SessionRecord, sink: DemonstrationSink) -> None:
+    def __init__(self, record: SessionRecord, sink: DemonstrationSink,
+                 courier: Courier | None = None) -> None:
         self.record = record
         self.sink = sink
+        #: Holds the recordings of an owned session until the store has them.
+        self.courier = courier
+        #: Whose drive this is (from the gateway's signed `owner` claim), or None.
+        self.owner: DriveOwner | None = None
         self.slot: EpisodeSlot | None = None
         self.track_seed: int | None = None
         self.start: StartConfig | None = None
@@ -82,8 +91,9 @@ class DrivingSession:
     def recorded_steps(self) -> int:
         return len(self._actions)
 
-    def open(self, request: OpenRequest) -> dict[str, Any]:
-        """Start the session's first episode; the `ready` reply carries the track once."""
+    def open(self, request: OpenRequest, owner: DriveOwner | None = None) -> dict[str, Any]:
+        """Start the session's first episode; the `ready` reply carries the track once.
+        An `owner`'s recordings are held for delivery to the store (`delivery.Courier`)."""
         if self.slot is not None:
             raise ProtocolError("already_open", "this session is open already; send 'action', "
                                 "'reset' or 'stop' (one track per session)")
@@ -94,6 +104,7 @@ class DrivingSession:
             slot.close()
             raise ProtocolError("bad_start", str(error), "start") from error
         self.slot = slot
+        self.owner = owner
         self.send_observations = request.observations
         self.record.track_seed = request.track_seed
         reply = self._ready()
@@ -143,8 +154,9 @@ class DrivingSession:
                 "demonstration": None if saved is None else saved["demonstration"],
                 "demonstrations": list(self.record.demonstrations)}
 
-    def save_recording(self) -> dict[str, Any] | None:
-        """Write the current recording through the sink; the `saved` reply, or None if empty."""
+    def save_recording(self, *, interrupted: bool = False) -> dict[str, Any] | None:
+        """Write the current recording through the sink; the `saved` reply, or None if empty.
+        `interrupted`: the drive was cut off (the peer went away without a stop)."""
         if not self._actions or self.track_seed is None or self.start is None:
             return None
         metrics = self._metrics
@@ -158,6 +170,8 @@ class DrivingSession:
             source="human", metrics=metrics,
         )
         demonstration_id = self.sink.save(demonstration)
+        if self.owner is not None and self.courier is not None:
+            self.courier.hold(demonstration_id, self.owner, interrupted=interrupted)
         self.record.demonstrations.append(demonstration_id)
         steps = self.recorded_steps
         self._clear_recording()

@@ -1,8 +1,10 @@
 """Where demonstrations recorded by live sessions go.
 
-Holds the `DemonstrationSink` interface (two methods: `save` a demonstration and get its id back,
-`load` the npz bytes of an id) and `DirectorySink`, the default, which writes
-`Demonstration.to_npz()` files into a folder. The session store plugs in its own sink later.
+Holds the `DemonstrationSink` interface (`save` a demonstration and get its id back, `load` the
+npz bytes of an id, `delete` it) and `DirectorySink`, the default, which writes
+`Demonstration.to_npz()` files into a folder. A drive that belongs to a participant stays here
+only until the session store holds it (`interpretrt.simulator.delivery`); drives of clients that
+named no owner stay until someone deletes them.
 """
 
 from __future__ import annotations
@@ -23,6 +25,11 @@ class UnknownDemonstration(KeyError):
     """No demonstration has that id."""
 
 
+def is_recording_id(demonstration_id: str) -> bool:
+    """Whether `demonstration_id` has the shape of the ids `DirectorySink` hands out."""
+    return bool(_ID_PATTERN.match(demonstration_id))
+
+
 @runtime_checkable
 class DemonstrationSink(Protocol):
     """Keeps demonstrations; ids are opaque strings."""
@@ -33,6 +40,10 @@ class DemonstrationSink(Protocol):
 
     def load(self, demonstration_id: str) -> bytes:
         """The npz bytes of a stored demonstration; `UnknownDemonstration` if there is none."""
+        ...
+
+    def delete(self, demonstration_id: str) -> bool:
+        """Forget a demonstration; False when there was none."""
         ...
 
 
@@ -58,11 +69,20 @@ class DirectorySink:
         return demonstration_id
 
     def load(self, demonstration_id: str) -> bytes:
-        # Ids are checked against their shape before touching the disk: no path tricks.
-        if not _ID_PATTERN.match(demonstration_id):
-            raise UnknownDemonstration(demonstration_id)
-        path = self.directory / f"{demonstration_id}.npz"
         try:
-            return path.read_bytes()
+            return self._path(demonstration_id).read_bytes()
         except FileNotFoundError:
             raise UnknownDemonstration(demonstration_id) from None
+
+    def delete(self, demonstration_id: str) -> bool:
+        try:
+            self._path(demonstration_id).unlink()
+        except FileNotFoundError:
+            return False
+        return True
+
+    def _path(self, demonstration_id: str) -> Path:
+        # Ids are checked against their shape before touching the disk: no path tricks.
+        if not is_recording_id(demonstration_id):
+            raise UnknownDemonstration(demonstration_id)
+        return self.directory / f"{demonstration_id}.npz"

@@ -8,10 +8,10 @@ nothing behind. Live driving, which records demonstrations too, is `routes.drive
 
 from __future__ import annotations
 
-import numpy as np
 from fastapi import APIRouter, Request, Response
 
 from interpretrt.demonstration import Demonstration, DemonstrationError
+from interpretrt.drive_notes import drive_note
 from interpretrt.gateway.auth import ParticipantDep
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
 from interpretrt.gateway.limits import check_demonstration_quota
@@ -49,12 +49,14 @@ def check_npz(data: bytes) -> Demonstration:
 
 async def save_demonstration(state: GatewayState, participant_id: int, data: bytes,
                              used: bool = True, *, interrupted: bool = False,
-                             min_steps: int | None = None) -> store.Demonstration:
+                             min_steps: int | None = None,
+                             drive_key: str | None = None) -> store.Demonstration:
     """Check, then store, one demonstration for the participant (the upload and the drive):
     its content, then the participant's quota, one upload of theirs at a time. With
     `min_steps` (a study protocol's drive rule), a drive that was cut off, is shorter than that
     or has no input at all is stored as not used, with a note that says why (the participant
-    may still move it to used)."""
+    may still move it to used). A live drive's `drive_key` (the simulator's recording id) makes
+    the write idempotent: the simulator may have stored the same drive already."""
     demonstration = check_npz(data)
     settings = state.settings
     note = "" if min_steps is None else drive_note(demonstration, interrupted=interrupted,
@@ -64,22 +66,8 @@ async def save_demonstration(state: GatewayState, participant_id: int, data: byt
         check_demonstration_quota(existing, len(data), settings.max_demonstrations,
                                   settings.max_demonstration_bytes)
         return await state.store.add_demonstration(participant_id, data, used=used and not note,
-                                                   interrupted=interrupted, note=note)
-
-
-def drive_note(demonstration: Demonstration, *, interrupted: bool, min_steps: int) -> str:
-    """Why a drive is stored as not used, in words; "" when nothing is wrong with it."""
-    steps = len(demonstration)
-    if interrupted:
-        return (f"This drive was cut off before you pressed Stop ({steps} steps were "
-                "recorded). It is kept as not used; move it to used if you want it.")
-    if steps < min_steps:
-        return (f"This drive is only {steps} steps long (less than {min_steps}), so it is kept "
-                "as not used; move it to used if you want it.")
-    if not np.any(demonstration.actions):
-        return ("Nothing was pressed during this drive (no steering, gas or brake), so it is "
-                "kept as not used.")
-    return ""
+                                                   interrupted=interrupted, note=note,
+                                                   drive_key=drive_key)
 
 
 async def _own(state: GatewayState, participant_id: int,

@@ -4,8 +4,10 @@ The gateway authenticates the participant, opens its own connection to the simul
 messages both ways unchanged, with two additions: an `open` without a `track_seed` gets the
 study's track, and every demonstration the simulator reports (`saved`, `stopped`) is fetched,
 checked and stored for this participant — the reply then carries `stored_demonstration` (the
-store's record). A client that drops mid-drive loses nothing: the gateway stops the simulator
-session itself and stores what was recorded.
+store's record) — and the simulator's copy is then deleted. A client that drops mid-drive loses
+nothing: the gateway stops the simulator session itself and stores what was recorded. Nor does a
+gateway that dies mid-drive: its `open` carried a signed owner claim, and the simulator stores
+the drive itself under the same key (`interpretrt.simulator.delivery`), so one copy is kept.
 
 Authentication: `Authorization: Bearer <token>`, or `?token=<token>` for browsers (which cannot
 set headers on a WebSocket). A refused token gets an `error` message and close code 4401; the
@@ -43,7 +45,9 @@ from interpretrt.gateway.driving_now import CLOSE_DRIVING_ELSEWHERE
 from interpretrt.gateway.errors import ApiError, store_failure
 from interpretrt.gateway.routes.demonstrations import check_npz, save_demonstration
 from interpretrt.gateway.state import GatewayState
+from interpretrt.simulator.owners import owner_claim
 from interpretrt.store import schemas as store
+from interpretrt.store.client import StoreClientSettings
 from interpretrt.store.errors import StoreError
 from interpretrt.store.protocol_schemas import ProtocolStatus
 
@@ -163,6 +167,9 @@ class _Relay:
         self._client_lock = asyncio.Lock()
         #: The drive ended without the participant's stop (their connection dropped).
         self.interrupted = False
+        secret = state.settings.store_token or StoreClientSettings().token
+        #: The signed claim each `open` carries: whose drive the simulator records.
+        self.owner = lambda practice: owner_claim(secret, participant_id, practice)
 
     async def run(self) -> None:
         to_sim = asyncio.create_task(self._client_to_simulator())
@@ -201,7 +208,7 @@ class _Relay:
                     if not await self._send_client(BINARY_FRAME_ERROR):
                         return
                     continue
-                forward, refusal = rewrite_open(text, self.state.settings)
+                forward, refusal = rewrite_open(text, self.state.settings, self.owner)
                 if refusal is not None:
                     if not await self._send_client(refusal):
                         return
@@ -270,6 +277,24 @@ class _Relay:
 
     async def _store(self, sim_id: str) -> dict[str, Any]:
         self.stored.add(sim_id)
+        outcome, final = await self._store_recording(sim_id)
+        if final:
+            await self._release(sim_id)
+        return outcome
+
+    async def _release(self, sim_id: str) -> None:
+        """Delete the simulator's copy: the store holds the drive, or never will."""
+        try:
+            response = await self.state.simulator.delete(
+                f"/v1/demonstrations/{quote(sim_id, safe='')}")
+            if response.status_code not in (204, 404):
+                response.raise_for_status()
+        except httpx.HTTPError as error:  # the simulator's sweep stores it (same key) instead
+            log.warning("simulator copy of drive %s not deleted: %s", sim_id, error)
+
+    async def _store_recording(self, sim_id: str) -> tuple[dict[str, Any], bool]:
+        """The reply's additions, and whether the drive's fate is settled (stored, or never
+        to be: then the simulator's copy goes)."""
         study_track = self.state.settings.track_seed
         try:
             protocol = await self.state.store.protocol(self.participant_id)
@@ -277,20 +302,25 @@ class _Relay:
                 f"/v1/demonstrations/{quote(sim_id, safe='')}")
             response.raise_for_status()
             if self.track_seed is not None and self.track_seed != study_track:
-                return await self._practice_lap(response.content, protocol)
+                return await self._practice_lap(response.content, protocol), True
             settings = protocol.settings
             record = await save_demonstration(
                 self.state, self.participant_id, response.content, interrupted=self.interrupted,
-                min_steps=settings.min_demonstration_steps if settings else None)
+                min_steps=settings.min_demonstration_steps if settings else None,
+                drive_key=sim_id)
         except (httpx.HTTPError, ApiError, StoreError) as error:
             log.warning("demonstration %s of participant %s not stored: %s", sim_id,
                         self.participant_id, error)
+            # A store that did not answer, or a simulator copy we could not read: the
+            # simulator keeps it and stores it itself later. A refusal (quota, a bad drive,
+            # teaching over) is final: its copy goes.
+            status = error.status if isinstance(error, StoreError | ApiError) else 503
             if isinstance(error, StoreError):
                 error = store_failure(error) or ApiError(error.status, error.code, error.message)
-            return {"stored_demonstration": None, "store_error": str(error)}
+            return {"stored_demonstration": None, "store_error": str(error)}, status < 500
         await self._log("drive_stopped", demonstration_id=record.id, steps=record.length,
                         used=record.used, interrupted=self.interrupted)
-        return {"stored_demonstration": record.model_dump(mode="json")}
+        return {"stored_demonstration": record.model_dump(mode="json")}, True
 
     async def _practice_lap(self, npz: bytes, protocol: ProtocolStatus) -> dict[str, Any]:
         """A practice drive is never a demonstration; in the practice stage it is one attempt
