@@ -47,9 +47,12 @@ def _structure(run: StageRun) -> dict[str, Any]:
 
 
 def _progress_callback(run: StageRun, n_batches: int):  # type: ignore[no-untyped-def]
+    # Every batch reaches this callback; `run.report` sends at most ten events a second, and
+    # the first batch always, so the bar moves as soon as training does.
     def on_progress(batch: int, loss: float) -> None:
         run.report(batch / max(1, n_batches), message=f"batch {batch} of {n_batches}",
-                   batch=batch, loss=loss, force=batch == n_batches)
+                   batch=batch, batches=n_batches, loss=loss,
+                   force=batch in (1, n_batches))
     return on_progress
 
 
@@ -79,8 +82,9 @@ def train_stage(run: StageRun) -> dict[str, Any]:
     try:
         result = train(kind, demos, config, code=structure.get("code"),
                        progress=_progress_callback(run, int(config.n_batches)),
-                       # a hundred updates are a smooth bar; 800 pipe messages cost the loop
-                       progress_every=max(1, int(config.n_batches) // 100), sections=sections)
+                       # one pipe message a batch: the first one shows at once, and the cost is
+                       # small next to a batch (docs/benchmarks.md, "training progress")
+                       progress_every=1, sections=sections)
     except PolicyError as exc:
         if isinstance(exc, SandboxCrashed):
             raise  # the child was killed from outside (out of memory?): worth another attempt

@@ -4,7 +4,7 @@
 
 import { ApiFailure, followJob, request } from "../api.js";
 import { el, fmt, say, showFatal } from "../chrome.js";
-import { lineChart } from "../charts.js";
+import { lineChart, lossChart } from "../charts.js";
 import { showInterrupted } from "../interrupted.js";
 import { readNpz } from "../npz.js";
 import { enterPage, loadProtocol, trialLabel } from "../protocol.js";
@@ -380,21 +380,11 @@ function showEvent(event) {
   const shown = event.stage === "history" ? 1 : fraction;
   let note = event.message || `${Math.round(shown * 100)}%`;
   if (Number.isFinite(event.loss)) {
-    losses.push(event.loss);
+    losses.push([event.batch ?? losses.length + 1, event.loss]);
     note = `loss ${event.loss.toPrecision(3)}` + (event.message ? ` · ${event.message}` : "");
-    drawLoss();
+    lossChart(document.getElementById("loss-chart"), losses, { batches: event.batches });
   }
   setBar(bar, shown, note);
-}
-
-function drawLoss() {
-  const svg = document.getElementById("loss-chart");
-  if (losses.length < 2) return;
-  const max = Math.max(...losses);
-  const min = Math.min(...losses);
-  const span = max - min || 1;
-  const points = losses.map((v, i) => `${(i / (losses.length - 1)) * 200},${38 - ((v - min) / span) * 36}`);
-  svg.innerHTML = `<polyline points="${points.join(" ")}" fill="none" stroke="currentColor" stroke-width="1.5" vector-effect="non-scaling-stroke"/>`;
 }
 
 // --- history and submit ----------------------------------------------------------------------
