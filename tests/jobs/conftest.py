@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from interpretrt.jobs.context import JobContext
-from interpretrt.store.client import StoreClient
+from interpretrt.jobs.store_client import JobStoreClient
 from tests.jobs.system_under_test import System, make_system
 from tests.store.databases import fresh_database, postgres_reachable
 
@@ -39,6 +39,6 @@ def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[System]:
 @pytest.fixture(scope="module")
 def context(system: System) -> Iterator[JobContext]:
     ctx = JobContext.create(system.jobs_settings(),
-                            store=StoreClient(system.store_url, "dev-store-token"))
+                            store=JobStoreClient(system.store_url, "dev-store-token"))
     yield ctx
     ctx.close()

@@ -30,6 +30,9 @@ from interpretrt.launcher.stack import worker_argv
 #: Settings that make the plumbing quick: tiny training, short test drives, fast recovery.
 FAST_JOBS = {
     "INTERPRET_JOBS_LEASE_S": "4",
+    # a beat a second, lost after four missed: the same tolerance as the 4 s lease
+    "INTERPRET_JOBS_HEARTBEAT_INTERVAL_S": "1",
+    "INTERPRET_JOBS_HEARTBEAT_MISSES": "4",
     "INTERPRET_JOBS_VISIBILITY_TIMEOUT_S": "300",
     "INTERPRET_JOBS_QUEUED_GRACE_S": "2",
     "INTERPRET_JOBS_RECONCILE_INTERVAL_S": "1",
@@ -139,12 +142,19 @@ class System:
 
         wait_for(healthy, 60, "the store's /health")
 
-    def start_worker(self, queue: str, node: str) -> Proc:
-        proc = start_process(f"worker-{node}", worker_argv(queue, node), self.env, self.tmp)
+    def start_worker(self, queue: str, node: str, *, include: tuple[str, ...] = (),
+                     env: dict[str, str] | None = None) -> Proc:
+        """A Celery worker of `queue`; `include` names extra modules it imports (test hooks
+        such as `tests.jobs.claim_pause`), `env` extra variables."""
+        argv = worker_argv(queue, node) + (["--include", ",".join(include)] if include else [])
+        proc = start_process(f"worker-{node}", argv, {**self.env, **(env or {})}, self.tmp)
         self.workers[node] = proc
         return proc
 
-    def wait_workers_ready(self, nodes: list[str], timeout_s: float = 60) -> None:
+    def wait_workers_ready(self, nodes: list[str], timeout_s: float = 240) -> None:
+        # Each worker imports torch and gymnasium: six of them starting at once on a shared,
+        # loaded 2-core machine (load 14) took over 60 s; a live log keeps a slow start from
+        # being mistaken for a hang (a dead worker fails at once through `alive()`).
         def ready() -> bool:
             for node in nodes:
                 proc = self.workers[node]

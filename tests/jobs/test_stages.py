@@ -4,6 +4,7 @@ real store and a real Redis (no workers: messages that are sent stay in the queu
 from __future__ import annotations
 
 import io
+import json
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -17,6 +18,8 @@ from interpretrt.jobs.broker_inspection import jobs_in_broker
 from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.reconciler import reconcile_once
 from interpretrt.jobs.stages import StageFailed, StageRun, run_stage
+from interpretrt.jobs.store_client import JobStoreClient
+from interpretrt.jobs.sweep import LostJobs
 from interpretrt.store import schemas as s
 from interpretrt.store.errors import Conflict
 from interpretrt.trainer import testing_stage
@@ -115,6 +118,51 @@ def test_a_stale_job_with_attempts_left_is_sent_again(context: JobContext,
     report = reconcile_once(context)
     assert report.actions[job.id] == f"re-sent stale {job.id}"
     assert job.id in jobs_in_broker(context.redis, context.settings.key_prefix)
+
+
+def _copies(context: JobContext, job_ids: set[str]) -> dict[str, int]:
+    """How many messages of each job wait in the queues (no worker consumes them here)."""
+    counts = dict.fromkeys(job_ids, 0)
+    for queue in queues.QUEUES:
+        for raw in context.redis.lrange(f"{context.settings.key_prefix}{queue}", 0, -1):
+            job_id = json.loads(raw)["headers"].get(queues.JOB_HEADER)
+            if job_id in counts:
+                counts[job_id] += 1
+    return counts
+
+
+def test_the_reconciler_sends_each_lost_job_once(context: JobContext, study_id: int) -> None:
+    participant = enrol(context, study_id, "baseline", 10)
+    assert isinstance(context.store, JobStoreClient)
+    silent, unsent = [], []
+    for _ in range(10):  # claimed by workers that died: a long lease, a short heartbeat window
+        job = context.store.create_job(queues.KIND_EVALUATE, id=dispatch.new_job_id(),
+                                       participant_id=participant.id, payload={"policy_id": 1},
+                                       lease_seconds=600, max_attempts=5)
+        context.store.claim_job(job.id, worker="a-worker-that-dies", heartbeat_s=0.3)
+        silent.append(job.id)
+    for _ in range(5):  # stored, but their message never reached Redis
+        unsent.append(context.store.create_job(
+            queues.KIND_EVALUATE, id=dispatch.new_job_id(), participant_id=participant.id,
+            payload={"policy_id": 1}).id)
+    chains = [_train_child(context, study_id, 20 + n) for n in range(3)]
+    for _, child_id in chains:  # the train child of a chain, claimed by a worker that died
+        context.store.claim_job(child_id, worker="a-worker-that-dies", heartbeat_s=0.3)
+    watched = {*silent, *unsent, *(child for _, child in chains)}
+    context.redis.flushdb()
+    time.sleep(context.settings.queued_grace_s + 0.5)
+    lost_jobs = LostJobs(confirm_s=1.0)
+
+    first = reconcile_once(context, lost_jobs)
+    assert first.actions[silent[0]] == f"waiting for {silent[0]}"  # not confirmed yet
+    assert first.actions[unsent[0]] == f"re-sent {unsent[0]}"
+    for _ in range(5):  # passes as often as a busy reconciler makes them, no worker consuming
+        time.sleep(1.1)
+        reconcile_once(context, lost_jobs)
+    assert _copies(context, watched) == dict.fromkeys(watched, 1)
+    for job_id in silent:
+        job = context.store.get_job(job_id)
+        assert (job.state, job.resends, job.attempts) == ("queued", 1, 1)
 
 
 # --- result writes: one row per key, none from a lost claim --------------------------------

@@ -6,17 +6,19 @@ worker of its queue; the parent holds the plan (`payload["stages"]`), the overal
 the stage timings. `advance(...)` is idempotent: it looks at the children in plan order and
 creates-and-sends the first one that has not succeeded, completes the parent when all have, and
 fails it when one failed for good. Workers call it after every stage; the reconciler calls it for
-chains that look stuck.
+chains that look stuck, with the facts of its pass (`sweep.Sweep`), and then it also sends the
+current child again when that child was lost.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
-from datetime import UTC, datetime
 from typing import Any
 
 from interpretrt.jobs import queues
 from interpretrt.jobs.context import JobContext
+from interpretrt.jobs.sweep import Sweep
 from interpretrt.store import schemas as s
 from interpretrt.store.errors import Conflict, NotFound
 
@@ -119,12 +121,11 @@ def _fail(context: JobContext, parent: s.Job, child: s.Job) -> None:
     context.publisher.publish(parent.id, {"state": failed.state, "error": error})
 
 
-def advance(context: JobContext, parent_id: str, *, resend_stale: bool = False,
-            in_broker: set[str] | None = None) -> str:
+def advance(context: JobContext, parent_id: str, *, sweep: Sweep | None = None) -> str:
     """Move the chain on; returns what it did (for the reconciler's log and the tests).
 
-    `resend_stale` (the reconciler) also re-sends the current child when it is queued but has no
-    message in Redis (`in_broker` lists those that have one), or running past its deadline.
+    With a `sweep` (the reconciler's pass) it also sends the current child again when the sweep
+    says so: queued past its grace with no live message in Redis, or running and lost.
     """
     parent = _get(context, parent_id)
     if parent is None or parent.state in ("succeeded", "failed"):
@@ -141,29 +142,37 @@ def advance(context: JobContext, parent_id: str, *, resend_stale: bool = False,
             _fail(context, parent, child)
             return f"failed at {child.id}"
         if child.state != "succeeded":
-            return _maybe_resend(context, child, resend_stale, in_broker)
+            return _maybe_resend(context, child, sweep)
         children[step] = child
     _finish(context, parent, children)
     return "completed"
 
 
-def _maybe_resend(context: JobContext, child: s.Job, resend_stale: bool,
-                  in_broker: set[str] | None) -> str:
-    if not resend_stale:
-        return f"waiting for {child.id}"
-    if child.state == "queued" and (in_broker is None or child.id not in in_broker) \
-            and _age_s(child.queued_at) >= context.settings.queued_grace_s:
-        send(context, child)
-        context.store.requeue_job(child.id)
-        return f"re-sent {child.id}"
-    if child.state == "running" and child.deadline is not None and _age_s(child.deadline) > 0:
+def _maybe_resend(context: JobContext, child: s.Job, sweep: Sweep | None) -> str:
+    if sweep is not None and sweep.resend_queued(child):
+        return resend_queued(context, child)
+    if sweep is not None and sweep.resend_running(child):
         return resend_stale_job(context, child)
     return f"waiting for {child.id}"
 
 
+def resend_queued(context: JobContext, job: s.Job) -> str:
+    """Send a queued job whose message is gone, and restart its queued clock (`requeue`), so
+    that the next pass waits a whole grace before it looks again."""
+    send(context, job)
+    # A worker claimed it (or it finished) in between: that copy is dropped when it arrives.
+    with contextlib.suppress(Conflict):
+        context.store.requeue_job(job.id)
+    return f"re-sent {job.id}"
+
+
 def resend_stale_job(context: JobContext, job: s.Job) -> str:
-    """Send a job whose worker stopped renewing its lease again, or fail it when it has used
-    all its attempts (a job that kills its worker every time must not loop)."""
+    """Give a job whose worker went silent (past its lease or heartbeat window) back to the
+    queue and send it again, or fail it when it has used all its attempts (a job that kills
+    its worker every time must not loop).
+
+    It is requeued before it is sent: a queued job with a message is one that later passes
+    leave alone, so the loss costs one copy, not one per pass until a worker is free."""
     if job.attempts >= job.max_attempts:
         error = (f"gave up after {job.attempts} attempts: the worker stopped reporting each time "
                  "(killed, out of memory, or the machine restarted)")
@@ -174,11 +183,13 @@ def resend_stale_job(context: JobContext, job: s.Job) -> str:
         if job.parent_id:
             advance(context, job.parent_id)
         return f"gave up on {job.id}"
-    send(context, job)
+    try:
+        requeued = context.store.requeue_job(job.id)
+    except Conflict:  # its worker beat again, or another claim landed: nothing to send
+        return f"left {job.id}"
+    if requeued.state != "queued":  # the store gave up on it (no attempts left)
+        if job.parent_id:
+            advance(context, job.parent_id)
+        return f"gave up on {job.id}"
+    send(context, requeued)
     return f"re-sent stale {job.id}"
-
-
-def _age_s(moment: datetime) -> float:
-    """Seconds since `moment` (negative when it lies ahead); naive times are UTC."""
-    aware = moment if moment.tzinfo else moment.replace(tzinfo=UTC)
-    return (datetime.now(UTC) - aware).total_seconds()

@@ -2,7 +2,9 @@
 dispatch, the stage tasks and the reconciler share.
 
 Workers build one per process, after the pool forked (`worker_context()`), since neither an
-httpx client nor a Redis connection may cross a fork.
+httpx client nor a Redis connection may cross a fork. A worker's store client retries the calls
+that are safe to repeat while the store does not answer (`store_retry`); other callers (the
+gateway, the reconciler, the CLI) get their answer, or the store's absence, at once.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from celery import Celery
 
 from interpretrt.jobs.events import ProgressPublisher
 from interpretrt.jobs.settings import JobsSettings
+from interpretrt.jobs.store_client import JobStoreClient
 from interpretrt.store.client import StoreClient
 
 
@@ -37,7 +40,7 @@ class JobContext:
         client = redis.Redis.from_url(settings.redis_url, socket_timeout=10,
                                       socket_connect_timeout=5)
         return cls(settings=settings,
-                   store=store or StoreClient(settings.store_url, settings.store_token),
+                   store=store or JobStoreClient(settings.store_url, settings.store_token),
                    celery=celery or make_celery(settings),
                    publisher=ProgressPublisher(client, settings.key_prefix),
                    redis=client)
@@ -56,7 +59,8 @@ def worker_context(celery: Celery) -> JobContext:
     context = _worker_contexts.get(pid)
     if context is None:
         settings = getattr(celery.conf, "interpret_settings", None) or JobsSettings()
-        context = JobContext.create(settings, celery=celery)
+        context = JobContext.create(settings, celery=celery,
+                                    store=JobStoreClient.for_worker(settings))
         _worker_contexts.clear()  # contexts inherited from a parent process are unusable here
         _worker_contexts[pid] = context
     return context

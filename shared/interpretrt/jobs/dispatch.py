@@ -21,6 +21,7 @@ import redis
 
 from interpretrt.jobs import chain, queues
 from interpretrt.jobs.context import JobContext
+from interpretrt.jobs.sweep import Sweep
 from interpretrt.store import schemas as s
 from interpretrt.store.errors import Conflict
 
@@ -171,9 +172,10 @@ def submit_evaluation(context: JobContext, participant_id: int, policy_id: int, 
 
 
 def send_job(context: JobContext, job: s.Job) -> None:
-    """Send (again) the message of a job the store holds; a chain is moved on instead."""
+    """Send (again) the message of a job the store holds; a chain is moved on instead, and its
+    current child sent again if it is queued (a running child is the reconciler's to judge)."""
     if job.kind == queues.KIND_TRAIN_AND_TEST:
-        chain.advance(context, job.id, resend_stale=True)
+        chain.advance(context, job.id, sweep=Sweep(queued_grace_s=0.0))
     else:
         chain.send(context, job)
 

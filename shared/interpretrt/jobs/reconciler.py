@@ -1,11 +1,14 @@
 """The reconciler: finds jobs the system forgot and sends them again.
 
-Two ways a job gets forgotten: its worker died while running it (the lease stops being renewed,
-the store lists it as running past its deadline), or its message vanished while it was queued
-(Redis restarted without persistence, a flush). One pass asks the store for both lists, looks at
-what Redis holds, and re-sends; train-and-test chains are moved on by `chain.advance`, which also
-catches a chain that stopped between two stages. Re-sending is always safe: a worker claims a
-job before it works on it, so a copy that turns out not to be needed is dropped.
+Three ways a job gets forgotten: its worker died while running it (its heartbeats stop, and the
+store lists it as running past its heartbeat window or lease), its message vanished while it was
+queued (Redis restarted without persistence, a flush), or its worker died after receiving the
+message and before claiming the job (the job stays queued, the message sits unacknowledged in
+Redis for its 2-hour visibility timeout). One pass asks the store for the lost and long-queued
+jobs, looks at what Redis holds, and re-sends each forgotten job once (`sweep`); train-and-test
+chains are moved on by `chain.advance`, which also catches a chain that stopped between two
+stages. Re-sending is always safe: a worker claims a job before it works on it, so a copy that
+turns out not to be needed is dropped.
 
 Run it as `interpret reconcile` (one pass) or `interpret reconcile --loop`; `interpret up` runs
 the loop in its own process. No celery beat: a plain loop is enough.
@@ -19,10 +22,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from interpretrt.jobs import chain, queues
-from interpretrt.jobs.broker_inspection import jobs_in_broker
+from interpretrt.jobs.broker_inspection import inspect_broker
 from interpretrt.jobs.context import JobContext
+from interpretrt.jobs.sweep import LostJobs, Sweep
 from interpretrt.store import schemas as s
-from interpretrt.store.errors import StoreError
+from interpretrt.store.errors import NotFound, StoreError
 
 log = logging.getLogger(__name__)
 
@@ -39,58 +43,81 @@ class ReconcilePass:
                 or action.startswith("sent")]
 
 
-def _standalone(context: JobContext, job: s.Job, in_broker: set[str]) -> str:
-    if job.state == "running":
+def _standalone(context: JobContext, listed: s.Job, sweep: Sweep) -> str:
+    try:  # read again: the listing is a moment old, and a worker may have claimed it since
+        job = context.store.get_job(listed.id)
+    except NotFound:
+        return "gone"
+    if sweep.resend_running(job):
         return chain.resend_stale_job(context, job)
-    if job.id in in_broker:
-        return "in broker"
-    chain.send(context, job)
-    context.store.requeue_job(job.id)
-    return f"re-sent {job.id}"
+    if sweep.resend_queued(job):
+        return chain.resend_queued(context, job)
+    if job.state == "running":
+        return f"waiting for {job.id}"  # its worker has until the confirmation to beat again
+    return "in broker" if job.state == "queued" else job.state
 
 
-def reconcile_once(context: JobContext) -> ReconcilePass:
-    """One pass over the store's stale and long-queued jobs and the running chains."""
+def confirm_s(context: JobContext) -> float:
+    """How long a job only past its heartbeat window stays listed before it is taken back:
+    two heartbeats, so that its worker had two chances to renew the claim once the store
+    answered this reconciler (`sweep.LostJobs`)."""
+    return 2 * context.settings.heartbeat_interval_s
+
+
+def reconcile_once(context: JobContext, lost_jobs: LostJobs | None = None) -> ReconcilePass:
+    """One pass over the store's lost and long-queued jobs and the running chains. Without
+    `lost_jobs` (one pass on its own) every job the store lists as lost is taken back."""
     report = ReconcilePass()
     chain.declare_queues(context)
-    listing = context.store.reconcile_listing(queued_older_than_s=context.settings.queued_grace_s)
-    in_broker = jobs_in_broker(context.redis, context.settings.key_prefix)
+    grace = context.settings.queued_grace_s
+    listing = context.store.reconcile_listing(queued_older_than_s=grace)
+    broker = inspect_broker(context.redis, context.settings.key_prefix)
+    listed_lost = listing.running_past_deadline
+    lost = (lost_jobs.confirm(listed_lost) if lost_jobs is not None
+            else frozenset(job.id for job in listed_lost))
+    sweep = Sweep(grace, lost, broker)
     parents: set[str] = set()
-    for job in [*listing.running_past_deadline, *listing.queued_too_long]:
+    for job in [*listed_lost, *listing.queued_too_long]:
         if job.kind == queues.KIND_TRAIN_AND_TEST:
             parents.add(job.id)
         elif job.parent_id:
             parents.add(job.parent_id)
         else:
-            report.actions[job.id] = _standalone(context, job, in_broker)
+            report.actions[job.id] = _standalone(context, job, sweep)
     running = context.store.list_jobs(state="running", kind=queues.KIND_TRAIN_AND_TEST,
                                       limit=1000)
     parents.update(job.id for job in running)
     for parent_id in sorted(parents):
-        report.actions[parent_id] = chain.advance(context, parent_id, resend_stale=True,
-                                                  in_broker=in_broker)
+        report.actions[parent_id] = chain.advance(context, parent_id, sweep=sweep)
     for job_id, action in report.actions.items():
         if not action.startswith("waiting") and action != "in broker":
             log.info("reconciler: %s: %s", job_id, action)
+    for job in listed_lost:
+        if job.id not in lost:
+            log.info("reconciler: %s missed its heartbeats; sent again unless it beats within "
+                     "%.1f s", job.id, confirm_s(context))
     return report
 
 
 def run_loop(context: JobContext, stop: threading.Event | None = None,
              interval_s: float | None = None) -> None:
     """Reconcile every `interval_s` seconds until `stop` is set; a failed pass is logged and
-    the next one tried (the store or Redis may be restarting)."""
+    the next one tried (the store or Redis may be restarting). While a job waits for its
+    confirmation as lost, the next pass comes after the confirmation time instead."""
     stop = stop or threading.Event()
     interval = interval_s or context.settings.reconcile_interval_s
+    lost_jobs = LostJobs(confirm_s(context))
     while not stop.is_set():
         try:
-            reconcile_once(context)
+            reconcile_once(context, lost_jobs)
             if context.settings.heartbeat_file:
                 Path(context.settings.heartbeat_file).touch()
         except (StoreError, OSError) as exc:
             log.warning("reconciler pass failed (will retry): %s", exc)
         except Exception:
             log.exception("reconciler pass failed (will retry)")
-        stop.wait(interval)
+        soon = lost_jobs.unconfirmed and lost_jobs.confirm_s > 0
+        stop.wait(min(interval, lost_jobs.confirm_s) if soon else interval)
 
 
 def main() -> None:

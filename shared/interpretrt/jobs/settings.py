@@ -27,10 +27,24 @@ class JobsSettings(BaseSettings):
     #: Seconds a delivered, unacknowledged message stays invisible before Redis hands it to
     #: another worker. It must exceed the longest job, or a slow job is delivered twice.
     visibility_timeout_s: float = Field(7200.0, gt=0)
-    #: Seconds a claim stays live without a heartbeat. A worker renews it every third of it
-    #: while the job runs; a job whose lease ran out is presumed dead and re-sent by the
-    #: reconciler.
+    #: Seconds a claim stays live without a report from its worker: the bound for a claim
+    #: without heartbeats. A worker's heartbeats and progress reports renew it; a job whose
+    #: lease ran out is presumed dead and re-sent by the reconciler.
     lease_s: float = Field(120.0, gt=0)
+    #: Seconds between two heartbeats of a running job's worker; 0: no heartbeat window, the
+    #: lease alone notices a dead worker (renewed every third of it).
+    heartbeat_interval_s: float = Field(2.0, ge=0)
+    #: Missed heartbeats after which the worker is presumed dead and its job sent again (the
+    #: window the claim asks the store for is this many intervals).
+    heartbeat_misses: int = Field(3, ge=2)
+    #: Seconds a worker waits before it tries a store call again that the store did not answer
+    #: (a refused connection, 502/503/504), for the calls that are safe to repeat; each later
+    #: wait is twice as long.
+    store_retry_first_s: float = Field(0.2, gt=0)
+    #: The longest wait between two tries of a store call.
+    store_retry_max_s: float = Field(5.0, gt=0)
+    #: Seconds a worker keeps trying one store call before it gives up (0: no retries).
+    store_retry_total_s: float = Field(60.0, ge=0)
     #: Seconds a job may sit `queued` in the store before the reconciler checks that its message
     #: is still in Redis (and re-sends it if not).
     queued_grace_s: float = Field(30.0, gt=0)
@@ -61,3 +75,10 @@ class JobsSettings(BaseSettings):
                 "that is still running"
             )
         return self
+
+    @property
+    def heartbeat_window_s(self) -> float | None:
+        """Seconds without a heartbeat after which a claim is lost (None: heartbeats off)."""
+        if self.heartbeat_interval_s <= 0:
+            return None
+        return self.heartbeat_interval_s * self.heartbeat_misses

@@ -6,9 +6,11 @@ This is where at-least-once delivery becomes exactly-once results:
    re-send that raced the original) returns at once; a job that another worker holds under a
    live lease is refused by the store's claim, and the message is dropped: if that worker dies,
    its lease runs out and the reconciler sends the job again.
-2. A heartbeat thread renews the lease while the stage runs, and every progress report does
-   too; both carry the claim's attempt number and are refused once a newer attempt took over,
-   and the superseded worker stops.
+2. A heartbeat thread beats every `INTERPRET_JOBS_HEARTBEAT_INTERVAL_S` while the stage runs,
+   and every progress report counts as a beat too: each renews the claim's heartbeat window (a
+   few beats long: a dead worker is noticed in seconds) and its lease. Both carry the claim's
+   attempt number and are refused once a newer attempt took over, and the superseded worker
+   stops. A beat or report the store does not answer is skipped, not retried: the next one is.
 3. Stage code writes its results keyed by the job id (a policy, a rollout, a history entry) and
    the store keeps one row per key, so a stage re-run after a crash between "wrote" and
    "completed" gets its own result back instead of writing a second one. Each write carries the
@@ -30,17 +32,18 @@ from typing import Any
 
 from interpretrt.jobs import chain
 from interpretrt.jobs.context import JobContext
+from interpretrt.jobs.store_client import JobStoreClient
 from interpretrt.store import schemas as s
-from interpretrt.store.errors import Conflict, NotFound, StoreError
+from interpretrt.store.errors import Conflict, NotFound, StoreError, Unavailable
 
 log = logging.getLogger(__name__)
 
 #: Seconds between two progress reports to the store (events to Redis are sent more often).
 STORE_REPORT_INTERVAL_S = 0.5
 EVENT_INTERVAL_S = 0.1
-#: The stage name a child of each kind reports first.
 #: The store's refusal of a write whose claim a newer attempt took over.
 CLAIM_LOST = "claim_lost"
+#: The stage name a child of each kind reports first.
 KIND_STAGE = {"restructure": "restructure", "train": "train", "rollout": "rollout",
               "evaluate": "evaluate"}
 
@@ -65,6 +68,8 @@ class StageRun:
     _last_event: float = field(default=0.0, repr=False)
     _fraction: float = field(default=0.0, repr=False)
     _superseded: threading.Event = field(default_factory=threading.Event, repr=False)
+    _unreported: bool = field(default=False, repr=False)
+    _beat_failing: bool = field(default=False, repr=False)
 
     @property
     def store(self):  # type: ignore[no-untyped-def]
@@ -128,23 +133,37 @@ class StageRun:
         overall = self._overall(fraction)
         if force or now - self._last_store >= STORE_REPORT_INTERVAL_S:
             self._last_store = now
-            try:
-                self.store.report_progress(self.job.id, fraction, stage=self.stage,
-                                           message=message, attempt=self.job.attempts)
-            except Conflict as exc:
-                raise Superseded(str(exc)) from exc
-            if self.parent is not None:
-                try:
-                    self.store.report_progress(self.parent.id, overall, stage=self.stage,
-                                               message=message)
-                except Conflict as exc:  # the chain was finished by another path
-                    raise Superseded(str(exc)) from exc
+            self._store_report(fraction, overall, message)
         if force or now - self._last_event >= EVENT_INTERVAL_S:
             self._last_event = now
             event = {"state": "running", "stage": self.stage, "fraction": overall,
                      "stage_fraction": fraction, "message": message, **extra}
             self.context.publisher.publish(self.parent.id if self.parent else self.job.id, event)
 
+    def _store_report(self, fraction: float, overall: float, message: str | None) -> None:
+        """Record progress in the store. A store that does not answer costs the report, not
+        the stage: the results are written (with retries) when the stage gets there, and the
+        next report or heartbeat renews the claim."""
+        try:
+            self.store.report_progress(self.job.id, fraction, stage=self.stage,
+                                       message=message, attempt=self.job.attempts)
+            if self.parent is not None:
+                try:
+                    self.store.report_progress(self.parent.id, overall, stage=self.stage,
+                                               message=message)
+                except Conflict as exc:  # the chain was finished by another path
+                    raise Superseded(str(exc)) from exc
+        except Conflict as exc:
+            raise Superseded(str(exc)) from exc
+        except Unavailable as exc:
+            if not self._unreported:  # once per outage, not every half second
+                log.warning("progress of job %s not recorded, the stage goes on: %s",
+                            self.job.id, exc)
+            self._unreported = True
+            return
+        if self._unreported:
+            log.info("progress of job %s recorded again", self.job.id)
+            self._unreported = False
 
     def heartbeat(self) -> None:
         """Renew the lease without news (a phase with no progress: loading, a cold sandbox)."""
@@ -154,21 +173,35 @@ class StageRun:
         except Conflict:
             self._superseded.set()
         except StoreError as exc:  # the store is restarting: the next beat may get through
-            log.warning("heartbeat of job %s failed: %s", self.job.id, exc)
+            if not self._beat_failing:  # once per outage, not every beat
+                log.warning("heartbeat of job %s failed (the next beats keep trying): %s",
+                            self.job.id, exc)
+            self._beat_failing = True
+        else:
+            if self._beat_failing:
+                log.info("heartbeat of job %s got through again", self.job.id)
+            self._beat_failing = False
 
 
 StageFn = Callable[[StageRun], dict[str, Any]]
 
 
+def beat_interval_s(context: JobContext, job: s.Job) -> float:
+    """Seconds between two heartbeats: the configured interval, or a third of the lease when
+    heartbeats are off (the lease alone then says "the worker is alive")."""
+    interval = context.settings.heartbeat_interval_s
+    return interval if interval > 0 else max(0.2, job.lease_seconds / 3)
+
+
 @contextmanager
-def heartbeats(run: StageRun, lease_s: float) -> Iterator[None]:
-    """Renew the job's lease every third of it while the stage runs, so that the lease says
-    "the worker is alive" rather than "the stage reported lately"; a killed worker takes its
-    heartbeat thread with it."""
+def heartbeats(run: StageRun, interval_s: float) -> Iterator[None]:
+    """Beat every `interval_s` while the stage runs, so that the claim says "the worker is
+    alive" rather than "the stage reported lately"; a killed worker takes its heartbeat thread
+    with it, and the store notices the silence after the claim's heartbeat window."""
     stop = threading.Event()
 
     def beat() -> None:
-        while not stop.wait(max(0.2, lease_s / 3)):
+        while not stop.wait(interval_s):
             run.heartbeat()
 
     thread = threading.Thread(target=beat, name=f"heartbeat-{run.job.id}", daemon=True)
@@ -200,7 +233,7 @@ def _claim(context: JobContext, job_id: str) -> tuple[s.Job, s.Job | None] | Non
     if parent is not None and parent.state in ("succeeded", "failed"):
         return None
     try:
-        job = context.store.claim_job(job_id, worker=worker_name())
+        job = _claim_with_heartbeat(context, job_id)
     except Conflict:
         log.info("job %s is held by another worker or finished; dropping this copy", job_id)
         return None
@@ -210,6 +243,15 @@ def _claim(context: JobContext, job_id: str) -> tuple[s.Job, s.Job | None] | Non
         except Conflict:
             parent = context.store.get_job(parent.id)
     return job, parent
+
+
+def _claim_with_heartbeat(context: JobContext, job_id: str) -> s.Job:
+    """Claim the job, asking for the heartbeat window of the settings. (A plain `StoreClient`
+    handed in by a caller cannot ask: its claim has the lease alone.)"""
+    window = context.settings.heartbeat_window_s
+    if window is not None and isinstance(context.store, JobStoreClient):
+        return context.store.claim_job(job_id, worker=worker_name(), heartbeat_s=window)
+    return context.store.claim_job(job_id, worker=worker_name())
 
 
 def run_stage(context: JobContext, job_id: str, stage_fn: StageFn) -> dict[str, Any] | None:
@@ -222,7 +264,7 @@ def run_stage(context: JobContext, job_id: str, stage_fn: StageFn) -> dict[str, 
     run = StageRun(context, job, parent, KIND_STAGE[job.kind])
     started = time.monotonic()
     try:
-        with heartbeats(run, job.lease_seconds):
+        with heartbeats(run, beat_interval_s(context, job)):
             run.report(0.0, force=True, message=f"{run.stage} started")
             result = stage_fn(run)
     except Superseded:
@@ -253,7 +295,12 @@ def _record_failure(context: JobContext, job: s.Job, error: str, *, retryable: b
         failed = context.store.fail_job(job.id, error=error, retryable=retryable,
                                         attempt=job.attempts)
     except Conflict:
-        return  # a newer attempt owns the job now
+        # Either a newer attempt owns the job, or this call was repeated after the store
+        # applied it without answering (store_retry): then the job is back in the queue under
+        # this attempt and still needs its message.
+        failed = context.store.get_job(job.id)
+        if not (retryable and failed.state == "queued" and failed.attempts == job.attempts):
+            return
     if failed.state == "queued":  # attempts remain: straight back on the queue
         chain.send(context, failed)
         return
