@@ -1,7 +1,8 @@
 // The driving view: a chase camera that follows the car, a minimap of the whole track with the
 // path so far, and the four readouts. Fed poses by live driving (25 states a second) or by a
-// replay; it redraws on every animation frame and eases the car between two states, so motion
-// looks smooth at the screen's rate.
+// replay. It eases the car between two states, so motion looks smooth at the screen's rate, and
+// draws only when something changed: a new state (and the frames easing towards it), the track,
+// the start shown before a drive, or the canvas's size. A page left open costs no drawing.
 
 import { chaseTransform, drawCar, drawPath, drawTrack, fitTransform, sizeCanvas } from "./track.js";
 
@@ -21,19 +22,38 @@ export class DriveView {
     this.arrivedAt = 0;
     this.dt = 0.04;
     this.path = { x: [], y: [] };
-    this.ghost = null;
-    this.frames = 0;
+    this._ghost = null;
+    this.frames = 0; // frames drawn (read by the end-to-end tests)
+    this.dirty = true;
     this.running = true;
+    const resized = new ResizeObserver(() => this.changed());
+    for (const c of [canvas, minimap]) if (c) resized.observe(c);
     const loop = () => {
       if (!this.running) return;
-      this.draw();
+      if (this.dirty) this.draw();
       requestAnimationFrame(loop);
     };
     requestAnimationFrame(loop);
   }
 
+  // Something on screen changed: draw at the next animation frame.
+  changed() {
+    this.dirty = true;
+  }
+
+  // The car where a drive would start (drawn until the first state arrives).
+  get ghost() {
+    return this._ghost;
+  }
+
+  set ghost(pose) {
+    this._ghost = pose;
+    this.changed();
+  }
+
   setTrack(track) {
     if (track) this.track = track;
+    this.changed();
   }
 
   // A new state: `pose` {x, y, angle, speed}, `values` the readouts.
@@ -45,11 +65,13 @@ export class DriveView {
     this.path.x.push(pose.x);
     this.path.y.push(pose.y);
     if (values) this.showReadouts(values);
+    this.changed();
   }
 
   clearPath() {
     this.path = { x: [], y: [] };
     this.previous = null;
+    this.changed();
   }
 
   showReadouts(values) {
@@ -69,10 +91,13 @@ export class DriveView {
       : "–";
   }
 
+  // Where the car is drawn now; `this.easing` says whether later frames will differ.
   pose() {
+    this.easing = false;
     if (!this.current) return null;
     if (!this.previous) return this.current;
     const k = Math.min(1, (performance.now() - this.arrivedAt) / (this.dt * 1000));
+    this.easing = k < 1;
     const p = this.previous;
     const c = this.current;
     let da = c.angle - p.angle;
@@ -81,6 +106,7 @@ export class DriveView {
   }
 
   draw() {
+    this.dirty = false;
     if (!this.track) return;
     const ratio = sizeCanvas(this.canvas);
     const ctx = this.canvas.getContext("2d");
@@ -95,6 +121,7 @@ export class DriveView {
     }
     ctx.setTransform(1, 0, 0, 1, 0, 0);
     this.frames += 1;
+    if (this.easing) this.dirty = true; // the car is still on its way to the latest state
     if (this.minimap) this.drawMinimap(pose);
   }
 

@@ -14,7 +14,8 @@ const CAR_W = 2.4;
 const CAR_L = 4.6;
 
 // --- the geometry -------------------------------------------------------------------------
-const trackCacheKey = (seed) => `interpret.track.${seed}`;
+// v2: the geometry gained `default_start` (the suggested start), so older copies are not used.
+const trackCacheKey = (seed) => `interpret.track.v2.${seed}`;
 const STUDY_TRACK_KEY = "interpret.track.study-seed";
 
 // The track with seed `seed` (null: the study's own track). The gateway hands geometry out only
@@ -71,9 +72,25 @@ function openOnce(seed) {
 }
 
 // --- start configurations -----------------------------------------------------------------
-// The tile nearest to the world point, and the point's signed offset from that tile's centre
-// line in track units (positive = left of centre, as StartConfig.lateral_offset).
+// Half the road's width in track units, and how far from the centre line a start may be while
+// the whole car (2.4 world units wide) stays on the road.
+export const ROAD_HALF_WIDTH = 0.2;
+export const ON_ROAD_OFFSET = 0.16;
+
+// The start a map click means: the tile nearest to the world point, and the point's signed
+// offset from that tile's centre line in track units (positive = left of centre, as
+// StartConfig.lateral_offset). A click on the road keeps its offset (rounded to 0.02 and pulled
+// in so the car is wholly on the road); a click beside the road, easy to make on a small map,
+// snaps to the centre line. Starting on the grass is for the number field, on purpose.
 export function startAt(track, wx, wy) {
+  const { tile, offset } = nearestOnTrack(track, wx, wy);
+  const snapped = Math.abs(offset) > ROAD_HALF_WIDTH ? 0
+    : Math.max(-ON_ROAD_OFFSET, Math.min(ON_ROAD_OFFSET, Math.round(offset / 0.02) * 0.02));
+  return { tile, lateral_offset: Math.round(snapped * 100) / 100 || 0 };
+}
+
+// The tile nearest to a world point and the point's signed offset from its centre line.
+export function nearestOnTrack(track, wx, wy) {
   let best = 0;
   let bestD = Infinity;
   track.centre_line.forEach(([x, y], i) => {
@@ -86,8 +103,15 @@ export function startAt(track, wx, wy) {
   const [cx, cy] = track.centre_line[best];
   const h = track.headings[best];
   const left = (wx - cx) * -Math.sin(h) + (wy - cy) * Math.cos(h);
-  const offset = Math.max(-0.4, Math.min(0.4, left / track.world_per_track_unit));
-  return { tile: best, lateral_offset: Math.round(offset * 1000) / 1000 };
+  return { tile: best, offset: left / track.world_per_track_unit };
+}
+
+// The suggested start the simulator sends with the track, or the start line for a track
+// without one.
+export function defaultStart(track) {
+  const start = track.default_start || {};
+  return { tile: start.tile ?? 0, lateral_offset: start.lateral_offset ?? 0,
+    heading_offset: start.heading_offset ?? 0, speed: start.speed ?? 40 };
 }
 
 // The world pose of a start configuration (for drawing the car where it will start).
@@ -102,24 +126,62 @@ export function poseOfStart(track, start) {
   return { x: cx - Math.sin(h) * off, y: cy + Math.cos(h) * off, angle: heading - Math.PI / 2 };
 }
 
-// An approximate path of a demonstration from its recorded speed and heading (the arrays hold
-// no positions): dead reckoning from the start pose, one step every 1/25 s. Good enough for a
-// thumbnail; it drifts on long skids.
-export function pathOfDemonstration(track, start, indicators, steps) {
-  const pose = poseOfStart(track, start);
-  let { x, y } = pose;
-  const xs = [x];
-  const ys = [y];
-  const stride = indicators.length / steps;
+// Where the car was at each step of a recorded demonstration, and what its readouts showed,
+// from the npz arrays (`readNpz`): the replay of one's own drive. The recording holds no
+// positions, but each observation gives the nearest tile's centre in the car's frame (tile slots
+// 0 and 1) and the car's heading: the car is that far from that tile. Which tile it is follows
+// from where the car's velocity (speed, heading and sideways slip) would have taken it since the
+// step before: the tile whose candidate position is nearest to that (the others are whole tiles
+// off). A step whose offsets are clipped (the car over a track unit, 33 world units, from the
+// road) is dead-reckoned only, and drifts: speeds over 100 and slips over 20 read as those.
+export function demonstrationTrajectory(track, start, arrays, dt = 0.04) {
+  const tiles = arrays.tiles.data;
+  const ind = arrays.indicators.data;
+  const steps = arrays.indicators.shape[0];
+  const tileStride = tiles.length / steps;
+  const indStride = ind.length / steps;
+  const w = track.world_per_track_unit;
+  const out = { x: [], y: [], angle: [], speed: [], steps, dt,
+    readouts: { speed: [], distance_to_centre: [], angle: [] } };
+  let { x, y } = poseOfStart(track, start);
+  let velocity = null;
   for (let t = 0; t < steps; t++) {
-    const speed = indicators[t * stride] * 100;
-    const angle = indicators[t * stride + 1] * Math.PI;
-    x += -Math.sin(angle) * speed / 25;
-    y += Math.cos(angle) * speed / 25;
-    xs.push(x);
-    ys.push(y);
+    const speed = ind[t * indStride] * 100;
+    const angle = ind[t * indStride + 1] * Math.PI;
+    // world velocity: forward (Box2D angle 0 faces +y) plus the sideways slip, positive = left
+    const slip = ind[t * indStride + 3] * 20;
+    const along = Math.sqrt(Math.max(0, speed * speed - slip * slip));
+    const now = { x: -Math.sin(angle) * along - Math.cos(angle) * slip,
+      y: Math.cos(angle) * along - Math.sin(angle) * slip };
+    if (velocity) { // dead reckoning from the step before, at the mean of the two velocities
+      x += ((velocity.x + now.x) / 2) * dt;
+      y += ((velocity.y + now.y) / 2) * dt;
+    }
+    velocity = now;
+    const h = angle + Math.PI / 2; // the car's heading as a math angle
+    const lateral = tiles[t * tileStride];
+    const ahead = tiles[t * tileStride + 1];
+    if (Math.abs(lateral) < 0.999 && Math.abs(ahead) < 0.999) {
+      const dx = w * (lateral * Math.sin(h) + ahead * Math.cos(h));
+      const dy = w * (-lateral * Math.cos(h) + ahead * Math.sin(h));
+      // Every tile is a candidate: after a stretch off the road the nearest may be far along.
+      let best = null;
+      for (const [cx, cy] of track.centre_line) {
+        const d = (cx - dx - x) ** 2 + (cy - dy - y) ** 2;
+        if (!best || d < best.d) best = { d, x: cx - dx, y: cy - dy };
+      }
+      ({ x, y } = best);
+    }
+    out.x.push(x);
+    out.y.push(y);
+    out.angle.push(angle);
+    out.speed.push(speed);
+    out.readouts.speed.push(speed);
+    out.readouts.distance_to_centre.push(tiles[t * tileStride + 2]);
+    // theta (slot 4) is the road relative to the car; the readout is the car relative to the road
+    out.readouts.angle.push(-tiles[t * tileStride + 4] * Math.PI);
   }
-  return { x: xs, y: ys };
+  return out;
 }
 
 // --- drawing -------------------------------------------------------------------------------
@@ -144,6 +206,15 @@ function apply(ctx, t) {
   ctx.scale(t.s, -t.s); // world +y is up
   ctx.rotate(t.rot);
   ctx.translate(-t.cx, -t.cy);
+}
+
+// World point (x, y) → canvas pixel under the transform `t` (the inverse of toWorld).
+export function toCanvas(t, x, y) {
+  const dx = x - t.cx;
+  const dy = y - t.cy;
+  const c = Math.cos(t.rot);
+  const s = Math.sin(t.rot);
+  return { x: t.ox + (dx * c - dy * s) * t.s, y: t.oy - (dx * s + dy * c) * t.s };
 }
 
 // Canvas pixel (px, py) → world point under the transform `t`.

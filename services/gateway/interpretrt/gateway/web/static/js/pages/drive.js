@@ -6,7 +6,7 @@
 
 import { driveSocketUrl, request } from "../api.js";
 import { el, fmt, say, showFatal } from "../chrome.js";
-import { Controls, renderLegend } from "../controls.js";
+import { Controls, drivingHint, padStatus, renderLegend } from "../controls.js";
 import { CHOICES, chooseFate, summary } from "../drive-choice.js";
 import { DriveView, readoutElements } from "../drive-view.js";
 import { showInterrupted } from "../interrupted.js";
@@ -17,9 +17,12 @@ import { enterPage } from "../protocol.js";
 import { START_PICKER_HTML, StartPicker } from "../start-picker.js";
 import { teachingOpen, watchTeaching } from "../teaching.js";
 import { DriveProgress, streamTestDrive } from "../test-drive.js";
-import { loadTrack, poseOfStart } from "../track.js";
+import { demonstrationTrajectory, loadTrack, poseOfStart } from "../track.js";
 
 const STEP_MS = 40; // the simulator's decision step: 25 actions a second
+// The gateway's refusal of a drive while the same participant drives in another tab.
+const CLOSE_DRIVING_ELSEWHERE = 4409;
+const DRIVING_ELSEWHERE = "You are already driving in another tab or window; finish or stop that drive first.";
 const WATCH = location.pathname.startsWith("/watch");
 // one page, two uses: its (visually hidden) main heading says which
 document.getElementById("page-h1").textContent = WATCH ? "Watch the agent drive" : "Give a demonstration";
@@ -61,7 +64,13 @@ let activeDrive = null; // the live drive in progress, if any
 
 // --- a person drives -----------------------------------------------------------------------
 function setUpDriving(picker) {
-  const controls = new Controls();
+  const indicator = document.getElementById("pad-status");
+  indicator.hidden = false;
+  const controls = new Controls(window, { onChange: (state) => {
+    indicator.textContent = padStatus(state.pad);
+    indicator.dataset.pad = state.pad ? "connected" : "none";
+    activeDrive?.controlsChanged(state);
+  } });
   const start = document.getElementById("go");
   const reset = document.getElementById("reset");
   const discard = document.getElementById("discard");
@@ -111,7 +120,7 @@ class LiveDrive {
     this.socket = new WebSocket(driveSocketUrl());
     this.socket.onopen = () => this.send({ type: "open", start: startConfig });
     this.socket.onmessage = (event) => this.receive(JSON.parse(event.data));
-    this.socket.onclose = () => this.closed();
+    this.socket.onclose = (event) => this.closed(event);
     this.timer = null;
     this.step = 0;
     this.pause = new HiddenTabPause({
@@ -139,7 +148,7 @@ class LiveDrive {
       this.done = false;
       this.showState(message.state);
       this.controls.enabled = true;
-      say(status, "Drive! Gas with ↑ (or RT), steer with ← → (or the left stick). Stop with Enter or B to save the drive.");
+      say(status, drivingHint(this.controls.state()));
       if (!this.timer) this.timer = setInterval(() => this.tick(), STEP_MS);
       this.pause.start();
     } else if (message.type === "state") {
@@ -158,6 +167,9 @@ class LiveDrive {
       const record = this.noteSaved(message);
       this.finish();
       if (record) this.choose(record);
+    } else if (message.type === "error" && message.code === "driving_elsewhere") {
+      this.elsewhere = true;
+      say(status, DRIVING_ELSEWHERE, "error");
     } else if (message.type === "error") {
       this.waiting = false;
       say(status, `The simulator refused that: ${message.message}`, "error");
@@ -237,11 +249,20 @@ class LiveDrive {
     window.dispatchEvent(new CustomEvent("interpret:drive-ended", { detail: this.saved }));
   }
 
-  closed() {
+  // The driver switched between keyboard and gamepad (or plugged one in): the hint follows.
+  controlsChanged(state) {
+    if (this.timer && !this.stopping && !this.done && status.textContent.startsWith("Drive!")) {
+      say(status, drivingHint(state));
+    }
+  }
+
+  closed(event) {
     if (this.finished) return;
     const driving = this.timer !== null;
     this.finish();
-    if (!driving) {
+    if (this.elsewhere || event?.code === CLOSE_DRIVING_ELSEWHERE) {
+      say(status, DRIVING_ELSEWHERE, "error");
+    } else if (!driving) {
       // Closed before the simulator was ready: the refusal (if any) is already on screen.
       if (status.dataset.kind !== "error") say(status, "Could not reach the simulator. Try again in a moment.", "error");
     } else if (!this.saved.length) {
@@ -259,6 +280,11 @@ async function setUpWatching(track, picker, me) {
   for (const id of ["reset", "discard", "stop", "legend"]) document.getElementById(id).hidden = true;
   document.getElementById("watch-hint").hidden = false;
   document.getElementById("replay-controls").hidden = false;
+  const demonstration = new URLSearchParams(location.search).get("demonstration");
+  if (demonstration) {
+    await replayDemonstration(demonstration, replay, track);
+    return;
+  }
   if (me.current_policy_id === null) {
     say(status, "The agent has not been trained yet: train and test it on the home page first.", "error");
   } else {
@@ -305,6 +331,30 @@ async function setUpWatching(track, picker, me) {
     } catch (error) {
       say(status, `Could not load test drive ${wanted}: ${error.message}`, "error");
     }
+  }
+}
+
+// One of the participant's own demonstrations (`/watch?demonstration=<id>`, linked from the
+// home page), replayed in the same view with the same controls as the agent's test drives.
+async function replayDemonstration(id, replay, studyTrack) {
+  const heading = `Replay of your demonstration ${id}`;
+  document.getElementById("page-h1").textContent = heading;
+  document.title = `${heading} — InterPReT`;
+  document.getElementById("go").hidden = true;
+  document.getElementById("picker").hidden = true;
+  document.getElementById("watch-hint").textContent = "Your drive, replayed at real speed from " +
+    "what was recorded: pause it, or drag the time slider to look closer.";
+  say(status, `Loading demonstration ${id}…`);
+  try {
+    const path = `/demonstrations/${encodeURIComponent(id)}`;
+    const [record, bytes] = await Promise.all([request(path), request(`${path}/npz`, { as: "bytes" })]);
+    const track = record.track_seed === studyTrack.track_seed ? studyTrack : await loadTrack(record.track_seed);
+    view.setTrack(track);
+    view.ghost = null;
+    replay.play(demonstrationTrajectory(track, record.start, await readNpz(bytes)));
+    say(status, `Replaying your ${summary(record).replace(/^Demonstration/, "demonstration")}.`, "ok");
+  } catch (error) {
+    say(status, `Could not load demonstration ${id}: ${error.message}`, "error");
   }
 }
 

@@ -9,7 +9,7 @@ import { showInterrupted } from "../interrupted.js";
 import { readNpz } from "../npz.js";
 import { enterPage, loadProtocol, trialLabel } from "../protocol.js";
 import { announceStageChange, apply as applyStage, teachingOpen, watchTeaching } from "../teaching.js";
-import { drawThumbnail, loadTrack, pathOfDemonstration, poseOfStart } from "../track.js";
+import { demonstrationTrajectory, drawThumbnail, loadTrack, poseOfStart } from "../track.js";
 
 const JOB_KEY = "interpret.active-job";
 const status = document.getElementById("status");
@@ -117,8 +117,11 @@ async function refreshDemonstrations() {
     const caption = el("span", { class: "caption", text: `#${demo.id} · ${demo.length} steps · ${eas}` });
     // Why the server kept it as not used (too short, no input, cut off), while it still is.
     const note = demo.note && !demo.used ? el("span", { class: "caption note", text: demo.note }) : null;
+    // Replayed on the watching page, like the agent's test drives.
+    const replay = el("a", { href: `/watch?demonstration=${demo.id}`, class: "replay-link",
+      title: "Watch this drive again", "aria-label": `Replay demonstration ${demo.id}`, text: "Replay" });
     return item("demo", demo.id, demo.used, el("div", { class: "thumb-wrap" }, canvas, caption, note),
-      `demonstration ${demo.id}`);
+      `demonstration ${demo.id}`, [replay]);
   };
   fill("demo-used", demonstrations.filter((d) => d.used).map(node));
   fill("demo-unused", demonstrations.filter((d) => !d.used).map(node));
@@ -129,7 +132,7 @@ async function demoPath(demo, own) {
   const key = `demo:${demo.id}`;
   if (!paths.has(key)) {
     paths.set(key, request(`/demonstrations/${demo.id}/npz`, { as: "bytes" }).then(readNpz).then((arrays) =>
-      pathOfDemonstration(own, demo.start, arrays.indicators.data, arrays.indicators.shape[0])));
+      demonstrationTrajectory(own, demo.start, arrays)));
   }
   return paths.get(key);
 }
