@@ -35,6 +35,7 @@ log = logging.getLogger(__name__)
 
 MEDIA_TYPE = "application/x-ndjson"
 StepCallback = Callable[[list[float]], None]
+_DRIVING: set[asyncio.Future[None]] = set()
 
 
 class DriveAbandoned(Exception):
@@ -94,8 +95,11 @@ async def stream_lines(work: Callable[[StepCallback], dict[str, Any]],
             loop.call_soon_threadsafe(queue.put_nowait, outcome)
 
     # anyio's thread pool, the one FastAPI runs the plain rollout route in (the loop's default
-    # executor has only a few threads); the task is kept so it is not collected mid-drive.
+    # executor has only a few threads); the task is kept until the drive ends, even when the
+    # client left first, so it is not collected mid-drive.
     driving = asyncio.ensure_future(anyio.to_thread.run_sync(run))
+    _DRIVING.add(driving)
+    driving.add_done_callback(_DRIVING.discard)
     yield _encoded({"type": "start", "max_steps": max_steps, "dt": STEP_SECONDS})
     try:
         while True:
@@ -117,4 +121,3 @@ async def stream_lines(work: Callable[[StepCallback], dict[str, Any]],
                 return
     finally:
         abandoned.set()
-        del driving
