@@ -57,6 +57,10 @@ def test_every_part_reads_in_plain_words_with_its_instruction(trained: tuple) ->
     assert "How much it slows before bends" in slows and "road widths before a sharp bend" in slows
     assert any("How far ahead it looks" in p.text and p.origin == "added" for p in points)
     assert any(p.origin == "default" and "gas" in p.text for p in points)
+    # each point names its part of the library: the strategy diagram groups its boxes by it
+    assert by_instruction["stay in the middle"].part == "centre_line"
+    assert by_instruction["slow down before the curves"].part == "corner_speed"
+    assert len({p.part for p in points}) == len(points)
     # the technical form is one click away: the structure's own sentence, filled in
     assert "pure pursuit" in next(p.technical for p in points if "looks" in p.text)
     assert not any("`" in w for w in strategy.warnings)
@@ -99,6 +103,7 @@ def test_an_unknown_structure_keeps_its_sentences_without_code_names() -> None:
               "learned_params": {"w_mid": -0.001}, "initial_params": {"w_mid": 0.3}}
     (point,) = plain_strategy(header).points
     assert point.text == "It keeps w mid at 0.00 (see the structure's plan).", point.text
+    assert point.part == ""
 
 
 def test_unusable_instructions_are_marked_with_a_reason_and_a_hint(trained: tuple) -> None:

@@ -174,6 +174,9 @@ class StrategyPoint(BaseModel):
         "part of every structure")
     warnings: list[str] = Field(default_factory=list, description="In plain words: a learned "
                                 "value that faded to about nothing or turned against its intent.")
+    part: str = Field("", examples=["centre_line"], description="The part of the offline "
+                      "concept library this point describes (\"\" when unknown): the strategy "
+                      "diagram groups its boxes by it.")
 
 
 class Strategy(BaseModel):

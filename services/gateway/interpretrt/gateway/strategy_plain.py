@@ -157,6 +157,9 @@ class PlainPoint:
     instructions: list[str]
     origin: str  # "instruction", "added" (so the car can drive) or "default"
     warnings: list[str]
+    #: The library part it describes ("centre_line", ...; "" for a structure this page does not
+    #: know): the strategy page groups the diagram's boxes by it.
+    part: str = ""
 
 
 @dataclass(frozen=True)
@@ -251,14 +254,17 @@ def plain_strategy(header: Mapping[str, Any], notes: Sequence[str] = (),
         points.append(PlainPoint(
             text=part.says(values), technical=without_code(technical.get(part.key, "")),
             instructions=mine, origin=origin,
-            warnings=_part_warnings(part, mine, values, starts, flips)))
+            warnings=_part_warnings(part, mine, values, starts, flips), part=part.key))
+    # what the trainer's drives found training broke (policy/learned_check.py), in its words
+    checked = [str(text) for text in
+               (sections.get("learned_check") or {}).get("messages", [])[:8]]
     if not points:
-        return PlainStrategy(_unknown_points(description, learned), [])
+        return PlainStrategy(_unknown_points(description, learned), checked)
     unknown = sorted(set(values) - known - {"steer_lock"})
     general = [f"It also has {len(unknown)} learned number"
                f"{'s' if len(unknown) > 1 else ''} this page cannot put into words."] if (
         unknown) else []
-    return PlainStrategy(points, general)
+    return PlainStrategy(points, checked + general)
 
 
 def _part_warnings(part: Part, mine: list[str], values: Values, starts: Values,
