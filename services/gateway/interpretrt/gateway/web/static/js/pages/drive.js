@@ -9,7 +9,7 @@ import { el, fmt, say, showFatal } from "../chrome.js";
 import { Controls, drivingHint, padStatus, renderLegend } from "../controls.js";
 import { CHOICES, chooseFate, summary } from "../drive-choice.js";
 import { DriveView, readoutElements } from "../drive-view.js";
-import { showInterrupted } from "../interrupted.js";
+import { markCutOff, showInterrupted } from "../interrupted.js";
 import { readNpz } from "../npz.js";
 import { HiddenTabPause } from "../pause.js";
 import { SimRate } from "../sim-rate.js";
@@ -265,8 +265,11 @@ class LiveDrive {
     } else if (!driving) {
       // Closed before the simulator was ready: the refusal (if any) is already on screen.
       if (status.dataset.kind !== "error") say(status, "Could not reach the simulator. Try again in a moment.", "error");
-    } else if (!this.saved.length) {
-      say(status, "The connection closed. Anything you drove was kept as a demonstration.", "error");
+    } else {
+      // Lost mid-drive: the drive is normally stored as cut off (by the gateway, or by the
+      // simulator if the gateway went down); the next page load says whether it was.
+      markCutOff();
+      say(status, "The connection to the server was lost before this drive was saved. Such a drive is normally kept as a cut-off drive: reload this page in a minute to see whether it was.", "error");
     }
   }
 }
