@@ -14,7 +14,12 @@ from typing import Any
 import pytest
 
 from interpretrt.gateway.instruction_status import same_text, statuses
-from interpretrt.gateway.strategy_plain import PlainStrategy, plain_strategy, speed
+from interpretrt.gateway.strategy_plain import (
+    PlainStrategy,
+    origins_by_part,
+    plain_strategy,
+    speed,
+)
 from interpretrt.gateway.strategy_text import artifact_header, strategy_of
 from interpretrt.policy.training import BCConfig, train
 from interpretrt.restructurer.offline import OfflineRestructurer
@@ -121,3 +126,15 @@ def test_the_header_reader_is_the_one_the_gateway_uses(trained: tuple) -> None:
     (length,) = struct.unpack("<Q", artifact[:8])
     metadata = json.loads(artifact[8:8 + length])["__metadata__"]
     assert artifact_header(artifact)["kind"] == metadata["kind"] == "structured"
+
+
+def test_instructions_that_only_set_the_speed_plan_are_said_next_to_it() -> None:
+    notes = ['"slow down before turns" -> a target speed on straights and another near corners '
+             '(by keyword rules).',
+             '"go as fast as you can" -> go as fast as it can (by keyword rules).',
+             '"desired speed is 70" -> hold a target speed, v_target = 0.7 (by keyword rules).']
+    asked, _ = origins_by_part(notes, {"corner_speed", "throttle"})
+    assert asked == {"corner_speed": ["slow down before turns", "go as fast as you can",
+                                      "desired speed is 70"]}
+    alone, _ = origins_by_part(notes[1:], {"target_speed", "throttle"})
+    assert alone == {"target_speed": ["desired speed is 70", "go as fast as you can"]}

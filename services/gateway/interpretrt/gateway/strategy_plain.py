@@ -146,6 +146,9 @@ PARTS: tuple[Part, ...] = (
          "use the pedals", {"w_traction": "easing off the gas while steering"}),
 )
 _BY_TITLE = {part.title: part.key for part in PARTS if part.title}
+#: Concepts that add no part of their own but set the numbers of the speed plan (the straight
+#: speed of "a target speed on straights and another near corners", or the held target).
+_SPEED_PLAN_TITLES = {"go as fast as it can": "go_fast"}
 
 
 @dataclass(frozen=True)
@@ -179,13 +182,29 @@ def parse_origins(notes: Sequence[str]) -> tuple[dict[str, list[str]], set[str]]
                          note)
         if match:
             for title in match.group("titles").split(", "):
-                key = _BY_TITLE.get(title.strip())
+                key = _BY_TITLE.get(title.strip()) or _SPEED_PLAN_TITLES.get(title.strip())
                 if key:
                     asked.setdefault(key, []).append(match.group("text"))
             continue
         added_match = re.match(r"^Added so the car can drive: (?P<title>.*)\.$", note)
         if added_match and added_match.group("title") in _BY_TITLE:
             added.add(_BY_TITLE[added_match.group("title")])
+    return asked, added
+
+
+def origins_by_part(notes: Sequence[str], present: set[str]) -> tuple[dict[str, list[str]],
+                                                                   set[str]]:
+    """`parse_origins`, with the instructions that only set the speed plan's numbers ("go as fast
+    as you can", "desired speed is 70" next to a corner plan) given to the speed plan present,
+    so each instruction is said next to the part it changed."""
+    asked, added = parse_origins(notes)
+    plan = "corner_speed" if "corner_speed" in present else "target_speed"
+    for key in ("go_fast", "target_speed" if plan == "corner_speed" else "corner_speed"):
+        if key in present and key != "go_fast":
+            continue
+        for text in asked.pop(key, []):
+            if text not in asked.setdefault(plan, []):
+                asked[plan].append(text)
     return asked, added
 
 
@@ -237,7 +256,8 @@ def plain_strategy(header: Mapping[str, Any], notes: Sequence[str] = (),
     learned = effective_params(raw_learned, forms)
     initial = effective_params(raw_initial, forms) if raw_initial else {}
     values, starts = _scalars(learned), _scalars(initial)
-    asked, added = parse_origins(notes)
+    present = {part.key for part in PARTS if part.params[0] in values}
+    asked, added = origins_by_part(notes, present)
     used = set(instructions)
     asked = {key: [t for t in texts if not used or t in used] for key, texts in asked.items()}
     technical = _technical_lines(description, learned)
