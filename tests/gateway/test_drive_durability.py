@@ -87,8 +87,10 @@ def test_a_gateway_killed_mid_drive_loses_nothing_and_doubles_nothing(
     dropped = participants("interpret")
     with connect(_gateway_ws(crash, dropped.token)) as ws:  # type: ignore[attr-defined]
         _drive(ws, _actions(20))
+    began = time.perf_counter()
     reference = wait_for("the dropped client's drive", lambda: _demos(
         crash, dropped.participant_id))[0]  # type: ignore[attr-defined]
+    baseline_s = time.perf_counter() - began
 
     driver = participants("interpret")
     pid = driver.participant_id  # type: ignore[attr-defined]
@@ -96,11 +98,16 @@ def test_a_gateway_killed_mid_drive_loses_nothing_and_doubles_nothing(
     with connect(_gateway_ws(crash, driver.token)) as ws:  # type: ignore[attr-defined]
         _drive(ws, actions)
         crash.kill_gateway()
+        killed = time.perf_counter()
         with pytest.raises(ConnectionClosed) as closed:
             ws.recv(timeout=30)
     assert closed.value.rcvd is None  # no close frame: the client sees 1006
 
     demos = wait_for("the drive in the store", lambda: _demos(crash, pid))
+    rescued_s = time.perf_counter() - killed
+    print(f"in the store {rescued_s:.3f} s after the gateway's SIGKILL (the simulator stored "
+          f"it), {baseline_s:.3f} s after a client's drop (the gateway stored it): "
+          f"ratio {rescued_s / baseline_s:.2f}")
     time.sleep(4 * INTERVAL_S + GRACE_S)  # sweeps that could double it have run
     demos = _demos(crash, pid)
     assert len(demos) == 1, demos
