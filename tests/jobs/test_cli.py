@@ -20,7 +20,7 @@ def test_worker_refuses_an_unknown_queue_and_names_the_right_ones() -> None:
     result = CliRunner().invoke(app, ["worker", "--queue", "training"])
     assert result.exit_code != 0
     text = " ".join(re.sub(r"[│╭╮╰╯─]", " ", result.output).split())  # unwrap the error box
-    assert "unknown queue 'training'; use one of restructure, train, evaluate" in text
+    assert "'training' is not one of 'restructure', 'train', 'evaluate'" in text
 
 
 def test_reconcile_sends_a_lost_job_again(system: System, context: JobContext,

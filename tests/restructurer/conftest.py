@@ -11,11 +11,12 @@ from tests.restructurer.chat_server import ChatServer
 
 
 def loopback_settings(server: ChatServer, tmp_path: Path, **overrides: object) -> LLMSettings:
-    """Settings for the `openai` provider at the loopback server, with short waits."""
+    """Settings for the `openai` provider at the loopback server, with short, exact waits."""
     values: dict[str, object] = {
         "provider": "openai", "base_url": server.base_url, "model": "loopback-model",
         "api_key": "test-key", "timeout_s": 2.0, "max_retries": 3, "backoff_s": 0.05,
-        "max_backoff_s": 1.0, "cache_dir": tmp_path / "cache", "stream": True,
+        "max_backoff_s": 1.0, "backoff_jitter": 0.0, "cache_dir": tmp_path / "cache",
+        "stream": True,
     }
     values.update(overrides)
     return LLMSettings(**values)  # type: ignore[arg-type]

@@ -6,6 +6,7 @@ import time
 from pathlib import Path
 
 import pytest
+from pydantic import ValidationError
 
 from interpretrt.restructurer.errors import (
     ProviderHTTPError,
@@ -14,6 +15,8 @@ from interpretrt.restructurer.errors import (
     ProviderTimeout,
 )
 from interpretrt.restructurer.openai_provider import OpenAIChatProvider
+from interpretrt.restructurer.settings import LLMSettings
+from interpretrt.settings_check import describe_refusal
 from tests.restructurer.chat_server import ChatServer, Reply
 from tests.restructurer.conftest import loopback_settings
 
@@ -63,11 +66,27 @@ def test_retries_429_honouring_retry_after(tmp_path: Path) -> None:
 def test_retries_500s_with_growing_backoff(tmp_path: Path) -> None:
     script = [Reply(status=500), Reply(status=503), Reply(status=502), Reply(text="ok")]
     with ChatServer(script) as server:
-        reply = OpenAIChatProvider(loopback_settings(server, tmp_path, backoff_s=0.05)).chat(
-            MESSAGES)
+        reply = OpenAIChatProvider(loopback_settings(server, tmp_path, backoff_s=0.05,
+                                                     backoff_jitter=0.0)).chat(MESSAGES)
     assert reply.tries == 4
     delays = [entry["retry_in_s"] for entry in reply.audit[:3]]
     assert delays == pytest.approx([0.05, 0.1, 0.2])
+
+
+def test_backoff_is_jittered_within_its_bounds(tmp_path: Path) -> None:
+    script = [Reply(status=503), Reply(status=503), Reply(text="ok")]
+    drawn: list[tuple[float, float]] = []
+
+    def uniform(low: float, high: float) -> float:
+        drawn.append((low, high))
+        return high  # the longest wait the jitter allows
+
+    with ChatServer(script) as server:
+        reply = OpenAIChatProvider(loopback_settings(server, tmp_path, backoff_s=0.05,
+                                                     backoff_jitter=0.2),
+                                   uniform=uniform).chat(MESSAGES)
+    assert drawn == [pytest.approx((0.8, 1.2))] * 2
+    assert [entry["retry_in_s"] for entry in reply.audit[:2]] == pytest.approx([0.06, 0.12])
 
 
 def test_gives_up_after_the_last_retry(tmp_path: Path) -> None:
@@ -127,3 +146,15 @@ def test_wrong_base_url_says_what_to_fix(tmp_path: Path) -> None:
         settings = loopback_settings(server, tmp_path, base_url=server.base_url[:-3] + "/v2")
         with pytest.raises(ProviderHTTPError, match="INTERPRET_LLM_BASE_URL"):
             OpenAIChatProvider(settings).chat(MESSAGES)
+
+
+@pytest.mark.parametrize("url", ["localhost:9999", "api.openai.com/v1", "ftp://example.org/v1",
+                                 "http://"])
+def test_a_base_url_that_is_not_http_is_refused_in_a_sentence(url: str) -> None:
+    with pytest.raises(ValidationError) as refused:
+        LLMSettings(base_url=url)
+    text = describe_refusal(refused.value)
+    assert text is not None
+    assert "INTERPRET_LLM_BASE_URL: must be an http:// or https:// address" in text
+    if "://" not in url:
+        assert f"did you mean 'http://{url}'" in text

@@ -9,8 +9,15 @@ their commands so that ``--help`` is fast.
 from __future__ import annotations
 
 import importlib
+from importlib.metadata import PackageNotFoundError, version
+from typing import Annotated
 
 import typer
+
+from interpretrt.settings_check import refusal_exits
+
+#: The distribution `pip` installs (pyproject's name).
+DISTRIBUTION = "interpret-rt"
 
 TOPIC_MODULES = (
     "simulation", "restructure", "policy", "system", "gateway", "learning", "analysis", "study",
@@ -29,6 +36,23 @@ bench = typer.Typer(
 app.add_typer(bench, name="bench")
 
 
+def _print_version(asked: bool) -> None:
+    if asked:
+        try:
+            print(f"interpret {version(DISTRIBUTION)}")
+        except PackageNotFoundError:  # run from a checkout that was never installed
+            print("interpret (not installed: no version)")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    show_version: Annotated[bool, typer.Option("--version", callback=_print_version,
+                                               is_eager=True, help="Print the version.")] = False,
+) -> None:
+    """InterPReT: teach a driving agent from instructions and demonstrations."""
+
+
 def _register_topics() -> None:
     for name in TOPIC_MODULES:
         try:
@@ -44,4 +68,7 @@ _register_topics()
 
 
 def main() -> None:
-    app()
+    # A settings class that refuses its INTERPRET_* variables ends the command with a sentence
+    # per variable (exit code 2), not a traceback.
+    with refusal_exits():
+        app()

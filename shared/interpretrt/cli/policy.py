@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import typer
 
@@ -28,8 +28,8 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
 def check_structure_command(
     file: Annotated[Path, typer.Argument(help="A .py file, or a whole LLM reply with the four "
                                               "sections.")],
-    kind: Annotated[str, typer.Option(help="structured, or feature_mlp for a RacecarFeatures "
-                                           "layer.")] = "structured",
+    kind: Annotated[Literal["structured", "feature_mlp"], typer.Option(
+        help="structured, or feature_mlp for a RacecarFeatures layer.")] = "structured",
     as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
     """Parse, validate, dry-run and probe a structure; exit 2 if it is refused."""
@@ -126,7 +126,8 @@ def train_command(
     structure: Annotated[Path | None, typer.Option(help="A .py file or LLM reply.")] = None,
     instructions: Annotated[list[str] | None, typer.Option(
         help="Instructions for the restructurer (repeat the option for several).")] = None,
-    model: Annotated[str, typer.Option(help="structured, mlp or feature_mlp.")] = "structured",
+    model: Annotated[Literal["structured", "mlp", "feature_mlp"], typer.Option(
+        help="The model to train.")] = "structured",
     teacher: Annotated[str, typer.Option(help="Scripted teacher that drives the demos.")] = (
         "expert"),
     demos: Annotated[int, typer.Option(help="How many demonstrations to drive.")] = 2,
@@ -134,7 +135,8 @@ def train_command(
     batches: Annotated[int, typer.Option(help="Training batches (the paper: 800).")] = 800,
     seed: Annotated[int, typer.Option(help="Seed of the batch order.")] = 0,
     init_seed: Annotated[int, typer.Option(help="Seed of the MLP's initialisation.")] = 0,
-    step_scale: Annotated[str, typer.Option(help="none (the paper) or init.")] = "none",
+    step_scale: Annotated[Literal["none", "init"], typer.Option(
+        help="none (the paper) or init.")] = "none",
     keep_best: Annotated[bool, typer.Option(help="Keep the best checkpoint.")] = False,
     rollout: Annotated[bool, typer.Option(help="Roll out once on the nominal start.")] = True,
     out: Annotated[Path | None, typer.Option(help="Write the .safetensors artefact here.")] = None,

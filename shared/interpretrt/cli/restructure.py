@@ -9,7 +9,7 @@ variant), checked with `kind="feature_mlp"`.
 from __future__ import annotations
 
 import json
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import typer
 
@@ -21,12 +21,12 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
 def restructure_command(
     instructions: Annotated[list[str] | None, typer.Argument(
         help="Instructions, each in quotes, e.g. \"slow down before turns\".")] = None,
-    provider: Annotated[str | None, typer.Option(
+    provider: Annotated[Literal["offline", "openai"] | None, typer.Option(
         help="offline (built in, the default) or openai (INTERPRET_LLM_* settings).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     no_cache: Annotated[bool, typer.Option("--no-cache", help="Ask again even if cached.")
                         ] = False,
-    variant: Annotated[str, typer.Option(
+    variant: Annotated[Literal["structure", "feature_layer"], typer.Option(
         help="structure (a whole policy) or feature_layer (only a feature layer for the "
              "feature-engineered MLP).")] = "structure",
 ) -> None:
@@ -36,10 +36,6 @@ def restructure_command(
     from interpretrt.restructurer.errors import RestructureFailed
     from interpretrt.restructurer.pipeline import restructure
 
-    if provider not in (None, "offline", "openai"):
-        raise typer.BadParameter("use 'offline' or 'openai'", param_hint="--provider")
-    if variant not in ("structure", "feature_layer"):
-        raise typer.BadParameter("use 'structure' or 'feature_layer'", param_hint="--variant")
     console = Console(stderr=as_json)
     texts = list(instructions or [])
     try:

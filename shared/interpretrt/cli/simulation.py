@@ -8,7 +8,7 @@ from __future__ import annotations
 import functools
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import typer
 
@@ -27,7 +27,8 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
 def evaluate_command(
     policy: PolicyArgument,
     train_seed: Annotated[int, typer.Option(help="Seed of the training (seen) track.")] = 0,
-    profile: Annotated[str, typer.Option(help="Suite size: paper (519 runs) or quick.")] = "paper",
+    profile: Annotated[Literal["paper", "quick"], typer.Option(
+        help="Suite size: paper (519 runs) or quick.")] = "paper",
     out: Annotated[Path | None, typer.Option(help="Write the per-run table to FILE.csv or "
                                              "FILE.parquet.")] = None,
     processes: Annotated[int, typer.Option(min=1, help="Worker processes (one per core).")] = 2,

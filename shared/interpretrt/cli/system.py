@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import enum
 import os
 import sys
 from pathlib import Path
 from typing import Annotated
 
 import typer
+
+from interpretrt.jobs.queues import QUEUES
+
+#: The queues a worker can consume, as a choice `--help` lists.
+QueueName = enum.Enum("QueueName", {name: name for name in QUEUES}, type=str)  # type: ignore[misc]
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:
@@ -20,6 +26,10 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         workers_per_queue: Annotated[int | None, typer.Option(min=1, max=16)] = None,
         no_gateway: Annotated[bool, typer.Option("--no-gateway",
                                                  help="Leave the gateway out.")] = False,
+        host: Annotated[str | None, typer.Option(help="Address every service binds to "
+                                                 "(default 127.0.0.1).")] = None,
+        port: Annotated[int | None, typer.Option(min=0, max=65535, help="The gateway's port "
+                                                 "(default 8000).")] = None,
     ) -> None:
         """Run the whole system as local processes (no Docker) until Ctrl-C."""
         from interpretrt.launcher.settings import LauncherSettings
@@ -32,23 +42,23 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
             overrides["workers_per_queue"] = workers_per_queue
         if no_gateway:
             overrides["gateway"] = False
+        if host is not None:
+            overrides["host"] = host
+        if port is not None:
+            overrides["gateway_port"] = port
         settings = LauncherSettings(**overrides)  # type: ignore[arg-type]
         raise typer.Exit(run_stack(settings, say=lambda line: print(line, flush=True)))
 
     @app.command()
     def worker(
-        queue: Annotated[str, typer.Option(help="restructure, train or evaluate.")],
+        queue: Annotated[QueueName, typer.Option(help="The queue to consume.")],
         name: Annotated[str | None, typer.Option(help="Node name (default: the queue).")] = None,
         concurrency: Annotated[int, typer.Option(min=1, max=64)] = 1,
     ) -> None:
         """Run one Celery worker on one queue (replaces this process)."""
-        from interpretrt.jobs import queues
         from interpretrt.launcher.stack import worker_argv
 
-        if queue not in queues.QUEUES:
-            raise typer.BadParameter(f"unknown queue {queue!r}; use one of "
-                                     f"{', '.join(queues.QUEUES)}", param_hint="--queue")
-        argv = worker_argv(queue, name or queue, concurrency)
+        argv = worker_argv(queue.value, name or queue.value, concurrency)
         sys.stdout.flush()
         os.execv(argv[0], argv)
 

@@ -14,7 +14,8 @@ class JobsSettings(BaseSettings):
     """Where the broker and the store are, and the timings that make delivery at-least-once."""
 
     model_config = SettingsConfigDict(env_prefix="INTERPRET_JOBS_", env_file=".env",
-                                      extra="ignore")
+                                      extra="ignore",
+                                      hide_input_in_errors=True)
 
     #: The Celery broker and the progress pub/sub (one Redis; db number picks the namespace).
     redis_url: str = "redis://127.0.0.1:6379/0"

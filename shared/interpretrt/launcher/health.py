@@ -19,11 +19,25 @@ class StartCancelled(Exception):
     """Ctrl-C or SIGTERM arrived while the system was still starting."""
 
 
+#: Seconds between two "still waiting" lines while a child starts.
+REPORT_EVERY_S = 15.0
+
+
 def wait_until(ready: Callable[[], bool], child: Child, timeout_s: float, what: str,
-               cancel: threading.Event | None = None) -> None:
-    """Poll `ready` until it is true; fail early if the child exits or `cancel` is set."""
-    deadline = time.monotonic() + timeout_s
+               cancel: threading.Event | None = None,
+               say: Callable[[str], object] | None = None) -> None:
+    """Poll `ready` until it is true; fail early if the child exits or `cancel` is set.
+
+    A slow start is said (`say`, every `REPORT_EVERY_S`), so that a person watching a busy
+    machine sees the launcher waiting rather than hanging."""
+    started = time.monotonic()
+    deadline = started + timeout_s
+    next_report = started + REPORT_EVERY_S
     while time.monotonic() < deadline:
+        if say is not None and time.monotonic() >= next_report:
+            say(f"still waiting for {child.spec.name} to get to {what} "
+                f"({time.monotonic() - started:.0f} s of {timeout_s:.0f} s)")
+            next_report += REPORT_EVERY_S
         if cancel is not None and cancel.is_set():
             raise StartCancelled(f"stopped while waiting for {child.spec.name} to get to {what}")
         if not child.running():

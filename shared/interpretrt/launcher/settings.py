@@ -12,7 +12,8 @@ class LauncherSettings(BaseSettings):
     """Where the local system keeps its data, which ports it uses, and which Redis it tries."""
 
     model_config = SettingsConfigDict(env_prefix="INTERPRET_LAUNCHER_", env_file=".env",
-                                      extra="ignore", populate_by_name=True)
+                                      extra="ignore", populate_by_name=True,
+                                      hide_input_in_errors=True)
 
     #: The SQLite database, demonstrations, logs and a private Redis's files go here.
     data_dir: Path = Path("var")
@@ -27,8 +28,10 @@ class LauncherSettings(BaseSettings):
                                                          "REDIS_URL"))
     #: Token between the services and the store (a local system keeps the development one).
     store_token: str = "dev-store-token"
-    #: Seconds to wait for each service's health route before giving up.
-    start_timeout_s: float = Field(90.0, gt=0)
+    #: Seconds to wait for each service's health route before giving up. A child that exits
+    #: fails at once; a live one may be slow: on a loaded 2-core machine the system took about
+    #: two minutes to come up (90 s was too short), and the launcher says it is still waiting.
+    start_timeout_s: float = Field(300.0, gt=0)
     #: Seconds a child has to exit after SIGTERM before it is killed.
     stop_timeout_s: float = Field(15.0, gt=0)
     #: Workers started per queue.

@@ -40,18 +40,36 @@ class Setting:
 
 
 def _field_comments(cls: type) -> dict[str, str]:
-    """The `#:` comment lines above each field, as the classes document them."""
+    """Each field's sentence, as the classes document them: the `#:` comment lines above it, or
+    a one-line string right below it (an attribute docstring)."""
     comments: dict[str, str] = {}
     pending: list[str] = []
+    previous = ""  # the field on the line before, if any
+    docstring: list[str] | None = None  # the lines of a field's docstring being read
     for line in inspect.getsource(cls).splitlines():
         text = line.strip()
+        if docstring is not None:
+            docstring.append(text.removesuffix('"""'))
+            if text.endswith('"""'):
+                comments[previous] = " ".join(part for part in docstring if part)
+                docstring, previous = None, ""
+            continue
         if text.startswith("#:"):
             pending.append(text[2:].strip())
+            previous = ""
             continue
+        if previous and text.startswith('"""') and previous not in comments:
+            if len(text) > 6 and text.endswith('"""'):
+                comments[previous] = text[3:-3].strip()
+            else:
+                docstring = [text[3:]]
+                continue
         name = text.split(":", 1)[0].strip()
-        if pending and name.isidentifier() and ":" in text:
+        is_field = name.isidentifier() and ":" in text and not text.startswith(("def ", "class "))
+        if pending and is_field:
             comments[name] = " ".join(pending)
         pending = []
+        previous = name if is_field else ""
     return comments
 
 

@@ -27,6 +27,7 @@ from interpretrt.launcher.ports import free_port
 from interpretrt.launcher.settings import LauncherSettings
 from interpretrt.launcher.supervision import RestartPolicy, Supervisor
 from interpretrt.launcher.watchdog import Watchdog
+from interpretrt.settings_check import warn_unknown_variables
 
 Say = Callable[[str], None]
 
@@ -175,12 +176,13 @@ def _start(stack: Stack, spec: ChildSpec, say: Say, cancel: threading.Event | No
     say(f"started {spec.name} (pid {child.pid}, log {child.log_path})")
     if spec.health_url:
         health.wait_until(health.http_ok(spec.health_url), child,
-                          stack.settings.start_timeout_s, f"answering {spec.health_url}", cancel)
+                          stack.settings.start_timeout_s, f"answering {spec.health_url}", cancel,
+                          say)
     return child
 
 
 def _wait_for_workers(stack: Stack, workers: list[Child], redis_url: str,
-                      cancel: threading.Event | None) -> None:
+                      cancel: threading.Event | None, say: Say) -> None:
     from interpretrt.jobs.app import make_celery
     from interpretrt.jobs.settings import JobsSettings
 
@@ -194,7 +196,8 @@ def _wait_for_workers(stack: Stack, workers: list[Child], redis_url: str,
         return expected <= seen
 
     health.wait_until(all_answer, workers[0], stack.settings.start_timeout_s,
-                      f"all workers answering a ping ({sorted(expected - seen)} missing)", cancel)
+                      f"all workers answering a ping ({sorted(expected - seen)} missing)", cancel,
+                      say)
 
 
 def _redis(stack: Stack, data: Path, say: Say, cancel: threading.Event | None) -> str:
@@ -212,7 +215,7 @@ def _redis(stack: Stack, data: Path, say: Say, cancel: threading.Event | None) -
     argv = redis_server.redis_server_argv(binary, port, data / "redis", stack.settings.host)
     child = _start(stack, ChildSpec("redis", argv), say, cancel)
     health.wait_until(lambda: redis_server.redis_answers(url), child,
-                      stack.settings.start_timeout_s, f"answering PING at {url}", cancel)
+                      stack.settings.start_timeout_s, f"answering PING at {url}", cancel, say)
     say(f"no Redis answered at {stack.settings.redis_url}: started {binary} at {url}")
     return url
 
@@ -236,7 +239,7 @@ def start_stack(settings: LauncherSettings, say: Say,
             _start(stack, spec, say, cancel)
             stack.urls[spec.name] = spec.public_url or ""
         workers = [_start(stack, spec, say, cancel) for spec in worker_specs(settings, env)]
-        _wait_for_workers(stack, workers, redis_url, cancel)
+        _wait_for_workers(stack, workers, redis_url, cancel, say)
         if settings.reconciler:
             _start(stack, reconciler_spec(env), say, cancel)
         stack.urls["redis"] = redis_url
@@ -249,6 +252,7 @@ def start_stack(settings: LauncherSettings, say: Say,
 def run_stack(settings: LauncherSettings | None = None, say: Say = print) -> int:
     """`interpret up`: start, print the URLs, wait for Ctrl-C (or SIGTERM), stop everything."""
     settings = settings or LauncherSettings()
+    warn_unknown_variables(say)
     stop = threading.Event()
     received: list[int] = []
 

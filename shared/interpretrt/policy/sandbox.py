@@ -80,7 +80,8 @@ ProgressPayload = int | float | list[int | float]
 class SandboxLimits(BaseSettings):
     """Limits of one sandboxed call; env vars `INTERPRET_SANDBOX_CPU_SECONDS` and so on."""
 
-    model_config = SettingsConfigDict(env_prefix="INTERPRET_SANDBOX_", extra="ignore")
+    model_config = SettingsConfigDict(env_prefix="INTERPRET_SANDBOX_", extra="ignore",
+                                      hide_input_in_errors=True)
 
     cpu_seconds: float = 60.0
     """CPU time the child may use (RLIMIT_CPU, rounded up to whole seconds)."""

@@ -21,7 +21,8 @@ class GatewaySettings(BaseSettings):
     """Where the gateway listens, whom it trusts and which services it talks to."""
 
     model_config = SettingsConfigDict(env_prefix="INTERPRET_GATEWAY_", env_file=".env",
-                                      extra="ignore")
+                                      extra="ignore",
+                                      hide_input_in_errors=True)
 
     #: Anything but `development` refuses the default experimenter key.
     environment: Literal["development", "test", "production"] = "development"

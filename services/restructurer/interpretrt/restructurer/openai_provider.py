@@ -11,6 +11,7 @@ exactly what was asked and answered. This module knows nothing of structures or 
 from __future__ import annotations
 
 import json
+import random
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -48,9 +49,11 @@ class OpenAIChatProvider:
     name = "openai"
 
     def __init__(self, settings: LLMSettings | None = None,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+                 sleep: Callable[[float], None] = time.sleep,
+                 uniform: Callable[[float, float], float] = random.uniform) -> None:
         self.settings = settings or LLMSettings()
         self._sleep = sleep
+        self._uniform = uniform
 
     @property
     def model(self) -> str:
@@ -112,9 +115,11 @@ class OpenAIChatProvider:
         return httpx.Timeout(t, connect=min(t, 10.0))
 
     def _delay(self, attempt: int, retry_after: float | None) -> float:
-        if retry_after is not None:
+        if retry_after is not None:  # the server said when: no jitter
             return min(max(retry_after, 0.0), self.settings.max_backoff_s)
-        return min(self.settings.backoff_s * 2 ** (attempt - 1), self.settings.max_backoff_s)
+        jitter = self.settings.backoff_jitter
+        wait = self.settings.backoff_s * 2 ** (attempt - 1) * self._uniform(1 - jitter, 1 + jitter)
+        return min(wait, self.settings.max_backoff_s)
 
     def _one_try(self, client: httpx.Client, body: dict[str, Any], entry: dict[str, Any],
                  progress: Progress | None) -> tuple[str, str]:

@@ -10,8 +10,9 @@ import os
 import sys
 from pathlib import Path
 from typing import Literal
+from urllib.parse import urlsplit
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 ProviderName = Literal["offline", "openai"]
@@ -41,7 +42,8 @@ def user_cache_dir() -> Path:
 class LLMSettings(BaseSettings):
     """How the restructurer turns instructions into a structure."""
 
-    model_config = SettingsConfigDict(env_prefix="INTERPRET_LLM_", env_file=".env", extra="ignore")
+    model_config = SettingsConfigDict(env_prefix="INTERPRET_LLM_", env_file=".env", extra="ignore",
+                                      hide_input_in_errors=True)
 
     provider: ProviderName = Field(
         "offline", description="`offline` (built in, no network) or `openai` (any "
@@ -57,6 +59,9 @@ class LLMSettings(BaseSettings):
     max_retries: int = Field(4, ge=0, description="Retries after a 429, a 5xx or a timeout.")
     backoff_s: float = Field(1.0, ge=0, description="First retry delay; doubles each retry.")
     max_backoff_s: float = Field(60.0, ge=0, description="Longest delay between two tries.")
+    backoff_jitter: float = Field(
+        0.2, ge=0, le=1, description="Each delay is scaled by a random factor in [1 - jitter, "
+        "1 + jitter], so that workers rate-limited together do not all retry at once.")
     stream: bool = Field(True, description="Ask for a streamed reply so progress can be shown.")
     max_repairs: int = Field(2, ge=0, le=5,
                              description="Times the LLM is asked to fix a reply that failed.")
@@ -68,6 +73,16 @@ class LLMSettings(BaseSettings):
     prompts_dir: Path | None = Field(
         None, description="Folder of the prompt templates; unset uses the checkout's `prompts/`.")
     cache_enabled: bool = Field(True, description="Reuse results for an unchanged prompt.")
+
+    @field_validator("base_url")
+    @classmethod
+    def _base_url_is_http(cls, value: str) -> str:
+        parts = urlsplit(value.strip())
+        if parts.scheme not in ("http", "https") or not parts.netloc:
+            guess = f" (did you mean 'http://{value.strip()}'?)" if "://" not in value else ""
+            raise ValueError("must be an http:// or https:// address such as "
+                             f"'https://api.openai.com/v1', not {value!r}{guess}")
+        return value.strip().rstrip("/")
 
     @property
     def cache_path(self) -> Path:

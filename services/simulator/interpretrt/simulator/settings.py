@@ -15,7 +15,8 @@ class SimulatorSettings(BaseSettings):
     `INTERPRET_STORE_TOKEN` (`interpretrt.store.client.StoreClientSettings`)."""
 
     model_config = SettingsConfigDict(env_prefix="INTERPRET_SIMULATOR_", env_file=".env",
-                                      extra="ignore")
+                                      extra="ignore",
+                                      hide_input_in_errors=True)
 
     host: str = Field("127.0.0.1", description="Address uvicorn binds to.")
     port: int = Field(8010, ge=0, le=65535, description="Port uvicorn listens on.")

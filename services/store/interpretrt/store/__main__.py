@@ -1,7 +1,8 @@
 """`python -m interpretrt.store`: migrate the database to head, then serve the API with uvicorn.
 
 Start-up waits for the database (a container may come up before PostgreSQL accepts connections)
-and refuses to serve a schema it could not migrate.
+and refuses to serve a schema it could not migrate. A configuration it refuses (the development
+token outside development, a bad number) ends it with exit code 2 and one line per variable.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import uvicorn
 from sqlalchemy import text
 from sqlalchemy.exc import OperationalError
 
+from interpretrt.settings_check import refusal_exits, warn_unknown_variables
 from interpretrt.store.app import create_app
 from interpretrt.store.database import make_engine
 from interpretrt.store.migrate import upgrade
@@ -40,8 +42,10 @@ def wait_for_database(url: str, timeout_s: float = 60.0) -> None:
 
 
 def main() -> None:
-    settings = StoreSettings()
+    with refusal_exits():
+        settings = StoreSettings()
     logging.basicConfig(level=settings.log_level.upper())
+    warn_unknown_variables()
     wait_for_database(settings.database_url)
     upgrade(settings.database_url)
     options = {"host": settings.host, "port": settings.port, "log_level": settings.log_level,

@@ -41,10 +41,12 @@ class StoreClientSettings(BaseSettings):
     """Where a worker or the gateway finds the store (`INTERPRET_STORE_URL`, `..._TOKEN`)."""
 
     model_config = SettingsConfigDict(env_prefix="INTERPRET_STORE_", env_file=".env",
-                                      extra="ignore")
+                                      extra="ignore",
+                                      hide_input_in_errors=True)
 
     url: str = "http://127.0.0.1:8001"
     token: str = "dev-store-token"
+    #: Seconds a store call may take before the client gives up on it (a read, connect or write).
     timeout_s: float = 30.0
 
 

@@ -20,7 +20,8 @@ class StoreSettings(BaseSettings):
     """Where the store keeps its data, where it listens and which token it accepts."""
 
     model_config = SettingsConfigDict(env_prefix="INTERPRET_STORE_", env_file=".env",
-                                      extra="ignore", populate_by_name=True)
+                                      extra="ignore", populate_by_name=True,
+                                      hide_input_in_errors=True)
 
     environment: Literal["development", "test", "production"] = "development"
     database_url: str = Field(
