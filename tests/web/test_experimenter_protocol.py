@@ -20,6 +20,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from interpretrt.demonstration import Demonstration
+from tests.web.axe import assert_accessible
 from tests.web.conftest import skip_reason
 from tests.web.system import EXPERIMENTER_KEY, WebSystem
 from tests.web.test_experimenter_live import _demonstration, _download
@@ -124,6 +125,7 @@ def test_protocol_study_live_view_detail_and_exports(browser: Any, web_system: W
         assert row.get_attribute("data-stage") == "teaching"
         absent = page.locator("#participants tr[data-participant]", has_text="R02")
         assert absent.locator('[data-col="stage"]').inner_text() == "consent form · not joined yet"
+        assert_accessible(page)  # the live view, before any dialog
 
         row.get_by_role("button", name="Open R01").click()
         dialog = page.get_by_role("dialog")
@@ -138,6 +140,7 @@ def test_protocol_study_live_view_detail_and_exports(browser: Any, web_system: W
             assert dialog.locator(f'tr[data-event="{kind}"]').count() >= 1, kind
         assert dialog.get_by_role("cell", name="Trial 1", exact=True).is_visible()
         _check_named(page)
+        assert_accessible(page)  # with the participant's dialog open
         page.screenshot(path=str(screenshots / "experimenter-participant-detail.png"),
                         full_page=True)
         replay = _download(page, f"Replay demonstration {taught['demo_id']}")

@@ -25,6 +25,7 @@ import pytest
 
 from interpretrt.carracing.start import NOMINAL_START
 from interpretrt.demonstration import Demonstration
+from tests.web.axe import assert_accessible
 from tests.web.conftest import skip_reason
 from tests.web.system import EXPERIMENTER_KEY, WebSystem
 
@@ -81,7 +82,8 @@ def _page(context: Any) -> Any:
 
 
 def _check(page: Any) -> None:
-    """No sideways overflow, every visible control named, no script error."""
+    """No sideways overflow, every visible control named, no script error, and no serious or
+    critical axe-core violation."""
     overflow = page.evaluate("document.scrollingElement.scrollWidth - window.innerWidth")
     assert overflow <= 1, f"{page.url} is {overflow}px wider than the window"
     unnamed = page.evaluate("""() => [...document.querySelectorAll(
@@ -95,6 +97,7 @@ def _check(page: Any) -> None:
       }).map((e) => e.outerHTML.slice(0, 120))""")
     assert not unnamed, f"controls without a name on {page.url}: {unnamed}"
     assert not page.js_errors, f"script errors on {page.url}: {page.js_errors}"
+    assert_accessible(page)  # axe-core: no serious or critical violation
 
 
 def _shot(page: Any, folder: Path, name: str) -> None:

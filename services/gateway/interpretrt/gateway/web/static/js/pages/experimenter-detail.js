@@ -123,7 +123,8 @@ export function renderDetail(body, detail, report) {
         row(String(i + 1), `${Math.round(a.progress * 100)} %`, fmt(a.average_speed), a.passed ? "pass" : "no", when(a.created_at))), "No attempts yet."));
   }
   parts.push(el("h3", { text: `Event log (${detail.events.length})` }),
-    el("div", { class: "events" }, table("Event log", ["When", "Event", "Detail"], detail.events.map((e) =>
+    // a scrolling box: focusable, so the keyboard can scroll it too (axe: scrollable-region-focusable)
+    el("div", { class: "events", tabindex: "0", role: "region", "aria-label": "Event log (scrolls)" }, table("Event log", ["When", "Event", "Detail"], detail.events.map((e) =>
       el("tr", { dataset: { event: e.kind } }, el("td", { text: when(e.created_at) }), el("td", { text: e.kind.replace(/_/g, " ") }),
         el("td", { class: "detail-json", text: Object.keys(e.detail || {}).length ? JSON.stringify(e.detail) : "" }))), "No events.")));
   document.getElementById("detail-title").textContent = `${name}`;
