@@ -326,6 +326,9 @@ def test_a_participant_replays_their_own_demonstration(context: Any,
     assert page.locator("#page-h1").inner_text() == f"Replay of your demonstration {demo_id}"
     assert page.locator("#replay-controls").is_visible()
     assert not page.locator("#go").is_visible()  # nothing here starts a test of the agent
+    # Where the start picker was: what the drive was, and the way to give another one.
+    about = page.locator("#picker").inner_text()
+    assert f"Demonstration {demo_id}:" in about and "Give another demonstration" in about, about
     steps = int(page.locator("#scrub").get_attribute("max")) + 1
     record = page.evaluate(f"""async () => {{
         const {{ request }} = await import('/static/js/api.js');

@@ -48,7 +48,7 @@ export class StartPicker {
 
   set(start) {
     this.tile.value = String(start.tile ?? 0);
-    this.offset.value = String(start.lateral_offset ?? 0);
+    this.offset.value = (start.lateral_offset ?? 0).toFixed(2);
     this.heading.value = String(Math.round(((start.heading_offset ?? 0) * 180) / Math.PI));
     this.speed.value = String(start.speed ?? 40);
     this.changed();
@@ -90,13 +90,14 @@ export class StartPicker {
 
 // The start in words: where on the lap, and which side of the centre line as the driver sees it.
 export function describeStart(track, v, suggested = null) {
-  const lap = `tile ${v.tile} of ${track.n_tiles} (${Math.round((100 * v.tile) / track.n_tiles)}% of the lap)`;
-  const size = Math.abs(v.lateral_offset);
+  const tile = v.tile ?? Math.floor((v.fraction ?? 0) * track.n_tiles);
+  const lap = `tile ${tile} of ${track.n_tiles} (${Math.round((100 * tile) / track.n_tiles)}% of the lap)`;
+  const size = Math.abs(v.lateral_offset ?? 0);
   const side = v.lateral_offset > 0 ? "left" : "right";
   let where = size < 0.005 ? "on the centre line"
     : `${size.toFixed(2)} to the ${side} of the centre line (the driver's ${side}, facing along the road)`;
   if (size > ROAD_HALF_WIDTH) where += ", on the grass";
-  const isSuggested = suggested && v.tile === suggested.tile && size < 0.005;
+  const isSuggested = suggested && tile === suggested.tile && size < 0.005;
   return `Start: ${lap}, ${where}.${isSuggested ? " This is the suggested start, with a straight ahead." : ""}`;
 }
 

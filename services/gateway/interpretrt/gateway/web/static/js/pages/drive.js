@@ -14,7 +14,7 @@ import { readNpz } from "../npz.js";
 import { HiddenTabPause } from "../pause.js";
 import { SimRate } from "../sim-rate.js";
 import { enterPage } from "../protocol.js";
-import { START_PICKER_HTML, StartPicker } from "../start-picker.js";
+import { START_PICKER_HTML, StartPicker, describeStart } from "../start-picker.js";
 import { teachingOpen, watchTeaching } from "../teaching.js";
 import { DriveProgress, streamTestDrive } from "../test-drive.js";
 import { demonstrationTrajectory, loadTrack, poseOfStart } from "../track.js";
@@ -344,7 +344,6 @@ async function replayDemonstration(id, replay, studyTrack) {
   document.getElementById("page-h1").textContent = heading;
   document.title = `${heading} — InterPReT`;
   document.getElementById("go").hidden = true;
-  document.getElementById("picker").hidden = true;
   document.getElementById("watch-hint").textContent = "Your drive, replayed at real speed from " +
     "what was recorded: pause it, or drag the time slider to look closer.";
   say(status, `Loading demonstration ${id}…`);
@@ -354,6 +353,13 @@ async function replayDemonstration(id, replay, studyTrack) {
     const track = record.track_seed === studyTrack.track_seed ? studyTrack : await loadTrack(record.track_seed);
     view.setTrack(track);
     view.ghost = null;
+    // Where the start picker was: what this drive was, and the way to give another one.
+    document.getElementById("picker").replaceChildren(
+      el("h2", { id: "start-title", text: "Your demonstration" }),
+      el("p", { text: `${summary(record)}; ${record.used ? "used in training" : "not used in training"}.` }),
+      el("p", { class: "where", text: describeStart(track, record.start) }),
+      el("p", {}, el("a", { href: "/drive", text: "Give another demonstration",
+        title: "Drive again, from any start" })));
     replay.play(demonstrationTrajectory(track, record.start, await readNpz(bytes)));
     say(status, `Replaying your ${summary(record).replace(/^Demonstration/, "demonstration")}.`, "ok");
   } catch (error) {
