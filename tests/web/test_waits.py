@@ -186,6 +186,32 @@ def test_a_refused_streamed_test_drive_is_a_plain_error(trained: dict[str, Any])
     assert "tile" in refused.json()["error"]["message"]
 
 
+def test_one_streamed_drive_at_a_time_and_a_browser_that_leaves_frees_its_place(
+        trained: dict[str, Any]) -> None:
+    api, me = trained["api"], trained["me"]
+    body = {"start": {"tile": 3}, "max_steps": 1000}
+    tests_before = httpx.get(f"{api}/me", headers=me).json()["tested_count"]
+    with httpx.stream("POST", f"{api}/rollouts/stream", headers=me, json=body,
+                      timeout=httpx.Timeout(10.0, read=180.0)) as first:
+        lines = first.iter_lines()
+        assert json.loads(next(lines))["type"] == "start"
+        assert json.loads(next(lines))["type"] == "step"
+        second = httpx.post(f"{api}/rollouts/stream", headers=me, json=body, timeout=60)
+        assert second.status_code == 429, second.text  # a plain refusal, not a stream
+        assert second.json()["error"]["code"] == "test_drive_running"
+    # The first browser left mid-drive: its place is freed (and nothing was stored for it).
+    deadline = time.monotonic() + 60
+    while True:
+        again = httpx.post(f"{api}/rollouts/stream", headers=me,
+                           json={**body, "max_steps": 5}, timeout=120)
+        if again.status_code != 429 or time.monotonic() > deadline:
+            break
+        time.sleep(0.5)
+    assert again.status_code == 200, again.text
+    assert [json.loads(line)["type"] for line in again.text.splitlines()][-1] == "result"
+    assert httpx.get(f"{api}/me", headers=me).json()["tested_count"] == tests_before + 1
+
+
 def test_the_watch_page_shows_the_drive_while_it_is_computed(browser: Any, web_system: WebSystem,
                                                              trained: dict[str, Any],
                                                              shots: Path) -> None:
