@@ -229,6 +229,29 @@ def test_a_drive_waits_for_a_store_that_was_down(crash: CrashSystem,
     wait_for("the simulator's files to go", lambda: crash.files() == [])
 
 
+def test_a_drive_the_gateway_could_not_store_is_stored_by_the_simulator_later(
+        crash: CrashSystem, participants: ParticipantFactory) -> None:
+    """The gateway lives but the store is down when the participant's connection drops: the
+    gateway keeps its hands off the simulator's copy, and the sweep stores it, cut off, once the
+    store is back (it restarts the store)."""
+    driver = participants("interpret")
+    pid = driver.participant_id  # type: ignore[attr-defined]
+    with connect(_gateway_ws(crash, driver.token)) as ws:  # type: ignore[attr-defined]
+        _drive(ws, _actions(11))
+        crash.store_process.stop()
+    try:
+        # The gateway stops the session for the dropped client and fails to store the drive.
+        wait_for("the simulator holding the drive",
+                 lambda: any(name.endswith(".owner.json") for name in crash.files()))
+        time.sleep(4 * INTERVAL_S + GRACE_S)
+        assert len(crash.files()) == 2, crash.files()  # still held: nobody released it
+    finally:
+        crash.store_process.start()
+    demos = wait_for("the drive once the store is back", lambda: _demos(crash, pid))
+    assert [(d.length, d.interrupted) for d in demos] == [(11, True)]
+    wait_for("the simulator's files to go", lambda: crash.files() == [])
+
+
 @pytest.mark.parametrize(("frame", "practice"), [
     ({"type": "open"}, False),
     ({"type": "open", "track_seed": 0, "owner": owner_claim(STORE_TOKEN, 999, False)}, False),

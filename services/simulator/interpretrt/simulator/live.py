@@ -85,7 +85,7 @@ def _handle(session: DrivingSession, text: str) -> tuple[list[dict[str, Any]], b
         if kind == "reset":
             start = parse_start(message["start"]) if message.get("start") is not None else None
             return session.reset(start, discard=bool(message.get("discard", False))), False
-        return [session.stop()], True
+        return [session.stop(interrupted=message.get("interrupted") is True)], True
     except ProtocolError as error:
         return [error.to_message()], False
     except Exception:  # a bug of ours: say so, keep the session (and its recording) alive

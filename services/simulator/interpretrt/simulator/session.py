@@ -146,9 +146,10 @@ class DrivingSession:
         replies.append(self._ready())
         return replies
 
-    def stop(self) -> dict[str, Any]:
-        """Save the recording and close; the `stopped` reply names the demonstration."""
-        saved = self.save_recording()
+    def stop(self, *, interrupted: bool = False) -> dict[str, Any]:
+        """Save the recording and close; the `stopped` reply names the demonstration.
+        `interrupted`: a gateway stopping for a participant whose connection dropped."""
+        saved = self.save_recording(interrupted=interrupted)
         self.close()
         return {"type": "stopped", "session": self.record.session_id,
                 "demonstration": None if saved is None else saved["demonstration"],

@@ -340,7 +340,8 @@ class _Relay:
 
     async def _stop_upstream(self) -> None:
         try:
-            await self.upstream.send(json.dumps({"type": "stop"}))
+            # Marked cut off: should this gateway fail to store it, the simulator will.
+            await self.upstream.send(json.dumps({"type": "stop", "interrupted": True}))
             async with asyncio.timeout(10):
                 async for raw in self.upstream:
                     await self._with_storage(raw)
