@@ -81,7 +81,7 @@ class Demonstration:
         actions: float32 (T, 3), the action taken at each step (steer in [-1, 1], gas and brake
             in [0, 1]).
         source: who drove: ``"human"`` or ``"teacher:<name>"``.
-        metrics: the episode metrics (`info["episode"]`) if the episode ended, else None.
+        metrics: the episode metrics (`info["metrics"]`) if the episode ended, else None.
 
     Construction validates everything `from_npz` validates; arrays of another float dtype are
     converted to float32.

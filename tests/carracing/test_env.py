@@ -195,8 +195,8 @@ def test_truncates_with_episode_metrics() -> None:
         _, _, terminated, truncated, info = env.step(COAST)
         assert not terminated
         assert truncated == (step == 19)
-    assert set(info["episode"]) == EPISODE_KEYS
-    episode = info["episode"]
+    assert set(info["metrics"]) == EPISODE_KEYS
+    episode = info["metrics"]
     assert episode["steps"] == 20 and episode["time_s"] == pytest.approx(0.8)
     assert not episode["completed"] and not episode["ended_early"]
     assert episode["eas"] == pytest.approx(episode["progress"] / CUTOFF_S)
@@ -225,7 +225,7 @@ def test_a_stopped_car_is_ended_early_and_scored_over_the_cutoff(env: Structured
         _, _, terminated, truncated, info = env.step(np.array([0, 0, 1], dtype=np.float32))
         steps += 1
         assert not truncated
-    episode = info["episode"]
+    episode = info["metrics"]
     assert episode["ended_early"] and steps == 250  # 10 s without progress
     assert episode["eas"] == pytest.approx(episode["progress"] / CUTOFF_S)
 
@@ -236,7 +236,7 @@ def test_leaving_the_playfield_ends_the_run(env: StructuredCarRacing) -> None:
         _, _, terminated, _, info = env.step(COAST)  # almost no drag, even on grass
         if terminated:
             break
-    assert info["episode"]["ended_early"] and not info["episode"]["completed"]
+    assert info["metrics"]["ended_early"] and not info["metrics"]["completed"]
     pose = env.car_pose()
     assert max(abs(pose["x"]), abs(pose["y"])) > 2000 / 6
 
@@ -274,3 +274,23 @@ def test_readouts_average_speed_is_progress_per_second(env: StructuredCarRacing)
     state = env.progress_state()
     assert env.readouts()["average_speed"] == pytest.approx(state["progress"] / 1.0)
     assert env.current_metrics()["steps"] == 25
+
+
+def test_gymnasiums_episode_statistics_wrapper_runs_beside_our_metrics() -> None:
+    # RecordEpisodeStatistics is the first wrapper SB3 and CleanRL users add; it raises when
+    # info["episode"] is already taken at the end of an episode.
+    env = gymnasium.wrappers.RecordEpisodeStatistics(gymnasium.make(interpretrt.carracing.ENV_ID))
+    env.unwrapped.max_episode_steps = 60  # type: ignore[attr-defined]
+    env.reset(seed=0)
+    steps, done, info = 0, False, {}
+    while not done:
+        _, _, terminated, truncated, info = env.step(COAST)
+        steps, done = steps + 1, terminated or truncated
+    assert steps == 60
+    assert set(info["episode"]) == {"r", "l", "t"} and info["episode"]["l"] == 60
+    assert set(info["metrics"]) == EPISODE_KEYS and info["metrics"]["steps"] == 60
+    env.close()
+
+
+def test_the_registered_spec_knows_the_1000_step_cutoff() -> None:
+    assert gymnasium.spec(interpretrt.carracing.ENV_ID).max_episode_steps == 1000

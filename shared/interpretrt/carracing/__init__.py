@@ -59,11 +59,15 @@ def register_envs() -> None:
     """Register the environment ids with Gymnasium (idempotent)."""
     import gymnasium
 
+    from interpretrt.carracing.metric import CUTOFF_STEPS
+
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(
             id=ENV_ID,
             entry_point=ENTRY_POINT,
-            max_episode_steps=None,  # the env truncates itself at 1000 decisions
+            # The env truncates itself there too (with its metrics); the spec says so to the
+            # tools that read it.
+            max_episode_steps=CUTOFF_STEPS,
         )
 
 

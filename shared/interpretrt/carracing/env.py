@@ -46,6 +46,11 @@ _ACTION_RANGES = (("steer", -1.0, 1.0), ("gas", 0.0, 1.0), ("brake", 0.0, 1.0))
 _DT = 1.0 / FPS
 
 
+#: The key of the episode's metrics in the last step's `info` (not "episode": Gymnasium's
+#: `RecordEpisodeStatistics` writes that one and refuses to find it taken).
+INFO_METRICS = "metrics"
+
+
 class StructuredCarRacing(CarRacing):
     """CarRacing driven from a structured observation of the track ahead.
 
@@ -83,9 +88,13 @@ class StructuredCarRacing(CarRacing):
     ## Episode End
     Terminated when the lap from the start tile is complete, or early when the run is hopeless:
     no progress for 10 s, or the car beyond CarRacing's playfield. Truncated after
-    `max_episode_steps` decisions (default 1000 = 40 s). At the last step `info["episode"]`
-    holds eas, progress, tiles_covered, n_tiles, time_s, off_track_s, completed, steps and
-    ended_early; an unfinished or hopeless run is scored over the full 40 s.
+    `max_episode_steps` decisions (default 1000 = 40 s, which the registered spec also says; set
+    `env.unwrapped.max_episode_steps` for shorter runs: a shorter `TimeLimit` from
+    `gymnasium.make(..., max_episode_steps=N)` cuts the run off before the env can score it,
+    so that step carries no metrics). At the last step
+    `info["metrics"]` holds eas, progress, tiles_covered, n_tiles, time_s, off_track_s,
+    completed, steps and ended_early; an unfinished or hopeless run is scored over the full
+    40 s. (`info["episode"]` is left to Gymnasium's `RecordEpisodeStatistics`.)
 
     ## Arguments
     * `render_mode`: None (default, nothing drawn), "rgb_array" or "human".
@@ -230,7 +239,7 @@ class StructuredCarRacing(CarRacing):
         if terminated or truncated:
             self._done = True
             self._ended_early = hopeless and not tracker.completed
-            info["episode"] = episode_metrics(tracker, ended_early=self._ended_early)
+            info[INFO_METRICS] = episode_metrics(tracker, ended_early=self._ended_early)
         if self.render_mode == "human":
             self.render()
         return observation, reward, terminated, truncated, info
@@ -308,7 +317,7 @@ class StructuredCarRacing(CarRacing):
         return self._tracker.state()
 
     def current_metrics(self) -> dict[str, Any]:
-        """The episode metrics so far (what `info["episode"]` holds at the end): a run stopped
+        """The episode metrics so far (what `info["metrics"]` holds at the end): a run stopped
         before its end is scored as unfinished, over the full cutoff."""
         if self._tracker is None:
             raise RuntimeError("call reset() before current_metrics()")

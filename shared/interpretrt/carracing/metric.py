@@ -2,7 +2,7 @@
 
 Holds `effective_average_speed` (the pure metric of DESIGN.md), `ProgressTracker` (counts forward
 progress along the track from any start tile, not gameable by cutting across) and `episode_metrics`
-(the `info["episode"]` dict of the contract). Pure Python: no gymnasium, no Box2D.
+(the `info["metrics"]` dict of the contract). Pure Python: no gymnasium, no Box2D.
 
 EAS = min(progress, 1000) / (time to finish the lap if it was finished, else the full 40 s
 cutoff). Progress is on a 1000-per-lap scale. A run that does not finish, including one ended
@@ -133,7 +133,7 @@ class ProgressTracker:
 
 
 def episode_metrics(tracker: ProgressTracker, ended_early: bool) -> dict[str, Any]:
-    """`info["episode"]`: eas, progress, tiles_covered, n_tiles, time_s, off_track_s, completed,
+    """`info["metrics"]`: eas, progress, tiles_covered, n_tiles, time_s, off_track_s, completed,
     steps, ended_early."""
     completed = tracker.completed
     return {

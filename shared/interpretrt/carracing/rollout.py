@@ -20,7 +20,7 @@ import interpretrt.carracing  # noqa: F401  (registers the environment id)
 
 # Imported here, not on first use: sandbox children (which cannot open files) get every module a
 # rollout needs from the fork server's preload of this one.
-from interpretrt.carracing.env import FRAMES_PER_DECISION
+from interpretrt.carracing.env import FRAMES_PER_DECISION, INFO_METRICS
 from interpretrt.carracing.metric import DECISION_HZ
 from interpretrt.carracing.noise import ActionNoise
 from interpretrt.carracing.start import NOMINAL_START, StartConfig
@@ -71,7 +71,7 @@ class Trajectory:
     `angle` (world pose), `speed`, `actions` (T, 3) as the policy chose them (clipped; action
     noise, if any, is added after), `readouts` (name ->
     (T,) array, the four numbers the paper's interface shows), and the observations `tiles`
-    (T, 8, 7) and `indicators` (T, 7) for training use. `metrics` is `info["episode"]`.
+    (T, 8, 7) and `indicators` (T, 7) for training use. `metrics` is `info["metrics"]`.
     """
 
     track_seed: int
@@ -175,7 +175,7 @@ class EpisodeSlot:
         if not 1 <= max_steps <= MAX_STEPS:
             raise ValueError(f"max_steps must be in [1, {MAX_STEPS}], got {max_steps}")
         # The env reads its cutoff at every step, so one env serves runs of any length and ends
-        # each with info["episode"].
+        # each with info["metrics"].
         self.unwrapped.max_episode_steps = int(max_steps)
         # The noise stream mixes noise_seed with the track seed (ActionNoise.reset), so each
         # noisy run is reproducible and several runs on one track differ.
@@ -196,7 +196,7 @@ class EpisodeSlot:
     @staticmethod
     def episode_metrics(info: dict[str, Any]) -> dict[str, Any]:
         """The episode's metrics from the last step's info."""
-        return dict(info["episode"])
+        return dict(info[INFO_METRICS])
 
     def close(self) -> None:
         self.base.close()

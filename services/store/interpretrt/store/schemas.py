@@ -374,7 +374,7 @@ class RolloutCreate(Input):
     attempt: int | None = Field(None, ge=1, le=MAX_ROW_ID)
     track_seed: TrackSeed
     start: dict[str, Any] = Field(default_factory=dict)
-    #: The episode metrics (`info["episode"]`): eas, progress, steps, completed, ...
+    #: The episode metrics (`info["metrics"]`): eas, progress, steps, completed, ...
     metrics: dict[str, Any] = Field(default_factory=dict)
     eas: float | None = None
 
