@@ -382,6 +382,16 @@ def test_a_second_tab_is_told_it_cannot_drive_at_the_same_time(
     assert second.locator("#stop").is_disabled()
     second.screenshot(path=str(SHOTS / "second-tab-refused.png"), full_page=True)
     _check_page_basics(second)
+    # A practice attempt in another tab is refused the same way, and is no attempt at all.
+    practice = _page(context)
+    practice.goto("/practice")
+    practice.get_by_role("button", name="Start an attempt").click()
+    practice.get_by_text(sentence).wait_for(timeout=60_000)
+    practice.wait_for_function("!document.querySelector('#go').disabled")
+    practice.wait_for_timeout(500)  # the socket's close is handled: the sentence stays
+    assert practice.locator("#status").inner_text() == sentence
+    practice.screenshot(path=str(SHOTS / "practice-second-tab-refused.png"), full_page=True)
+    practice.close()
     # The first tab drove on, undisturbed; once it stops, the second tab drives.
     _drive_a_little(first)
     first.keyboard.press("Enter")

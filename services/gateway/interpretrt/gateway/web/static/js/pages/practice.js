@@ -165,6 +165,9 @@ class Attempt {
       document.getElementById("lap-text").textContent = `${Math.min(100, Math.round(progress / 10))}%`;
       if (progress >= rule.pass_progress * 1000 + PAST_THE_LINE) this.end(average >= rule.pass_speed ? "" : "too slow");
       else if (message.done) this.end(`the run ended before ${percent(rule.pass_progress)}% of the lap`);
+    } else if (message.type === "error" && message.code === "driving_elsewhere") {
+      this.elsewhere = true; // the gateway closes this socket: the sentence stays, no verdict
+      say(status, message.message, "error");
     } else if (message.type === "error") {
       say(status, `The simulator refused that: ${message.message}`, "error");
     }
@@ -201,6 +204,11 @@ class Attempt {
   async answer(stopped) {
     if (this.answered || (this.counted && !stopped && this.socket.readyState === WebSocket.OPEN)) return;
     this.answered = true;
+    if (this.elsewhere) { // refused (another tab drives): nothing was recorded, nothing to judge
+      document.getElementById("go").disabled = false;
+      attempt = null;
+      return;
+    }
     const { progress, average } = this.best;
     if (this.counted) {
       let last = null;
