@@ -79,10 +79,26 @@ async def stream_lines(work: Callable[[StepCallback], dict[str, Any]],
     queue: asyncio.Queue[tuple[str, Any]] = asyncio.Queue()
     abandoned = threading.Event()
 
+    # Steps wait in `pending` until the loop takes them: one wake-up of the loop per batch of
+    # steps, not per step, so the drive's thread and the loop do not take turns at every step.
+    pending: list[list[float]] = []
+    lock = threading.Lock()
+
+    def take_pending() -> None:
+        with lock:
+            items = pending[:]
+            pending.clear()
+        for values in items:
+            queue.put_nowait(("step", values))
+
     def on_step(values: list[float]) -> None:
         if abandoned.is_set():
             raise DriveAbandoned
-        loop.call_soon_threadsafe(queue.put_nowait, ("step", values))
+        with lock:
+            pending.append(values)
+            wake = len(pending) == 1
+        if wake:
+            loop.call_soon_threadsafe(take_pending)
 
     def run() -> None:
         try:
