@@ -327,6 +327,13 @@ def _probes(actions: np.ndarray) -> list[dict[str, Any]]:
     return list(probes.values())
 
 
+def judge_probe_actions(actions: np.ndarray) -> list[dict[str, Any]]:
+    """The probes (`PROBE_STATES` order) judged from raw actions: each a dict with `name`,
+    `description`, `steer`, `gas`, `brake` and `warning` (None when fine). The learned-values
+    check (policy/learned_check.py) judges a trained model by these same rules."""
+    return _probes(actions)
+
+
 def _finite(*values: float) -> bool:
     return all(math.isfinite(value) for value in values)
 

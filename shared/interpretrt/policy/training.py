@@ -482,6 +482,34 @@ def _run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.ndarray, np.n
     }
 
 
+def _sandboxed_prior(code: str, config_dict: dict[str, Any]) -> dict[str, Any]:
+    """The sandbox child's body for `prior_artifact`: the structure as built, no training."""
+    start = time.perf_counter()
+    config = BCConfig.from_dict(config_dict)
+    model, mode, _ = build_model("structured", config, code)
+    params = {name: p.detach() for name, p in model.named_parameters()}
+    return {
+        "weights": save_tensors(_contiguous(model.state_dict())),
+        "initial": save_tensors(_contiguous(params)),
+        "parameters": list(params), "loss_curve": np.zeros(0, dtype=np.float32),
+        "call_mode": mode, "best_batch": None, "seconds": time.perf_counter() - start,
+        "step_mode": "eager", "step_note": None, "n_features": None,
+        "validation": np.zeros((0, 2), dtype=np.float32), "held_out_steps": 0,
+    }
+
+
+def prior_artifact(code: str, sections: dict[str, Any] | None = None,
+                   limits: SandboxLimits | None = None) -> bytes:
+    """The artefact of a structure with its restructured initial values, untrained (what the
+    person would drive with before any demonstration; the benches compare against it)."""
+    validate_code(code, POLICY_CLASS)
+    config = BCConfig()
+    raw = run_sandboxed(_sandboxed_prior, code, config.to_dict(), result=_Trained,
+                        limits=limits or budget_limits(config))
+    artifact, _, _ = _package("structured", code, config, sections, {}, raw, untrained=True)
+    return artifact
+
+
 def _contiguous(tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return {name: t.detach().contiguous().clone() for name, t in tensors.items()}
 
@@ -497,13 +525,14 @@ def _sandboxed_run(kind: str, code: str | None, arrays: tuple[np.ndarray, np.nda
 
 
 def _package(kind: str, code: str | None, config: BCConfig, sections: dict[str, Any] | None,
-             options: dict[str, str], raw: _Trained) -> tuple[bytes, dict[str, Any],
-                                                          dict[str, Any]]:
+             options: dict[str, str], raw: _Trained, untrained: bool = False
+             ) -> tuple[bytes, dict[str, Any], dict[str, Any]]:
     """Check what the child sent and write the artefact: (bytes, initial, learned params)."""
     weights = _tensors(raw.weights)
     initial = _tensors(raw.initial)
     curve = [float(value) for value in raw.loss_curve]
-    if not all(math.isfinite(value) for value in curve) or len(curve) != config.n_batches:
+    if not all(math.isfinite(value) for value in curve) or len(curve) != (
+            0 if untrained else config.n_batches):
         raise TrainingError("Training returned a loss curve that is not finite or not whole; "
                             "the structure's output may blow up.")
     bad = [name for name, t in weights.items() if not bool(torch.isfinite(t).all())]
