@@ -10,12 +10,14 @@ from types import SimpleNamespace
 import pytest
 
 from interpretrt.bench.learn import (
+    RECIPES,
     LearnConfig,
     bar_verdict,
     build_structure,
+    intent_verdict,
     steps_to_target,
 )
-from interpretrt.bench.learn_curriculum import PROFILE_ORDER, curriculum
+from interpretrt.bench.learn_curriculum import PROFILE_ORDER, STRETCH_STEPS, curriculum
 from interpretrt.bench.learn_structures import PROTOTYPES, prototype_code
 from interpretrt.carracing.start import NOMINAL_START
 from interpretrt.carracing.suite_conditions import CONDITIONS
@@ -134,6 +136,15 @@ def test_cli_json_has_the_issue_shape() -> None:
     assert report["curve"][1]["steps"] == report["demonstrations"][0]["steps"] <= 120
     assert report["config"]["train_seed"] == 4
     assert isinstance(report["bar"]["met"], bool)
+    # issue #13's view: the structure untrained, trained on all and on half the steps, the MLP
+    for row in report["models"].values():
+        assert set(row) == {"untrained", "structured", "structured_half", "mlp"}
+    intent = report["intent"]
+    assert set(intent["margins"]) == set(intent["beyond_nominal"]) == {
+        "unseen", "edge", "noise_low", "noise_high"}
+    assert intent["half_steps"] <= 0.5 * intent["full_steps"]
+    assert isinstance(intent["met"], bool) and set(intent["edge_deadlocks"]) == set(
+        report["models"]["nominal"])
     # micro: one run per condition, no spread to measure
     assert report["bar"]["ci95"] == {"unseen": None, "edge": None, "noise": None}
     assert report["bar"]["settled"] == {"unseen": False, "edge": False, "noise": False}
@@ -199,3 +210,49 @@ def test_intervals_settle_only_when_the_runs_agree() -> None:
     assert low < 8.0 < high and not any(spread["settled"].values())
     single = bar_intervals(runs([70.0], [50.0]), 8.0)
     assert single["ci95"]["unseen"] is None and not single["settled"]["unseen"]
+
+
+def test_a_demonstrator_drives_every_row_of_the_curriculum_from_its_starts() -> None:
+    plain = curriculum(train_seed=3, seed=1)
+    gamepad = curriculum(train_seed=3, seed=1, demonstrator="gamepad")
+    assert {spec.teacher for spec in gamepad} == {"gamepad"}
+    assert [s.start for s in gamepad] == [s.start for s in plain]
+    assert [s.seed for s in gamepad] == [s.seed for s in plain]
+    # a stretch of road stays a stretch
+    assert {s.max_steps for s, p in zip(gamepad, plain, strict=True)
+            if p.teacher == "partial"} == {STRETCH_STEPS}
+    with pytest.raises(ValueError, match="unknown demonstrator 'robot'"):
+        curriculum(0, 0, demonstrator="robot")
+
+
+def test_the_mlp_always_gets_the_paper_recipe_and_recipes_match_the_trainer() -> None:
+    from interpretrt.policy.intent import RECIPES as TRAINER_RECIPES
+
+    config = LearnConfig(recipe="intent", instructions=("always stay in the middle",))
+    structure, mlp = config.bc_config("structured"), config.bc_config("mlp")
+    assert structure.anchor == 2.0 and structure.holdout == 0.2
+    assert mlp.anchor == 0.0 and mlp.holdout == 0.0
+    assert RECIPES == TRAINER_RECIPES
+    with pytest.raises(ValueError, match="recipe must be one of"):
+        LearnConfig(recipe="magic")
+
+
+def _models(**changes: float) -> dict[str, dict[str, float]]:
+    base = {"untrained": 50.0, "structured": 52.0, "structured_half": 51.0, "mlp": 30.0}
+    return {name: {**base, **({"structured": changes[name]} if name in changes else {})}
+            for name in ("nominal", "unseen", "edge", "noise_low", "noise_high")}
+
+
+def test_the_intent_bar_needs_every_part() -> None:
+    half, full = {"steps": 400, "demos": 3}, {"steps": 1000, "demos": 12}
+    none = dict.fromkeys(("untrained", "structured", "structured_half", "mlp"), 0)
+    good = intent_verdict(_models(), none, half, full)
+    assert good["met"] and good["never_worse"] and good["margins"]["edge"] == 21.0
+    assert good["beyond_nominal"]["unseen"] == 0.0
+    worse = intent_verdict(_models(edge=49.0), none, half, full)
+    assert not worse["never_worse"] and not worse["met"]
+    assert worse["change_from_prior"]["structured"]["edge"] == -1.0
+    locked = intent_verdict(_models(), {**none, "structured": 1}, half, full)
+    assert not locked["no_edge_deadlock"] and not locked["met"]
+    too_many = intent_verdict(_models(), none, {"steps": 600, "demos": 6}, full)
+    assert not too_many["met"]

@@ -50,6 +50,21 @@ STEPS_RATIO = 0.6
 #: The conditions the robustness bar is about (the noise levels are averaged into one).
 BAR_CONDITIONS = ("unseen", "edge", "noise")
 MODELS = ("structured", "mlp")
+#: Every model the suite evaluates: the structure untrained (its restructured values), trained
+#: on the whole curriculum and on at most half its steps, and the MLP on the whole curriculum.
+SUITE_MODELS = ("untrained", "structured", "structured_half", "mlp")
+#: Issue #13's bar: the structure's margin over the MLP in each robustness condition, with at
+#: most `HALF_SHARE` of the MLP's demonstration steps.
+INTENT_MARGIN = 10.0
+HALF_SHARE = 0.5
+INTENT_CONDITIONS = ("unseen", "edge", "noise_low", "noise_high")
+#: An edge start whose run covers less progress than this (of 1000 a lap) never got going.
+DEADLOCK_PROGRESS = 10.0
+#: The training time budget in the bench (see `LearnConfig.bc_config`).
+BENCH_TIME_BUDGET_S = 300.0
+#: How the structure is trained (the MLP always gets the paper's recipe): `intent.RECIPES`,
+#: repeated here so that reading the options needs no torch.
+RECIPES = ("paper", "anchor", "holdout", "intent")
 
 Log = Callable[[str], None]
 
@@ -63,10 +78,24 @@ def micro_profile(max_steps: int = 120) -> Any:
 
 
 def resolve_profile(name: str) -> Any:
-    """`quick`, `paper` (the suite's profiles) or `micro` (see `micro_profile`)."""
+    """`quick`, `paper` (the suite's profiles), `check` or `micro` (see `check_profile`,
+    `micro_profile`)."""
     from interpretrt.carracing.suite_conditions import get_profile
 
-    return micro_profile() if name == "micro" else get_profile(name)
+    if name == "micro":
+        return micro_profile()
+    if name == "check":
+        return check_profile()
+    return get_profile(name)
+
+
+def check_profile() -> Any:
+    """Between quick and paper: 12 unseen runs, 10 edge starts (two of each kind, standing
+    still included), 3 runs per noise level, full cutoff."""
+    from interpretrt.carracing.suite_conditions import SuiteProfile
+
+    return SuiteProfile(name="check", unseen_tracks=3, starts_per_track=4, edge_starts=10,
+                        noise_runs=3)
 
 
 @dataclass
@@ -100,6 +129,14 @@ class LearnConfig:
     stop_on_eas: bool = False
     """Stop on driving score: train for 1/4, 1/2 and all of `n_batches` and keep the model whose
     nominal EAS is highest (what a person watching the car would keep)."""
+    demonstrator: str = "curriculum"
+    """`curriculum` (the scripted layperson profiles) or one teacher that drives every
+    demonstration, e.g. `gamepad` (not of the structures' family: docs/teachers.md)."""
+    recipe: str = "paper"
+    """The structure's training: `paper`, `anchor` (prior anchor), `holdout` (held-out segments,
+    best checkpoint kept) or `intent` (both). The MLP always gets the paper's recipe."""
+    anchor_base: float = 1.0
+    """The anchor of a plain instruction (`intent.anchor_strength`'s base), for anchor/intent."""
 
     def __post_init__(self) -> None:
         if not self.sizes or any(int(s) < 0 for s in self.sizes) or max(self.sizes) < 1:
@@ -110,6 +147,10 @@ class LearnConfig:
             raise ValueError("give at least one instruction (the structure is built from them)")
         if self.processes < 1:
             raise ValueError(f"processes must be at least 1, got {self.processes}")
+        if self.recipe not in RECIPES:
+            raise ValueError(f"recipe must be one of {', '.join(RECIPES)}, not {self.recipe!r}")
+        if not self.anchor_base >= 0:
+            raise ValueError(f"anchor_base must be 0 or more, got {self.anchor_base}")
 
     def batch_candidates(self) -> tuple[int, ...]:
         """The training lengths tried: just `n_batches`, or three with `stop_on_eas`."""
@@ -118,11 +159,20 @@ class LearnConfig:
         return tuple(sorted({max(1, self.n_batches // 4), max(1, self.n_batches // 2),
                              self.n_batches}))
 
-    def bc_config(self) -> Any:
+    def bc_config(self, kind: str = "mlp") -> Any:
+        """The training recipe of `kind`: the paper's for the MLP, `recipe` for the structure."""
+        from interpretrt.policy.intent import recipe_options
         from interpretrt.policy.training import BCConfig
 
-        return BCConfig(n_batches=self.n_batches, seed=self.seed, init_seed=self.init_seed,
-                        step_scale=self.step_scale, keep_best=self.keep_best)
+        # A bench measures on a shared machine: a budget meant for a participant's wait (30 s)
+        # must not stop it when the machine is loaded.
+        paper = BCConfig(n_batches=self.n_batches, seed=self.seed, init_seed=self.init_seed,
+                         step_scale=self.step_scale, keep_best=self.keep_best,
+                         time_budget_s=BENCH_TIME_BUDGET_S)
+        if kind != "structured":
+            return paper
+        return replace(paper, **recipe_options(self.recipe, self.instructions,
+                                               self.anchor_base))
 
     def to_dict(self) -> dict[str, Any]:
         return {"train_seed": self.train_seed, "seed": self.seed, "init_seed": self.init_seed,
@@ -130,7 +180,8 @@ class LearnConfig:
                 "instructions": list(self.instructions), "sizes": list(self.sizes),
                 "n_batches": self.n_batches, "step_scale": self.step_scale,
                 "keep_best": self.keep_best, "stop_on_eas": self.stop_on_eas,
-                "variant": self.variant,
+                "variant": self.variant, "demonstrator": self.demonstrator,
+                "recipe": self.recipe, "anchor_base": self.anchor_base,
                 "demo_max_steps": self.demo_max_steps, "processes": self.processes}
 
 
@@ -166,7 +217,7 @@ def _train_and_drive(kind: str, demos: Sequence[Any], config: LearnConfig, code:
 
     best: dict[str, Any] | None = None
     for n_batches in config.batch_candidates():
-        bc = replace(config.bc_config(), n_batches=n_batches)
+        bc = replace(config.bc_config(kind), n_batches=n_batches)
         result = train(kind, list(demos), bc, code=code)
         (run,) = evaluate_artifact(result.artifact, [nominal], processes=1, chunks_per_process=1)
         if best is None or run.eas > best["nominal"].eas:
@@ -194,7 +245,7 @@ def _drive_untrained(kind: str, config: LearnConfig, code: str | None,
     from interpretrt.policy.drives import EpisodeMetrics
     from interpretrt.policy.sandbox import run_sandboxed
 
-    metrics = run_sandboxed(_untrained_nominal, kind, code, config.bc_config().to_dict(),
+    metrics = run_sandboxed(_untrained_nominal, kind, code, config.bc_config(kind).to_dict(),
                             nominal, result=EpisodeMetrics)
     return {"result": None, "nominal": RunResult.from_metrics(nominal, metrics.model_dump())}
 
@@ -252,22 +303,32 @@ def _condition_stats(results: Sequence[Any]) -> dict[str, dict[str, float]]:
 
 def evaluate_pair(artifacts: dict[str, bytes], config: LearnConfig, log: Log | None = None
                   ) -> tuple[dict[str, dict[str, dict[str, float]]], dict[str, dict[str, list]]]:
-    """Both models over the suite's conditions: (model -> condition -> stats, model ->
-    condition -> every run's EAS)."""
+    """Every model of `artifacts` over the suite's conditions: (model -> condition -> stats,
+    model -> condition -> every run's EAS)."""
+    stats, per_run, _ = evaluate_models(artifacts, config, log)
+    return stats, per_run
+
+
+def evaluate_models(artifacts: dict[str, bytes], config: LearnConfig, log: Log | None = None
+                    ) -> tuple[dict[str, dict[str, dict[str, float]]], dict[str, dict[str, list]],
+                               dict[str, int]]:
+    """`evaluate_pair` plus, per model, how many edge starts deadlocked (never got going)."""
     from interpretrt.carracing.suite import evaluate_artifact, suite_runs
 
     runs = suite_runs(config.train_seed, resolve_profile(config.profile))
-    stats, per_run = {}, {}
-    for kind in MODELS:
+    stats, per_run, deadlocks = {}, {}, {}
+    for kind, artifact in artifacts.items():
         started = time.perf_counter()
-        results = evaluate_artifact(artifacts[kind], runs, processes=config.processes)
+        results = evaluate_artifact(artifact, runs, processes=config.processes)
         stats[kind] = _condition_stats(results)
         per_run[kind] = {}
         for result in results:
             per_run[kind].setdefault(result.spec.condition, []).append(result.eas)
+        deadlocks[kind] = sum(1 for r in results
+                              if r.spec.condition == "edge" and r.progress < DEADLOCK_PROGRESS)
         if log is not None:
             log(f"suite ({len(runs)} runs) for {kind}: {time.perf_counter() - started:.1f} s")
-    return stats, per_run
+    return stats, per_run, deadlocks
 
 
 def _noise_mean(stats: dict[str, dict[str, float]]) -> float:
@@ -291,6 +352,48 @@ def bar_verdict(conditions: dict[str, dict[str, float]],
     return {"margin": MARGIN, "differences": differences, "robust": robust,
             "steps_ratio": steps_ratio, "fewer_demonstrations": fewer,
             "met": all(robust.values()) and fewer}
+
+
+def half_row(rows: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
+    """The trained size with the most demonstration steps that is at most `HALF_SHARE` of the
+    whole curriculum's (None if even one demonstration is more)."""
+    total = rows[-1]["steps"]
+    fitting = [row for row in rows if row["demos"] > 0 and row["steps"] <= HALF_SHARE * total]
+    return fitting[-1] if fitting else None
+
+
+def intent_verdict(models: dict[str, dict[str, float]], deadlocks: dict[str, int],
+                   half: dict[str, Any], full: dict[str, Any]) -> dict[str, Any]:
+    """Issue #13's bar, part by part.
+
+    * `never_worse`: per condition, the trained structure (whole curriculum, and the one on at
+      most half the steps) at least as fast on average as its untrained prior;
+    * `edge_deadlocks`: edge starts that never got going, per model (the bar: none for the
+      trained structures);
+    * `margins`: structure on <= half the steps minus the MLP on all of them, per robustness
+      condition (the bar: >= `INTENT_MARGIN` in each);
+    * `beyond_nominal`: each condition's structure - MLP gap minus the nominal one (what the
+      structure gains off the training start, over what it shows on it).
+    """
+    trained = ("structured", "structured_half")
+    change = {kind: {name: row[kind] - row["untrained"] for name, row in models.items()}
+              for kind in trained}
+    never_worse = all(value >= 0 for kind in trained for value in change[kind].values())
+    margins = {name: models[name]["structured_half"] - models[name]["mlp"]
+               for name in INTENT_CONDITIONS}
+    nominal_gap = models["nominal"]["structured"] - models["nominal"]["mlp"]
+    beyond = {name: models[name]["structured"] - models[name]["mlp"] - nominal_gap
+              for name in INTENT_CONDITIONS}
+    share = half["steps"] / full["steps"] if full["steps"] else None
+    no_deadlock = all(deadlocks.get(kind, 0) == 0 for kind in trained)
+    margin_met = all(value >= INTENT_MARGIN for value in margins.values())
+    return {"change_from_prior": change, "never_worse": never_worse,
+            "edge_deadlocks": deadlocks, "no_edge_deadlock": no_deadlock,
+            "margins": margins, "margin": INTENT_MARGIN, "margin_met": margin_met,
+            "beyond_nominal": beyond, "half_steps": half["steps"], "half_demos": half["demos"],
+            "half_share": share, "full_steps": full["steps"],
+            "met": never_worse and no_deadlock and margin_met
+            and share is not None and share <= HALF_SHARE}
 
 
 def _sign_flips(result: Any, forms: dict[str, str]) -> list[str]:
@@ -336,7 +439,9 @@ def run_learn(config: LearnConfig, log: Log | None = None) -> dict[str, Any]:
     started = time.perf_counter()
     timings: dict[str, float] = {}
     specs = curriculum(config.train_seed, config.seed, count=max(config.sizes),
-                       max_steps=config.demo_max_steps)
+                       max_steps=config.demo_max_steps,
+                       demonstrator=None if config.demonstrator == "curriculum"
+                       else config.demonstrator)
     demos = drive_curriculum(specs, config.train_seed, processes=config.processes)
     timings["demonstrations_s"] = time.perf_counter() - started
     structure = build_structure(config)
@@ -344,12 +449,22 @@ def run_learn(config: LearnConfig, log: Log | None = None) -> dict[str, Any]:
     rows = learning_curve(demos, config, structure.code, log)
     timings["learning_curve_s"] = time.perf_counter() - mark
     full = rows[-1]
+    half = half_row(rows)
     mark = time.perf_counter()
-    stats, per_run = evaluate_pair({kind: full[kind]["result"].artifact for kind in MODELS},
-                                   config, log)
+    from interpretrt.policy.training import prior_artifact
+
+    artifacts = {"untrained": prior_artifact(structure.code),
+                 "structured": full["structured"]["result"].artifact,
+                 "structured_half": (half or full)["structured"]["result"].artifact,
+                 "mlp": full["mlp"]["result"].artifact}
+    all_stats, all_runs, deadlocks = evaluate_models(artifacts, config, log)
+    stats = {kind: all_stats[kind] for kind in MODELS}
+    per_run = {kind: all_runs[kind] for kind in MODELS}
     timings["suite_s"] = time.perf_counter() - mark
     conditions = {name: {kind: stats[kind][name]["eas"] for kind in MODELS}
                   for name in stats["mlp"]}
+    every_model = {name: {kind: all_stats[kind][name]["eas"] for kind in SUITE_MODELS}
+                   for name in stats["mlp"]}
     steps = {kind: steps_to_target(rows, kind) for kind in MODELS}
     # The same figure over trained sizes only: size 0 credits the instructions alone.
     trained_rows = [row for row in rows if row["demos"] > 0]
@@ -361,7 +476,9 @@ def run_learn(config: LearnConfig, log: Log | None = None) -> dict[str, Any]:
         "demo_steps_to_45": steps,
         "demo_steps_to_45_trained": steps_trained,
         "bar": {**bar_verdict(conditions, steps), **bar_intervals(per_run, MARGIN)},
-        "details": stats,
+        "models": every_model,
+        "intent": intent_verdict(every_model, deadlocks, half or full, full),
+        "details": all_stats,
         "curve": [{"demos": row["demos"], "steps": row["steps"],
                    **{kind: row[kind]["nominal"].eas for kind in MODELS},
                    **{f"{kind}_off_track_s": row[kind]["nominal"].off_track_s

@@ -83,12 +83,25 @@ def _start_for(number: int, rng: np.random.Generator) -> StartConfig:
                        speed=speed)
 
 
+#: A stretch of road (the `partial` rows) when one demonstrator drives every row: 10 s.
+STRETCH_STEPS = 250
+
+
 def curriculum(train_seed: int, seed: int = 0, count: int | None = None,
-               max_steps: int = DEMO_MAX_STEPS) -> list[DemoSpec]:
+               max_steps: int = DEMO_MAX_STEPS, demonstrator: str | None = None
+               ) -> list[DemoSpec]:
     """The first `count` demonstrations (default: all of `PROFILE_ORDER`) for a training track.
 
-    Profiles repeat in `PROFILE_ORDER` if `count` is larger than the table.
+    Profiles repeat in `PROFILE_ORDER` if `count` is larger than the table. With
+    `demonstrator` (a teacher's name, e.g. `gamepad`) that one teacher drives every row from the
+    row's start, a `partial` row for `STRETCH_STEPS` only: the same study, another person.
     """
+    if demonstrator is not None:
+        from interpretrt.carracing.teachers import TEACHERS
+
+        if demonstrator not in TEACHERS:
+            raise ValueError(f"unknown demonstrator {demonstrator!r}; choose one of "
+                             f"{sorted(TEACHERS)}")
     count = len(PROFILE_ORDER) if count is None else count
     if count < 1:
         raise ValueError(f"the curriculum needs at least one demonstration, got count={count}")
@@ -100,7 +113,11 @@ def curriculum(train_seed: int, seed: int = 0, count: int | None = None,
         teacher, why = PROFILE_ORDER[number % len(PROFILE_ORDER)]
         start = _start_for(number, rng)
         teacher_seed = int(rng.integers(0, 2**31 - 1))
-        specs.append(DemoSpec(teacher, start, teacher_seed, max_steps, why))
+        steps = max_steps
+        if demonstrator is not None:
+            steps = min(max_steps, STRETCH_STEPS) if teacher == "partial" else max_steps
+            teacher = demonstrator
+        specs.append(DemoSpec(teacher, start, teacher_seed, steps, why))
     return specs
 
 

@@ -24,8 +24,9 @@ def bench_learn_command(
     seed: Annotated[int, typer.Option(help="Seeds the demonstration curriculum and the "
                                            "training's batch order.")] = 0,
     init_seed: Annotated[int, typer.Option(help="Seeds the MLP's initialisation.")] = 0,
-    profile: Annotated[str, typer.Option(help="Suite profile: quick, paper, or micro (one "
-                                              "short run per condition, for tests).")] = "quick",
+    profile: Annotated[str, typer.Option(help="Suite profile: quick, check (12 unseen, 10 edge, "
+                                              "3 per noise level), paper, or micro (one short "
+                                              "run per condition, for tests).")] = "quick",
     instructions: Annotated[list[str] | None, typer.Option(
         "--instructions", help="An instruction for the restructurer (repeatable); default: the "
                                "three of the issue.")] = None,
@@ -45,6 +46,14 @@ def bench_learn_command(
     variant: Annotated[str, typer.Option(help="offline (the restructurer's structure) or a "
                                               "prototype of interpretrt.bench.learn_structures."
                                          )] = "offline",
+    demonstrator: Annotated[str, typer.Option(help="curriculum (the scripted layperson "
+                                                   "profiles) or a teacher that drives every "
+                                                   "demonstration, e.g. gamepad.")] = "curriculum",
+    recipe: Annotated[str, typer.Option(help="The structure's training: paper, anchor, holdout "
+                                             "or intent (anchor + holdout); the MLP always "
+                                             "gets the paper's.")] = "paper",
+    anchor_base: Annotated[float, typer.Option(help="Prior anchor of a plain instruction "
+                                                    "(anchor, intent).")] = 1.0,
     demo_max_steps: Annotated[int, typer.Option(help="Cut every demonstration at this many "
                                                      "steps.")] = 1000,
     processes: Annotated[int, typer.Option(help="Worker processes (cores).")] = 2,
@@ -63,7 +72,8 @@ def bench_learn_command(
             instructions=tuple(instructions or DEFAULT_INSTRUCTIONS), sizes=size_list,
             n_batches=n_batches, step_scale=step_scale, keep_best=keep_best,
             stop_on_eas=stop_on_eas, variant=variant, demo_max_steps=demo_max_steps,
-            processes=processes,
+            processes=processes, demonstrator=demonstrator, recipe=recipe,
+            anchor_base=anchor_base,
         )
     except ValueError as exc:
         err.print(f"[red]Bad option: {exc}[/red]")
@@ -135,8 +145,37 @@ def _print_report(console: Any, report: dict[str, Any]) -> None:
         curve.add_row(str(row["demos"]), str(row["steps"]), _fmt(row["structured"]),
                       _fmt(row["mlp"]))
     console.print(curve)
+    _print_intent(console, report)
     flips = report["structure"]["sign_flips"]
     if flips:
         console.print(f"[yellow]Learned sign flips in the structure: {', '.join(flips)}[/yellow]")
     verdict = "[bold green]met[/bold green]" if bar["met"] else "[bold red]not met[/bold red]"
     console.print(f"The paper's bar: {verdict}. Took {report['timings']['total_s']:.0f} s.")
+
+
+def _print_intent(console: Any, report: dict[str, Any]) -> None:
+    """Issue #13's view: the structure untrained, trained (all / half the steps), the MLP."""
+    from rich.table import Table
+
+    intent = report["intent"]
+    table = Table(title=f"The structure before and after training (half = "
+                        f"{intent['half_demos']} demonstrations, {intent['half_steps']} of "
+                        f"{intent['full_steps']} steps), beside the MLP on all of them")
+    for column in ("condition", "untrained", "trained", "trained (half)", "mlp",
+                   "half - mlp", "beyond nominal gap"):
+        table.add_column(column, justify="left" if column == "condition" else "right")
+    for name, row in report["models"].items():
+        margin = intent["margins"].get(name)
+        beyond = intent["beyond_nominal"].get(name)
+        table.add_row(name, _fmt(row["untrained"]), _fmt(row["structured"]),
+                      _fmt(row["structured_half"]), _fmt(row["mlp"]),
+                      "" if margin is None else f"{margin:+.1f}",
+                      "" if beyond is None else f"{beyond:+.1f}")
+    console.print(table)
+    locks = intent["edge_deadlocks"]
+    console.print(
+        f"Never worse than the prior: {'yes' if intent['never_worse'] else 'no'}; edge starts "
+        f"that never got going: " + ", ".join(f"{k} {v}" for k, v in locks.items())
+        + f"; margin >= {intent['margin']:.0f} in every condition: "
+        + ("yes" if intent["margin_met"] else "no")
+        + f". Issue #13's bar: {'met' if intent['met'] else 'not met'}.")
