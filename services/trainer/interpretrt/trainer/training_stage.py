@@ -5,6 +5,12 @@ with `interpretrt.policy.training.train` (which runs structure code only in the 
 stores the policy with its safetensors artefact, keyed by this job's id (the store keeps one
 policy per job) and under this run's claim, so a re-run after a crash finds it instead of storing
 a second one and a worker whose claim was taken over stores nothing.
+
+A structure is trained with `DEFAULT_RECIPE` (policy/intent.py; the job's payload may name
+another, `"recipe": "paper"` for the paper's) and, before it is stored, checked against its
+untrained prior (policy/learned_check.py): what training broke is said in words in the
+artefact (`sections["learned_check"]`, which the strategy page reads) and in the job's result
+(`learned_check`), which the history reads. The MLP always gets the paper's recipe.
 """
 
 from __future__ import annotations
@@ -17,6 +23,8 @@ from interpretrt.policy.errors import PolicyError, SandboxCrashed
 from interpretrt.store import schemas as s
 
 SECTIONS = ("variables", "description", "connections", "code")
+#: The structure's training recipe (policy/intent.py); docs/benchmarks.md has the figures.
+DEFAULT_RECIPE = "intent"
 
 
 def _existing_policy(run: StageRun) -> s.Policy | None:
@@ -56,14 +64,23 @@ def _progress_callback(run: StageRun, n_batches: int):  # type: ignore[no-untype
     return on_progress
 
 
-def _config(run: StageRun) -> Any:
+def _config(run: StageRun, kind: str = "mlp") -> Any:
+    from interpretrt.policy.intent import recipe_options
     from interpretrt.policy.training import BCConfig
 
     n_batches = run.payload.get("n_batches")
     compiled = run.context.settings.compiled_step  # the worker's own setting
+    options: dict[str, Any] = {"compiled_step": compiled}
     if n_batches:
-        return BCConfig(n_batches=int(n_batches), compiled_step=compiled)
-    return BCConfig(compiled_step=compiled)
+        options["n_batches"] = int(n_batches)
+    if kind == "structured":
+        recipe = str(run.payload.get("recipe") or DEFAULT_RECIPE)
+        instructions = [str(text) for text in run.payload.get("instructions") or []]
+        try:
+            options.update(recipe_options(recipe, instructions))
+        except ValueError as exc:
+            raise StageFailed(f"the training job asks for an unknown recipe: {exc}") from exc
+    return BCConfig(**options)
 
 
 def train_stage(run: StageRun) -> dict[str, Any]:
@@ -76,7 +93,7 @@ def train_stage(run: StageRun) -> dict[str, Any]:
     demo_ids, demos = _used_demonstrations(run)
     kind = str(run.payload.get("policy_kind", "mlp"))
     structure = _structure(run) if kind == "structured" else {}
-    config = _config(run)
+    config = _config(run, kind)
     run.report(0.0, message=f"training on {len(demos)} demonstrations")
     sections = {name: structure.get(name, "") for name in SECTIONS} if structure else None
     try:
@@ -90,6 +107,10 @@ def train_stage(run: StageRun) -> dict[str, Any]:
             raise  # the child was killed from outside (out of memory?): worth another attempt
         raise StageFailed(f"training failed: {exc}") from exc
     loss_curve = [float(value) for value in result.loss_curve]
+    artifact, check = result.artifact, None
+    if kind == "structured" and run.payload.get("check_learned", True):
+        run.report(0.95, message="checking what was learned: short drives", force=True)
+        artifact, check = _checked(result.artifact, structure, demos)
     meta = s.PolicyCreate(
         kind=kind, job_id=run.job.id, attempt=run.attempt, instructions=_instruction_refs(run),
         demonstration_ids=demo_ids, variables=structure.get("variables", ""),
@@ -97,12 +118,38 @@ def train_stage(run: StageRun) -> dict[str, Any]:
         connections=structure.get("connections", ""), code=structure.get("code", ""),
         summary=_summary(structure, result), loss_curve=loss_curve)
     with run.writing():
-        policy = run.store.create_policy(run.participant_id, meta, result.artifact)
+        policy = run.store.create_policy(run.participant_id, meta, artifact)
     run.report(1.0, message="policy stored", force=True)
-    return {"policy_id": policy.id, "final_loss": loss_curve[-1] if loss_curve else None,
-            "train_seconds": float(result.seconds),
-            # how the batches ran (policy/compiled_step.py): for experimenters reading a job
-            "step_mode": result.step_mode, "step_note": result.step_note}
+    out = {"policy_id": policy.id, "final_loss": loss_curve[-1] if loss_curve else None,
+           "train_seconds": float(result.seconds),
+           # how the batches ran (policy/compiled_step.py): for experimenters reading a job
+           "step_mode": result.step_mode, "step_note": result.step_note,
+           "recipe": {"anchor": config.anchor, "holdout": config.holdout,
+                      "kept_batch": result.best_batch}}
+    if check is not None:
+        out["learned_check"] = check
+    return out
+
+
+def _checked(artifact: bytes, structure: dict[str, Any], demos: list[Demonstration]
+             ) -> tuple[bytes, dict[str, Any]]:
+    """(the artefact with the learned-values check in its sections, the check as a dict)."""
+    from collections import Counter
+
+    from interpretrt.policy.artifact import load_artifact, save_artifact
+    from interpretrt.policy.learned_check import check_learned
+    from interpretrt.policy.training import prior_artifact
+
+    track = Counter(d.track_seed for d in demos).most_common(1)[0][0]
+    try:
+        check = check_learned(artifact, prior_artifact(structure["code"]), int(track), demos)
+    except PolicyError as exc:  # the check never costs the person their trained policy
+        return artifact, {"ok": None, "messages": [], "error": f"the check could not run: {exc}"}
+    found = check.to_dict()
+    stored = load_artifact(artifact)
+    stored.sections = {**stored.sections,
+                       "learned_check": {"ok": found["ok"], "messages": found["messages"]}}
+    return save_artifact(stored), found
 
 
 def _instruction_refs(run: StageRun) -> list[dict[str, Any]]:
