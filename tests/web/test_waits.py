@@ -296,6 +296,24 @@ def test_the_drive_page_says_when_the_simulation_runs_slower_than_real_time(
     page.context.close()
 
 
+def test_a_practice_attempt_says_so_too(browser: Any, web_system: WebSystem,
+                                        participant: dict[str, Any], shots: Path) -> None:
+    page = _page(browser, web_system, SLOW_LINK)
+    _sign_in(page, participant["joined"])
+    page.goto("/practice")
+    page.wait_for_function("!document.querySelector('#go').disabled")
+    page.evaluate("window.__wsDelay = 90")
+    page.get_by_role("button", name="Start an attempt").click()
+    notice = page.locator("#sim-rate")
+    notice.wait_for(state="visible", timeout=60_000)
+    assert re.match(r"The simulation is running slower than real time \(\d+ steps? a second "
+                    r"instead of 25\)", notice.inner_text()), notice.inner_text()
+    page.screenshot(path=str(shots / "practice-slow-simulation-notice.png"), full_page=True)
+    assert_accessible(page)
+    assert not page.js_errors, page.js_errors
+    page.context.close()
+
+
 # --- training progress ---------------------------------------------------------------------------
 
 

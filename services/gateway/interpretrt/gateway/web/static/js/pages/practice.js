@@ -12,6 +12,7 @@ import { el, fmt, say, showFatal } from "../chrome.js";
 import { Controls, renderLegend } from "../controls.js";
 import { DriveView, readoutElements } from "../drive-view.js";
 import { HiddenTabPause } from "../pause.js";
+import { SimRate } from "../sim-rate.js";
 import { enterPage, loadProtocol, withdraw } from "../protocol.js";
 
 const STEP_MS = 40;
@@ -23,7 +24,7 @@ const PAST_THE_LINE = 1;
 
 const status = document.getElementById("status");
 const view = new DriveView({ canvas: document.getElementById("scene"), minimap: document.getElementById("minimap"),
-  readouts: readoutElements() });
+  readouts: readoutElements(), rate: new SimRate(status) }); // says when the simulation is slower than 25 Hz
 const controls = new Controls();
 
 let protocol = null; // GET /protocol
@@ -131,6 +132,7 @@ class Attempt {
     this.pause = new HiddenTabPause({
       detail: () => ({ step: this.step, page: "practice", track_seed: this.seed }),
       onChange: (paused, seconds) => {
+        view.rate.reset();
         document.getElementById("paused").hidden = !paused;
         say(status, paused ? "Paused: the attempt waits while this tab is hidden."
           : `Driving again after a pause of ${fmt(seconds)} s.`);
@@ -190,6 +192,7 @@ class Attempt {
     clearInterval(this.timer);
     controls.enabled = false;
     this.pause.stop();
+    view.rate.reset();
     document.getElementById("paused").hidden = true;
     document.getElementById("giveup").disabled = true;
     if (this.socket.readyState === WebSocket.OPEN) {
