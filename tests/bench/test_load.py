@@ -14,7 +14,6 @@ from interpretrt.bench import load
 from interpretrt.bench.load_cpu import role_of
 from interpretrt.bench.load_lab import Pace
 from interpretrt.bench.load_model import cores_for_wait, erlang_c, wait_quantile_s
-from interpretrt.launcher.stack import WORKER_NICE
 from interpretrt.study_simulation.system import started_system
 
 
@@ -61,7 +60,7 @@ def lab_run(monkeypatch_module: pytest.MonkeyPatch) -> tuple[load.LoadRun, dict]
     monkeypatch_module.setitem(load.PACES, "quick", Pace("quick", (6.0, 10.0)))
     options = load.LoadOptions(participants=4, think_s=(0.2, 0.5), idle_s=3.0,
                                calibration_jobs=1, paces=("quick",), duration_s=25.0,
-                               drain_s=240.0, workers_per_queue=1)
+                               drain_s=240.0, workers_per_queue=1, compare_nice=5)
     env = {"INTERPRET_JOBS_TRAIN_BATCHES": "20", "INTERPRET_JOBS_ROLLOUT_MAX_STEPS": "200"}
     with started_system(1, print, env) as url:
         run = asyncio.run(load.run_load(url, options))
@@ -80,8 +79,8 @@ def test_every_job_ended_exactly_once(lab_run: tuple[load.LoadRun, dict]) -> Non
     assert run.recorder.failures == []
     once = figures["exactly_once"]
     assert once["problems"] == [] and once["ok"] is True
-    # two warm-up jobs, one calibration job, and at least one press in the paced phase
-    assert once["jobs"] >= 4
+    # two warm-up jobs, one calibration job, and at least one press in each paced phase
+    assert once["jobs"] >= 5
     assert once["jobs"] == len({record.job_id for record in run.recorder.jobs})
     assert all(detail["state"] == "succeeded" for detail in run.details.values())
 
@@ -89,7 +88,8 @@ def test_every_job_ended_exactly_once(lab_run: tuple[load.LoadRun, dict]) -> Non
 def test_the_phases_report_reads_like_the_web_ui_makes_them(
         lab_run: tuple[load.LoadRun, dict]) -> None:
     _, figures = lab_run
-    assert list(figures["phases"]) == ["idle", "warm-up", "calibration", "quick"]
+    assert list(figures["phases"]) == ["idle", "warm-up", "calibration",
+                                       "quick, workers nice 5", "quick"]
     idle = figures["phases"]["idle"]
     assert {"/me", "/protocol", "/demonstrations", "/history", "/instructions",
             "/instructions/status", "/demonstrations/{id}/npz"} <= set(idle["routes_ms"])
@@ -102,6 +102,10 @@ def test_the_phases_report_reads_like_the_web_ui_makes_them(
         assert 0 < spread["p50"] <= spread["p95"] <= spread["p99"] <= spread["max"]
     total = sum(route["n"] for route in quick["routes_ms"].values())
     assert quick["all_ms"]["n"] == total
+    assert quick["resent_reads"] >= 0
+    demand = quick["read_demand"]
+    assert demand["cpu_ms_per_read"] > 0 and demand["reads_per_page"] >= 2  # /me, /protocol
+    assert demand["cores_if_pages_took_no_time"] > 0
 
 
 def test_jobs_are_timed_from_their_rows(lab_run: tuple[load.LoadRun, dict]) -> None:
@@ -116,7 +120,7 @@ def test_jobs_are_timed_from_their_rows(lab_run: tuple[load.LoadRun, dict]) -> N
     assert jobs["finished_in_window_per_min"] >= 0
 
 
-def test_cpu_is_measured_per_role_and_workers_run_niced(
+def test_cpu_is_measured_per_role_and_the_workers_priority_compared(
         lab_run: tuple[load.LoadRun, dict]) -> None:
     _, figures = lab_run
     assert figures["cpu_measured"] is True
@@ -125,7 +129,10 @@ def test_cpu_is_measured_per_role_and_workers_run_niced(
     cpu = figures["phases"]["quick"]["cpu"]
     assert {"gateway", "store", "worker:train"} <= set(cpu["roles_cpu_s"])
     assert cpu["roles_cpu_s"]["gateway"] > 0
-    assert cpu["nice"]["worker:train"] == WORKER_NICE and cpu["nice"]["gateway"] == 0
+    assert cpu["nice"]["worker:train"] == 0 and cpu["nice"]["gateway"] == 0
+    niced = figures["phases"]["quick, workers nice 5"]
+    assert niced["cpu"]["nice"]["worker:train"] == 5 and niced["cpu"]["nice"]["gateway"] == 0
+    assert niced["jobs"]["pressed"] >= 1 and niced["jobs"]["succeeded"] == niced["jobs"]["pressed"]
     needs = figures["phases"]["quick"]["lab_needs"]
     for need in needs.values():
         assert isinstance(need["cores"], int) and need["cores"] >= 1

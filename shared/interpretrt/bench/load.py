@@ -36,7 +36,7 @@ import random
 import statistics
 import time
 import uuid
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
 from typing import Any
@@ -77,9 +77,10 @@ class LoadOptions:
     train_batches: int | None = None
     start_system: bool = True
     seed: int = 0
-    #: Run the first pace once more before the others with the workers at nice 0 (the
-    #: services' priority): the same-run baseline of the launcher's lower worker priority.
-    compare_nice: bool = False
+    #: A nice value: run the first pace once more, first, with the workers (and their
+    #: sandboxed children) at that CPU priority, then put them back: an A/B of the workers'
+    #: priority in one run. None: no such phase.
+    compare_nice: int | None = None
 
 
 @dataclass
@@ -105,6 +106,8 @@ class LoadRun:
     details: dict[str, dict[str, Any]] = field(default_factory=dict)
     exactly_once: dict[str, Any] = field(default_factory=dict)
     cpu_measured: bool = False
+    #: Where progress lines go (phase starts).
+    say: Callable[[str], None] = field(default=lambda line: None, repr=False)
 
 
 def check_loopback(url: str) -> None:
@@ -169,6 +172,8 @@ def _begin(run: LoadRun, name: str) -> Phase:
     phase = Phase(name, time.monotonic(), load_start=os.getloadavg())
     run.phases.append(phase)
     run.recorder.phase = name
+    run.say(f"phase {name} (load average {phase.load_start[0]:.1f}, "
+            f"{len(run.recorder.jobs)} jobs so far)")
     return phase
 
 
@@ -314,8 +319,11 @@ async def _check_exactly_once(run: LoadRun) -> None:
     run.exactly_once = {"jobs": len(set(pressed)), "ok": not problems, "problems": problems}
 
 
-async def run_load(url: str, options: LoadOptions) -> LoadRun:
+async def run_load(url: str, options: LoadOptions,
+                   say: Callable[[str], None] | None = None) -> LoadRun:
     run = LoadRun()
+    if say is not None:
+        run.say = say
     cpu = SystemCpu()
     run.cpu_measured = bool(cpu.worker_pids())
     headers = {"Authorization": f"Bearer {options.experimenter_key}"}
@@ -344,13 +352,12 @@ async def run_load(url: str, options: LoadOptions) -> LoadRun:
             if options.calibration_jobs:
                 await _warm_up(run, options, cpu)
                 await _calibrate(run, options, cpu)
-            if options.compare_nice and run.cpu_measured:
-                # The same pace with the workers at the services' priority, then as launched.
+            if options.compare_nice is not None and run.cpu_measured and options.paces:
                 launched = cpu.sample().nice.get("worker:train", 0)
-                cpu.renice(0)
+                cpu.renice(options.compare_nice)
                 await _paced(run, options, PACES[options.paces[0]], cpu,
-                             f"{options.paces[0]}, workers nice 0")
-                cpu.renice(launched)
+                             f"{options.paces[0]}, workers nice {options.compare_nice}")
+                cpu.renice(launched)  # back (lowering it again needs root or CAP_SYS_NICE)
             for name in options.paces:
                 await _paced(run, options, PACES[name], cpu)
             stop_health.set()
@@ -378,11 +385,33 @@ def _reads(rec: lab.Recorder, phase: str) -> dict[str, Any]:
     routes = {route: values for (name, route), values in rec.reads.items()
               if name == phase and route != "/health"}
     everything = [v for values in routes.values() for v in values]
-    return {"all_ms": _spread(everything),
+    return {"all_ms": _spread(everything), "resent_reads": rec.retries.get(phase, 0),
             "routes_ms": {route: _spread(values) for route, values in sorted(routes.items())},
             "pages_ms": {page: _spread(values) for (name, page), values
                          in sorted(rec.pages.items()) if name == phase},
             "health_ms": _spread(rec.reads.get((phase, "/health"), []))}
+
+
+READ_SIDE = ("gateway", "store", "simulator", "redis")
+
+
+def _read_demand(rec: lab.Recorder, phase: Phase, options: LoadOptions) -> dict[str, Any] | None:
+    """CPU per read, and the cores the reads would take if no page waited: the participants'
+    page rate at the think time alone, times the reads per page, times the CPU per read. (What
+    the read side got is less when it was starved: the pages then took longer, so came less
+    often.)"""
+    sample = phase.cpu_window
+    reads = sum(len(v) for (name, route), v in rec.reads.items()
+                if name == phase.name and route != "/health")
+    pages = sum(len(v) for (name, page), v in rec.pages.items()
+                if name == phase.name and page != "after a job")
+    if sample is None or not reads or not pages:
+        return None
+    cpu_per_read = sum(sample.of(role) for role in READ_SIDE) / reads
+    pages_per_s = options.participants / (sum(options.think_s) / 2.0)
+    return {"cpu_ms_per_read": round(cpu_per_read * 1000.0, 2),
+            "reads_per_page": round(reads / pages, 2),
+            "cores_if_pages_took_no_time": round(pages_per_s * reads / pages * cpu_per_read, 2)}
 
 
 def _cpu(sample: CpuSample | None, seconds: float, measured: bool) -> dict[str, Any] | None:
@@ -397,8 +426,7 @@ def _cpu(sample: CpuSample | None, seconds: float, measured: bool) -> dict[str, 
         result.update({
             "roles_cpu_s": {role: round(value, 1) for role, value in sorted(sample.roles.items())},
             "workers_cores": round(sample.of("worker:") / seconds, 2),
-            "reads_side_cores": round(sum(sample.of(r) for r in ("gateway", "store", "simulator",
-                                                                 "redis")) / seconds, 2),
+            "reads_side_cores": round(sum(sample.of(r) for r in READ_SIDE) / seconds, 2),
             "others_cores": round(max(0.0, sample.machine_busy_s - ours) / seconds, 2),
             "nice": dict(sorted(sample.nice.items()))})
     return result
@@ -451,7 +479,8 @@ def report_dict(run: LoadRun, options: LoadOptions) -> dict[str, Any]:
             "loadavg_start": [round(v, 2) for v in phase.load_start],
             "loadavg_end": [round(v, 2) for v in phase.load_end],
             **_reads(rec, phase.name),
-            "cpu": _cpu(phase.cpu_window, window, run.cpu_measured)}
+            "cpu": _cpu(phase.cpu_window, window, run.cpu_measured),
+            "read_demand": _read_demand(rec, phase, options) if run.cpu_measured else None}
         if phase.pace is not None:
             pace = phase.pace
             jobs = _job_figures(run, phase)
@@ -468,7 +497,10 @@ def report_dict(run: LoadRun, options: LoadOptions) -> dict[str, Any]:
                 "reads_p95_met": None if reads_p95 is None else reads_p95 < options.read_goal_ms,
                 "start_p95_met": None if start_p95 is None else start_p95 < options.wait_goal_s}
             if job_cpu is not None and job_wall is not None:
-                read_cores = (figures["cpu"] or {}).get("reads_side_cores", 0.0)
+                # the reads' demand, not what a starved read side got
+                read_cores = (figures["read_demand"] or {}).get(
+                    "cores_if_pages_took_no_time", (figures["cpu"] or {}).get(
+                        "reads_side_cores", 0.0))
                 figures["lab_needs"] = {
                     f"wait_{int(wait)}s": lab_estimate(options.participants, pace.interval_s,
                                                        job_cpu, job_wall, wait, read_cores)
@@ -564,7 +596,7 @@ def run_bench(options: LoadOptions, as_json: bool = False) -> int:
         system = started_system(options.workers_per_queue, say, env)
     with system as url:
         check_loopback(url)
-        run = asyncio.run(run_load(url, options))
+        run = asyncio.run(run_load(url, options, say))
     figures = report_dict(run, options)
     if as_json:
         print(json.dumps(figures))

@@ -77,12 +77,20 @@ class Recorder:
         self.failures: list[str] = []
         self.jobs: list[JobRecord] = []
         self.recording = True
+        #: Reads sent again after the connection dropped, by phase.
+        self.retries: dict[str, int] = {}
 
     async def get(self, client: httpx.AsyncClient, path: str, route: str,
                   as_bytes: bool = False) -> Any:
         began = time.perf_counter()
         try:
-            response = await client.get(path)
+            try:
+                response = await client.get(path)
+            except (httpx.ReadError, httpx.RemoteProtocolError):
+                # A kept-alive connection the server closed as it was reused: a browser sends
+                # an idempotent request again on a new one, and so does the bench (counted).
+                self.retries[self.phase] = self.retries.get(self.phase, 0) + 1
+                response = await client.get(path)
         except httpx.HTTPError as error:
             self.failures.append(f"{self.phase}: GET {route}: {type(error).__name__}: {error}")
             return None

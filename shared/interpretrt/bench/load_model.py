@@ -5,7 +5,8 @@ The model, stated so it can be argued with: train-and-tests arrive at random (Po
 worker, whose work is single-threaded) with exponentially spread service times; k cores run k
 jobs at once, with at least k train workers. A job waits longer than `t` with probability
 `C(k, a) * exp(-(k * mu - lambda) * t)`, where `a = lambda / mu` and `C` is Erlang's C formula.
-The cores the reads (gateway, store, simulator) need are measured, not modelled, and added.
+The cores the reads need (gateway, store, simulator, Redis) are added: the measured CPU per
+read at the rate the participants would read if no page made them wait.
 """
 
 from __future__ import annotations

@@ -73,10 +73,9 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         train_batches: Annotated[int | None, typer.Option(min=1, help="Cut training short in "
                                                           "a system started here (default: "
                                                           "the paper's 800).")] = None,
-        compare_nice: Annotated[bool, typer.Option(
-            "--compare-nice", help="Run the first pace once more, first, with the workers at "
-            "the services' CPU priority (nice 0): the baseline of the launcher's nice.")]
-        = False,
+        compare_nice: Annotated[int | None, typer.Option(
+            min=-20, max=19, help="Run the first pace once more, first, with the workers at "
+            "this CPU priority (nice), for an A/B in one run.")] = None,
         no_start: Annotated[bool, typer.Option("--no-start", help="Fail instead of starting a "
                                                "system when none answers.")] = False,
         as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,

@@ -38,8 +38,6 @@ class ChildSpec:
     health_url: str | None = None
     #: The URL printed for people, if the child serves one.
     public_url: str | None = None
-    #: CPU priority (nice) of the child and everything it starts; 0 keeps the launcher's.
-    nice: int = 0
 
 
 _PR_SET_PDEATHSIG = 1
@@ -89,11 +87,6 @@ class Child:
         self.process = subprocess.Popen(spec.argv, env=env, stdout=self._log,
                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                         start_new_session=True, preexec_fn=_die_with_parent())
-        if spec.nice:
-            # Before the child starts anything: its threads and processes inherit it.
-            with contextlib.suppress(ProcessLookupError, PermissionError):
-                os.setpriority(os.PRIO_PROCESS, self.process.pid, os.getpriority(
-                    os.PRIO_PROCESS, 0) + spec.nice)
 
     @property
     def pid(self) -> int:

@@ -132,21 +132,13 @@ def service_specs(settings: LauncherSettings, env: dict[str, str]) -> list[Child
     return specs
 
 
-#: The workers' CPU priority below the services': training and test drives then take the
-#: cores the gateway and the store leave, and participants' page reads stay fast while
-#: agents train (measured with `interpret bench load`, docs/benchmarks.md).
-WORKER_NICE = 10
-
-
 def worker_specs(settings: LauncherSettings, env: dict[str, str]) -> list[ChildSpec]:
-    """One Celery worker per queue (or `workers_per_queue` of them), one task at a time each,
-    at a lower CPU priority (`WORKER_NICE`) than the services, sandboxed children included."""
+    """One Celery worker per queue (or `workers_per_queue` of them), one task at a time each."""
     specs = []
     for queue in queues.QUEUES:
         for number in range(1, settings.workers_per_queue + 1):
             name = f"{queue}{number}"
-            specs.append(ChildSpec(f"worker-{name}", worker_argv(queue, name), env,
-                                   nice=WORKER_NICE))
+            specs.append(ChildSpec(f"worker-{name}", worker_argv(queue, name), env))
     return specs
 
 
