@@ -209,9 +209,14 @@ def test_the_view_draws_only_when_something_changed(context: Any,
     assert page.evaluate(frames) == after
     _start_driving(page)
     page.keyboard.down("ArrowUp")
+    began = page.evaluate(f"[{frames}, window.interpretDriveView.path.x.length, performance.now()]")
     page.wait_for_function("window.interpretDriveView.path.x.length >= 30")
+    ended = page.evaluate(f"[{frames}, window.interpretDriveView.path.x.length, performance.now()]")
     page.keyboard.up("ArrowUp")
-    assert page.evaluate(frames) > after + 20  # a drive draws as the car moves
+    drawn, states, ms = (ended[i] - began[i] for i in range(3))
+    print(f"frames drawn: idle 0 in 1.5 s; driving {drawn} for {states} states in {ms:.0f} ms "
+          f"({1000 * drawn / ms:.0f} frames/s)")
+    assert drawn > 20  # a drive draws as the car moves
     page.keyboard.press("Enter")
     _stop_and_keep(page)
 
