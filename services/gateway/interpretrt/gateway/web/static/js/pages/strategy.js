@@ -1,12 +1,12 @@
 // The strategy page: the strategy in plain words part by part (with the instruction each part came
 // from and, next to it, any learned value that faded or turned against what was asked), the
-// technical version one click away, the instructions it could not use, and the diagram of its
-// variables drawn from `[Connections]`. Panels stay hidden until there is a strategy to show, so a
+// technical version one click away, the instructions it could not use, and the diagram of what it
+// observes, works out and does, grouped by the instruction that made each part (diagram.js). Panels stay hidden until there is a strategy to show, so a
 // baseline participant or an untrained agent never sees empty boxes.
 
 import { request } from "../api.js";
 import { el, say, showFatal } from "../chrome.js";
-import { drawDiagram } from "../diagram.js";
+import { describeDiagram, drawDiagram } from "../diagram.js";
 import { enterPage } from "../protocol.js";
 import { watchTeaching } from "../teaching.js";
 
@@ -85,10 +85,8 @@ async function main() {
   const list = document.getElementById("instructions");
   list.replaceChildren(...strategy.instructions.map((text) => el("li", { text })));
   document.getElementById("instructions-empty").hidden = strategy.instructions.length > 0;
-  const graph = drawDiagram(document.getElementById("diagram"), policy.connections || "", policy.variables || "");
-  document.getElementById("diagram-text").textContent = graph.edges.length
-    ? graph.edges.map((e) => `${e.to} depends on ${e.from}`).join("; ")
-    : "This structure lists no connections.";
+  const drawn = drawDiagram(document.getElementById("diagram"), policy, strategy.points || []);
+  document.getElementById("diagram-text").textContent = describeDiagram(drawn);
 }
 
 main().catch(showFatal);
