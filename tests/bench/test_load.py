@@ -140,3 +140,14 @@ def test_cpu_is_measured_per_role_and_the_workers_priority_compared(
         assert need["jobs_per_min"] == pytest.approx(4 / 8.0 * 60.0)
     # a longer wait allowed never needs more cores
     assert needs["wait_60s"]["cores"] <= needs["wait_10s"]["cores"]
+
+
+def test_the_printed_report_names_every_phase_and_the_verdicts(
+        lab_run: tuple[load.LoadRun, dict]) -> None:
+    _, figures = lab_run
+    text = "\n".join(load.report_lines(figures))
+    for name in figures["phases"]:
+        assert f"\n{name} (" in text
+    assert "one train-and-test alone:" in text and "cores if no page waited" in text
+    assert "quick: reads p95 < 100 ms " in text and "start p95 <= 30 s:" in text
+    assert "every job ended exactly once: yes" in text

@@ -513,62 +513,78 @@ def report_dict(run: LoadRun, options: LoadOptions) -> dict[str, Any]:
     return result
 
 
-def print_report(figures: dict[str, Any]) -> None:
-    from rich.console import Console
-    from rich.table import Table
+#: Others using more than this share of the machine make a phase's figures unjudgeable.
+SHARED_WARNING = 0.25
 
-    console = Console()
-    table = Table(title=f"{figures['participants']} participants, a page every "
-                        f"{figures['think_s'][0]:g}-{figures['think_s'][1]:g} s")
-    for column in ("phase", "load avg", "reads p50/p95/p99 ms", "/health p95 ms",
-                   "start p50/p95 s", "finish p50/p95 s", "jobs/min", "workers cores",
-                   "others cores"):
-        table.add_column(column, justify="left" if column == "phase" else "right")
+
+def _fmt(*values: Any) -> str:
+    return " / ".join("-" if v is None else f"{v:g}" for v in values)
+
+
+def report_lines(figures: dict[str, Any]) -> list[str]:
+    """The report for people: a few lines per phase, then the verdicts (what the CLI prints)."""
+    low, high = figures["think_s"]
+    lines = [f"{figures['participants']} participants, a page every {low:g}-{high:g} s; "
+             f"{figures['cores_here']} cores here"]
     for name, phase in figures["phases"].items():
-        reads, health = phase["all_ms"], phase["health_ms"]
+        reads, health, cpu = phase["all_ms"], phase["health_ms"], phase.get("cpu") or {}
+        lines.append(f"{name} ({phase['seconds']:g} s"
+                     + (f" + {phase['drain_s']:g} s drain" if phase["drain_s"] else "")
+                     + f", load average {phase['loadavg_start'][0]:.1f} -> "
+                       f"{phase['loadavg_end'][0]:.1f})")
+        lines.append(f"  reads p50/p95/p99 {_fmt(reads['p50'], reads['p95'], reads['p99'])} ms "
+                     f"({reads['n']}); /health p50/p95 {_fmt(health['p50'], health['p95'])} ms")
         jobs = phase.get("jobs")
-        cpu = phase.get("cpu") or {}
-
-        def fmt(*values: Any) -> str:
-            return "/".join("-" if v is None else f"{v:g}" for v in values)
-        table.add_row(
-            name, f"{phase['loadavg_start'][0]:.1f}->{phase['loadavg_end'][0]:.1f}",
-            fmt(reads["p50"], reads["p95"], reads["p99"]), fmt(health["p95"]),
-            fmt(jobs["queued_to_started_s"]["p50"], jobs["queued_to_started_s"]["p95"])
-            if jobs else "",
-            fmt(jobs["queued_to_finished_s"]["p50"], jobs["queued_to_finished_s"]["p95"])
-            if jobs else "",
-            fmt(jobs["finished_in_window_per_min"]) if jobs else "",
-            fmt(cpu.get("workers_cores")), fmt(cpu.get("others_cores")))
-    console.print(table)
-    warm = figures["phases"].get("warm-up", {}).get("worker_cpu_per_job_s")
-    if warm is not None:
-        console.print(f"first jobs of the workers (cold sandboxes): {warm:.1f} CPU-s each")
+        if jobs:
+            lines.append(
+                f"  jobs {jobs['pressed']} ({jobs['failed']} failed): queued -> started p50/p95 "
+                f"{_fmt(jobs['queued_to_started_s']['p50'], jobs['queued_to_started_s']['p95'])} "
+                f"s, -> finished {_fmt(jobs['queued_to_finished_s']['p50'], jobs['queued_to_finished_s']['p95'])} s, "  # noqa: E501
+                f"{_fmt(jobs['finished_in_window_per_min'])} finished/min")
+        if "workers_cores" in cpu:
+            lines.append(f"  cores: workers {cpu['workers_cores']:g}, read side "
+                         f"{cpu['reads_side_cores']:g}, bench {cpu['bench_clients_cores']:g}, "
+                         f"other work on the machine {cpu['others_cores']:g}")
+            if cpu["others_cores"] > SHARED_WARNING * (figures["cores_here"] or 1):
+                lines.append("  (the machine was shared: read this phase beside its baseline)")
+        demand = phase.get("read_demand")
+        if demand:
+            lines.append(f"  reads: {demand['cpu_ms_per_read']:g} ms CPU each, "
+                         f"{demand['reads_per_page']:g} per page; "
+                         f"{demand['cores_if_pages_took_no_time']:g} cores if no page waited")
+        if "worker_cpu_per_job_s" in phase:
+            lines.append(f"  worker CPU per job {phase['worker_cpu_per_job_s']:g} s")
     calibration = figures["calibration"]
     if calibration["job_cpu_s"] is not None:
-        console.print(f"one train-and-test alone: {calibration['job_cpu_s']:.1f} CPU-s in the "
-                      f"workers, {calibration['job_wall_s']:.1f} s from press to end "
-                      f"(median of {len(calibration['jobs'])})")
+        lines.append(f"one train-and-test alone: {calibration['job_cpu_s']:g} CPU-s in the "
+                     f"workers, {calibration['job_wall_s']:g} s from press to end (median of "
+                     f"{len(calibration['jobs'])})")
+    verdict = {True: "met", False: "missed", None: "not measured"}
     for name, phase in figures["phases"].items():
         if "goal" not in phase:
             continue
         goal = phase["goal"]
-        verdict = {True: "met", False: "missed", None: "not measured"}
-        console.print(f"{name} pace: reads p95 < {figures['goals']['reads_p95_ms']:g} ms "
-                      f"{verdict[goal['reads_p95_met']]}, job start p95 < "
-                      f"{figures['goals']['start_p95_s']:g} s {verdict[goal['start_p95_met']]}")
+        lines.append(f"{name}: reads p95 < {figures['goals']['reads_p95_ms']:g} ms "
+                     f"{verdict[goal['reads_p95_met']]}, job start p95 < "
+                     f"{figures['goals']['start_p95_s']:g} s {verdict[goal['start_p95_met']]}")
         for need in (phase.get("lab_needs") or {}).values():
-            console.print(f"  for a start p95 of {need['wait_p95_s']:g} s: {need['cores']} cores "
-                          f"({need['cores_for_jobs']} for {need['jobs_per_min']:g} jobs/min of "
-                          f"{need['job_cpu_s']:g} CPU-s, {need['cores_for_reads']:g} busy on "
-                          f"reads) and {need['train_workers']} train workers")
+            lines.append(f"  start p95 <= {need['wait_p95_s']:g} s: {need['cores']} cores "
+                         f"({need['cores_for_jobs']} for {need['jobs_per_min']:g} jobs/min of "
+                         f"{need['job_cpu_s']:g} CPU-s, {need['cores_for_reads']:g} for the "
+                         f"reads), {need['train_workers']} train workers")
     once = figures["exactly_once"]
-    console.print(f"every job ended exactly once: {'yes' if once.get('ok') else 'NO'} "
-                  f"({once.get('jobs', 0)} jobs)")
-    for problem in once.get("problems", [])[:10]:
-        console.print(f"[red]{problem}[/red]")
-    for failure in figures["failures"][:10]:
-        console.print(f"[red]failure: {failure}[/red]")
+    lines.append(f"every job ended exactly once: {'yes' if once.get('ok') else 'NO'} "
+                 f"({once.get('jobs', 0)} jobs)")
+    lines += once.get("problems", [])[:10]
+    lines += [f"failure: {failure}" for failure in figures["failures"][:10]]
+    if figures["failure_count"] > 10:
+        lines.append(f"... {figures['failure_count'] - 10} more failures (--json lists 50)")
+    return lines
+
+
+def print_report(figures: dict[str, Any]) -> None:
+    for line in report_lines(figures):
+        print(line)
 
 
 def run_bench(options: LoadOptions, as_json: bool = False) -> int:
