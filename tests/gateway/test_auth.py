@@ -27,6 +27,24 @@ def test_missing_or_bad_credentials_are_401(system: System, method: str, path: s
     response = httpx.request(method, system.gateway_url + "/api/v1" + path, headers=headers)
     assert response.status_code == 401, response.text
     assert _error(response)["code"] == "unauthorized"
+    assert response.headers["www-authenticate"] == 'Bearer realm="interpret"'
+
+
+def test_openapi_declares_who_may_call_each_route(system: System) -> None:
+    spec = httpx.get(system.gateway_url + "/api/v1/openapi.json").json()
+    schemes = spec["components"]["securitySchemes"]
+    assert schemes["bearer"] == {"type": "http", "scheme": "bearer",
+                                 "description": schemes["bearer"]["description"]}
+    assert schemes["experimenterKey"]["in"] == "header"
+    assert schemes["experimenterKey"]["name"] == "X-API-Key"
+    paths = spec["paths"]
+    for _, path in PARTICIPANT_ROUTES:
+        for operation in paths["/api/v1" + path].values():
+            assert operation["security"] == [{"bearer": []}], path
+    # The experimenter sends either header: the two are alternatives.
+    assert paths["/api/v1/studies"]["get"]["security"] == [{"bearer": []},
+                                                           {"experimenterKey": []}]
+    assert "security" not in paths["/api/v1/join"]["post"]
 
 
 def test_participant_cannot_reach_experimenter_routes(participants: ParticipantFactory,

@@ -6,6 +6,11 @@ is checked by the store, which keeps only its hash; the gateway never stores tok
 
 WebSocket clients (browsers cannot set headers on a WebSocket) may send the token as the
 `token` query parameter of `/api/v1/drive`.
+
+The routes declare both schemes through FastAPI's security classes, so OpenAPI lists them (the
+docs page gets its "Authorize" button and generated clients know what to send); the classes
+only read the headers (`auto_error=False`): the checks and their sentences are this module's.
+A 401 carries `WWW-Authenticate: Bearer` as RFC 9110 asks.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, Request
+from fastapi.security import APIKeyHeader, HTTPAuthorizationCredentials, HTTPBearer
 
 from interpretrt.gateway.errors import ApiError
 from interpretrt.gateway.state import GatewayState, get_state
@@ -24,6 +30,17 @@ from interpretrt.store.schemas import MAX_TOKEN_CHARS
 from interpretrt.store.schemas import Participant as StoreParticipant
 
 _BEARER = "bearer "
+
+#: The OpenAPI declarations: a bearer token (participants and the experimenter), or the
+#: experimenter key in `X-API-Key`.
+bearer_scheme = HTTPBearer(auto_error=False, scheme_name="bearer",
+                           description="A participant token (POST /api/v1/join), or the "
+                                       "experimenter key.")
+api_key_scheme = APIKeyHeader(name="X-API-Key", auto_error=False, scheme_name="experimenterKey",
+                              description="The experimenter key "
+                                          "(INTERPRET_GATEWAY_EXPERIMENTER_KEY).")
+BearerCredentials = Annotated[HTTPAuthorizationCredentials | None, Depends(bearer_scheme)]
+ApiKeyHeaderValue = Annotated[str | None, Depends(api_key_scheme)]
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,7 +58,8 @@ def _secret_from_headers(request: Request) -> str | None:
 
 
 def _unauthorized(message: str) -> ApiError:
-    return ApiError(401, "unauthorized", message)
+    return ApiError(401, "unauthorized", message,
+                    headers={"WWW-Authenticate": 'Bearer realm="interpret"'})
 
 
 def is_experimenter_key(state: GatewayState, secret: str) -> bool:
@@ -71,7 +89,8 @@ async def participant_for_token(state: GatewayState, token: str) -> StorePartici
     return participant
 
 
-async def require_experimenter(request: Request) -> Experimenter:
+async def require_experimenter(request: Request, _bearer: BearerCredentials,
+                               _key: ApiKeyHeaderValue) -> Experimenter:
     state = get_state(request)
     secret = _secret_from_headers(request)
     if secret is None:
@@ -88,7 +107,7 @@ async def require_experimenter(request: Request) -> Experimenter:
     raise ApiError(403, "forbidden", "participants cannot use experimenter routes")
 
 
-async def require_participant(request: Request) -> StoreParticipant:
+async def require_participant(request: Request, _bearer: BearerCredentials) -> StoreParticipant:
     state = get_state(request)
     secret = _secret_from_headers(request)
     if secret is None:

@@ -41,12 +41,14 @@ class ErrorResponse(BaseModel):
 class ApiError(Exception):
     """An error a client can act on: raise it from a route with the status and a clear message."""
 
-    def __init__(self, status: int, code: str, message: str, details: Any = None) -> None:
+    def __init__(self, status: int, code: str, message: str, details: Any = None,
+                 headers: dict[str, str] | None = None) -> None:
         super().__init__(message)
         self.status = status
         self.code = code
         self.message = message
         self.details = details
+        self.headers = headers
 
 
 #: The `responses=` entry routes use so that OpenAPI documents the error shape.
@@ -59,7 +61,7 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
 
 async def _api_error(_: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, ApiError)
-    return error_response(exc.status, exc.code, exc.message, exc.details)
+    return error_response(exc.status, exc.code, exc.message, exc.details, headers=exc.headers)
 
 
 def store_failure(exc: StoreError) -> ApiError | None:

@@ -15,7 +15,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends, Request
 
-from interpretrt.gateway.auth import require_participant
+from interpretrt.gateway.auth import ParticipantDep
 from interpretrt.gateway.conditions import require_interpret_condition
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
 from interpretrt.gateway.instruction_status import InstructionStatus, same_text, statuses
@@ -31,8 +31,7 @@ from interpretrt.store.errors import NotFound
 router = APIRouter(prefix="/instructions", tags=["instructions"], responses=ERROR_RESPONSES)
 
 
-async def _instructing_participant(request: Request) -> store.Participant:
-    participant = await require_participant(request)
+async def _instructing_participant(participant: ParticipantDep) -> store.Participant:
     require_interpret_condition(participant, "instructions")
     return participant
 
