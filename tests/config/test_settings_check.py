@@ -140,3 +140,20 @@ def test_the_launcher_and_the_compose_file_set_only_variables_that_are_read(
                 if line.strip().startswith("INTERPRET_")}
     assert unknown_variables(launched) == []
     assert unknown_variables(composed) == []
+
+
+def test_secrets_never_show_in_a_settings_objects_text() -> None:
+    from interpretrt.gateway.settings import GatewaySettings
+    from interpretrt.jobs.settings import JobsSettings
+    from interpretrt.launcher.settings import LauncherSettings
+    from interpretrt.restructurer.settings import LLMSettings
+    from interpretrt.store.client import StoreClientSettings
+    from interpretrt.store.settings import StoreSettings
+
+    shown = [StoreSettings(token=SECRET), StoreClientSettings(token=SECRET),
+             GatewaySettings(experimenter_key=SECRET, store_token=SECRET),
+             JobsSettings(store_token=SECRET), LauncherSettings(store_token=SECRET),
+             LLMSettings(api_key=SECRET)]
+    for settings in shown:
+        assert SECRET not in repr(settings) and SECRET not in str(settings.model_dump())
+    assert StoreSettings(token=SECRET).token.get_secret_value() == SECRET

@@ -78,7 +78,7 @@ def test_settings_refuse_the_default_token_in_production(monkeypatch: pytest.Mon
     with pytest.raises(ValueError, match="INTERPRET_STORE_TOKEN"):
         StoreSettings()
     monkeypatch.setenv("INTERPRET_STORE_TOKEN", "a-long-secret-token")
-    assert StoreSettings().token == "a-long-secret-token"
+    assert StoreSettings().token.get_secret_value() == "a-long-secret-token"
 
 
 @pytest.mark.parametrize(("status", "cls"), [(401, errors.Unauthorized), (404, errors.NotFound),

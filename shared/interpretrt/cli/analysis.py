@@ -56,7 +56,7 @@ def fetch_study_zip(study_id: int, gateway_url: str, key: str | None) -> Path:
     if key is None:
         from interpretrt.gateway.settings import GatewaySettings
 
-        key = GatewaySettings().experimenter_key
+        key = GatewaySettings().experimenter_key.get_secret_value()
     url = f"{gateway_url.rstrip('/')}/api/v1/admin/studies/{study_id}/export/analysis.zip"
     try:
         response = httpx.get(url, headers={"Authorization": f"Bearer {key}"}, timeout=300.0)

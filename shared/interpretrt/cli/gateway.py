@@ -14,7 +14,7 @@ _KEY_HELP = "The experimenter key (default: INTERPRET_GATEWAY_EXPERIMENTER_KEY o
 def _default_key() -> str:
     from interpretrt.gateway.settings import GatewaySettings
 
-    return GatewaySettings().experimenter_key
+    return GatewaySettings().experimenter_key.get_secret_value()
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:

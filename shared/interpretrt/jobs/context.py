@@ -40,7 +40,8 @@ class JobContext:
         client = redis.Redis.from_url(settings.redis_url, socket_timeout=10,
                                       socket_connect_timeout=5)
         return cls(settings=settings,
-                   store=store or JobStoreClient(settings.store_url, settings.store_token),
+                   store=store or JobStoreClient(settings.store_url,
+                                                         settings.store_token.get_secret_value()),
                    celery=celery or make_celery(settings),
                    publisher=ProgressPublisher(client, settings.key_prefix),
                    redis=client)

@@ -43,7 +43,7 @@ class JobStoreClient(StoreClient):
     @classmethod
     def for_worker(cls, settings: JobsSettings) -> JobStoreClient:
         """The client of a worker process: retries with the settings' backoff."""
-        return cls(settings.store_url, settings.store_token,
+        return cls(settings.store_url, settings.store_token.get_secret_value(),
                    backoff=Backoff.from_settings(settings))
 
     def claim_job(self, job_id: str, worker: str,

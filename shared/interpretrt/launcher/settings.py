@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import AliasChoices, Field
+from pydantic import AliasChoices, Field, SecretStr
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -27,7 +27,7 @@ class LauncherSettings(BaseSettings):
                            validation_alias=AliasChoices("INTERPRET_LAUNCHER_REDIS_URL",
                                                          "REDIS_URL"))
     #: Token between the services and the store (a local system keeps the development one).
-    store_token: str = "dev-store-token"
+    store_token: SecretStr = SecretStr("dev-store-token")
     #: Seconds to wait for each service's health route before giving up. A child that exits
     #: fails at once; a live one may be slow: on a loaded 2-core machine the system took about
     #: two minutes to come up (90 s was too short), and the launcher says it is still waiting.

@@ -12,7 +12,7 @@ import inspect
 from dataclasses import dataclass
 from typing import Any
 
-from pydantic import AliasChoices
+from pydantic import AliasChoices, SecretStr
 from pydantic.fields import FieldInfo
 from pydantic_settings import BaseSettings
 
@@ -87,6 +87,8 @@ def _default(field: FieldInfo) -> str:
     if field.is_required():
         return "(required)"
     value: Any = field.default
+    if isinstance(value, SecretStr):  # the development defaults are public: say what they are
+        value = value.get_secret_value()
     if value is None:
         return "(unset)"
     if isinstance(value, str) and not value:

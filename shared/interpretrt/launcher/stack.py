@@ -82,13 +82,14 @@ def _with_db(url: str, db: int | None = None) -> str:
 
 def _environment(settings: LauncherSettings, redis_url: str, data: Path) -> dict[str, str]:
     host = settings.host
+    token = settings.store_token.get_secret_value()
     store_url = f"http://{host}:{settings.store_port}"
     simulator_url = f"http://{host}:{settings.simulator_port}"
     return {
         "INTERPRET_DATABASE_URL": f"sqlite:///{data / 'store.db'}",
         "INTERPRET_STORE_HOST": host,
         "INTERPRET_STORE_PORT": str(settings.store_port),
-        "INTERPRET_STORE_TOKEN": settings.store_token,
+        "INTERPRET_STORE_TOKEN": token,
         "INTERPRET_STORE_URL": store_url,
         "INTERPRET_SIMULATOR_HOST": host,
         "INTERPRET_SIMULATOR_PORT": str(settings.simulator_port),
@@ -96,12 +97,12 @@ def _environment(settings: LauncherSettings, redis_url: str, data: Path) -> dict
         "INTERPRET_GATEWAY_HOST": host,
         "INTERPRET_GATEWAY_PORT": str(settings.gateway_port),
         "INTERPRET_GATEWAY_STORE_URL": store_url,
-        "INTERPRET_GATEWAY_STORE_TOKEN": settings.store_token,
+        "INTERPRET_GATEWAY_STORE_TOKEN": token,
         "INTERPRET_GATEWAY_SIMULATOR_URL": simulator_url,
         "INTERPRET_GATEWAY_REDIS_URL": redis_url,
         "INTERPRET_JOBS_REDIS_URL": redis_url,
         "INTERPRET_JOBS_STORE_URL": store_url,
-        "INTERPRET_JOBS_STORE_TOKEN": settings.store_token,
+        "INTERPRET_JOBS_STORE_TOKEN": token,
         "PYTHONUNBUFFERED": "1",
     }
 

@@ -64,7 +64,7 @@ def _unauthorized(message: str) -> ApiError:
 
 def is_experimenter_key(state: GatewayState, secret: str) -> bool:
     return hmac.compare_digest(secret.encode(errors="surrogatepass"),
-                               state.settings.experimenter_key.encode())
+                               state.settings.experimenter_key.get_secret_value().encode())
 
 
 def _could_be_token(token: str) -> bool:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, SecretStr, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from interpretrt.demonstration import MAX_NPZ_BYTES
@@ -35,7 +35,8 @@ class GatewaySettings(BaseSettings):
     #: uvicorn's access log, one line per request (errors are logged either way).
     access_log: bool = False
     #: The experimenter's secret (`Authorization: Bearer <key>` or `X-API-Key`).
-    experimenter_key: str = Field(DEFAULT_EXPERIMENTER_KEY, min_length=8)
+    experimenter_key: SecretStr = Field(DEFAULT_EXPERIMENTER_KEY, min_length=8,
+                                        validate_default=True)
     #: The simulator service (rollouts from a start, the live-driving WebSocket).
     simulator_url: str = "http://127.0.0.1:8010"
     #: The store and Redis. Left unset, they come from the settings every part shares
@@ -43,7 +44,7 @@ class GatewaySettings(BaseSettings):
     #: here only to give the gateway addresses of its own.
     store_url: str | None = None
     #: The store's internal token, when the gateway's differs from `INTERPRET_STORE_TOKEN`.
-    store_token: str | None = None
+    store_token: SecretStr | None = None
     #: Redis for job progress, when the gateway's differs from `INTERPRET_JOBS_REDIS_URL`.
     redis_url: str | None = None
     #: Connections the gateway keeps open to the store. The store answers a few requests at a
@@ -101,7 +102,8 @@ class GatewaySettings(BaseSettings):
 
     @model_validator(mode="after")
     def _refuse_default_key_outside_development(self) -> GatewaySettings:
-        if self.environment != "development" and self.experimenter_key == DEFAULT_EXPERIMENTER_KEY:
+        key = self.experimenter_key.get_secret_value()
+        if self.environment != "development" and key == DEFAULT_EXPERIMENTER_KEY:
             raise ValueError(
                 f"INTERPRET_GATEWAY_EXPERIMENTER_KEY is the development default but "
                 f"INTERPRET_GATEWAY_ENVIRONMENT is {self.environment!r}: set a secret key "

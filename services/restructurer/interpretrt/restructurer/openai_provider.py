@@ -73,8 +73,9 @@ class OpenAIChatProvider:
         headers = {"Content-Type": "application/json", "Accept": "application/json"}
         if self.settings.stream:
             headers["Accept"] = "text/event-stream"
-        if self.settings.api_key:
-            headers["Authorization"] = f"Bearer {self.settings.api_key}"
+        key = self.settings.api_key.get_secret_value()
+        if key:
+            headers["Authorization"] = f"Bearer {key}"
         return headers
 
     def chat(self, messages: Sequence[dict[str, str]], progress: Progress | None = None

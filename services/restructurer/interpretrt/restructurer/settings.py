@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Literal
 from urllib.parse import urlsplit
 
-from pydantic import Field, field_validator
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 ProviderName = Literal["offline", "openai"]
@@ -51,7 +51,8 @@ class LLMSettings(BaseSettings):
     base_url: str = Field("https://api.openai.com/v1",
                           description="Base URL of the endpoint; `/chat/completions` is appended.")
     model: str = Field("gpt-5-mini", description="Model name sent with each request.")
-    api_key: str = Field("", description="Bearer token; empty for local servers that need none.")
+    api_key: SecretStr = Field(SecretStr(""), description="Bearer token; empty for local servers "
+                               "that need none.")
     temperature: float | None = Field(
         None, description="Sampling temperature; unset leaves the server's default (some "
         "reasoning models refuse any other value).")

@@ -72,7 +72,7 @@ class Courier:
     @property
     def secret(self) -> str:
         """What owner claims are signed with (`interpretrt.simulator.owners`)."""
-        return self.store_settings.token
+        return self.store_settings.token.get_secret_value()
 
     # --- holding ------------------------------------------------------------------------------
 

@@ -23,7 +23,7 @@ from typing import Any, TypeVar
 from urllib.parse import quote
 
 import httpx
-from pydantic import BaseModel, TypeAdapter, ValidationError
+from pydantic import BaseModel, Field, SecretStr, TypeAdapter, ValidationError
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from interpretrt.store import protocol_schemas as p
@@ -45,7 +45,7 @@ class StoreClientSettings(BaseSettings):
                                       hide_input_in_errors=True)
 
     url: str = "http://127.0.0.1:8001"
-    token: str = "dev-store-token"
+    token: SecretStr = Field(SecretStr("dev-store-token"))
     #: Seconds a store call may take before the client gives up on it (a read, connect or write).
     timeout_s: float = 30.0
 
@@ -499,7 +499,7 @@ class StoreClient(_Endpoints):
     @classmethod
     def from_settings(cls, settings: StoreClientSettings | None = None) -> StoreClient:
         settings = settings or StoreClientSettings()
-        return cls(settings.url, settings.token, timeout_s=settings.timeout_s)
+        return cls(settings.url, settings.token.get_secret_value(), timeout_s=settings.timeout_s)
 
     def _call(self, method: str, path: str, parse: Parse, **kwargs: Any) -> Any:
         try:
@@ -549,7 +549,7 @@ class AsyncStoreClient(_Endpoints):
     def from_settings(cls, settings: StoreClientSettings | None = None,
                       max_connections: int = 16) -> AsyncStoreClient:
         settings = settings or StoreClientSettings()
-        return cls(settings.url, settings.token, timeout_s=settings.timeout_s,
+        return cls(settings.url, settings.token.get_secret_value(), timeout_s=settings.timeout_s,
                    max_connections=max_connections)
 
     async def _call(self, method: str, path: str, parse: Parse,  # type: ignore[override]

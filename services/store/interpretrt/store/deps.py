@@ -72,7 +72,7 @@ JobIdPath = Annotated[str, Path(min_length=1, max_length=s.MAX_JOB_ID_CHARS,
 
 
 async def require_token(request: Request) -> None:
-    expected: str = request.app.state.settings.token
+    expected: str = request.app.state.settings.token.get_secret_value()
     sent = request.headers.get(TOKEN_HEADER)
     if sent is None:
         raise Unauthorized(f"send the store's internal token in the {TOKEN_HEADER} header")

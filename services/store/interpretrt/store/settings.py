@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import AliasChoices, Field, model_validator
+from pydantic import AliasChoices, Field, SecretStr, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 #: The token every development checkout shares; refused outside development.
@@ -31,7 +31,7 @@ class StoreSettings(BaseSettings):
     host: str = "127.0.0.1"
     port: int = Field(8001, ge=0, le=65535)
     #: The shared internal token the gateway and the workers send in `X-Interpret-Store-Token`.
-    token: str = Field(DEFAULT_STORE_TOKEN, min_length=8)
+    token: SecretStr = Field(DEFAULT_STORE_TOKEN, min_length=8, validate_default=True)
     #: Largest safetensors artefact, trajectory npz or thumbnail accepted, in bytes
     #: (demonstrations have their own limit in `interpretrt.demonstration`).
     max_blob_bytes: int = Field(64 * 1024 * 1024, ge=1024)
@@ -46,7 +46,8 @@ class StoreSettings(BaseSettings):
 
     @model_validator(mode="after")
     def _refuse_default_token_outside_development(self) -> StoreSettings:
-        if self.environment != "development" and self.token == DEFAULT_STORE_TOKEN:
+        token = self.token.get_secret_value()
+        if self.environment != "development" and token == DEFAULT_STORE_TOKEN:
             raise ValueError(
                 "INTERPRET_STORE_TOKEN is the development default but INTERPRET_STORE_ENVIRONMENT"
                 f" is {self.environment!r}: set a secret token (for example "

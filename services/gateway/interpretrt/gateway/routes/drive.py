@@ -167,7 +167,7 @@ class _Relay:
         self._client_lock = asyncio.Lock()
         #: The drive ended without the participant's stop (their connection dropped).
         self.interrupted = False
-        secret = state.settings.store_token or StoreClientSettings().token
+        secret = (state.settings.store_token or StoreClientSettings().token).get_secret_value()
         #: The signed claim each `open` carries: whose drive the simulator records.
         self.owner = lambda practice: owner_claim(secret, participant_id, practice)
 
