@@ -4,8 +4,9 @@
 
 import { ApiFailure, followJob, request } from "../api.js";
 import { el, fmt, say, showFatal } from "../chrome.js";
-import { lineChart, lossChart } from "../charts.js";
+import { lossChart } from "../charts.js";
 import { showInterrupted } from "../interrupted.js";
+import { loadHistory, showHistory } from "../history.js";
 import { readNpz } from "../npz.js";
 import { enterPage, loadProtocol, trialLabel } from "../protocol.js";
 import { announceStageChange, apply as applyStage, teachingOpen, watchTeaching } from "../teaching.js";
@@ -394,32 +395,9 @@ function showEvent(event) {
 let trials = [];
 
 async function refreshHistory() {
-  trials = await request("/history");
-  const list = document.getElementById("history");
-  list.replaceChildren(...trials.map((entry, index) => {
-    const canvas = entry.rollout_id
-      ? el("canvas", { width: "150", height: "100", class: "thumb", role: "img",
-        "aria-label": `Map of the test drive after training ${index + 1}` })
-      : el("div", { class: "thumb none", text: "no replay" });
-    if (entry.rollout_id) canvas.dataset.rollout = String(entry.rollout_id);
-    const label = `Trial ${index + 1}: average speed ${fmt(entry.nominal_eas)}`;
-    const body = el("div", { class: "thumb-wrap" }, canvas,
-      el("span", { class: "caption" }, el("strong", { text: `Trial ${index + 1}` }), ` · avg speed ${fmt(entry.nominal_eas)}`));
-    const content = entry.rollout_id
-      ? el("a", { href: `/watch?rollout=${entry.rollout_id}`, title: `${label}: watch this test drive` }, body)
-      : body;
-    // The handed-in trial is marked once there is one; until then the current agent is.
-    const marked = me.submitted_policy_id ?? me.current_policy_id;
-    const handedIn = entry.policy_id === me.submitted_policy_id;
-    if (handedIn) body.append(el("span", { class: "caption handed-in", text: "handed in" }));
-    return el("li", { "aria-label": handedIn ? `${label} (handed in)` : label,
-      class: entry.policy_id === marked ? "current" : null }, content);
-  }));
-  document.getElementById("history-empty").hidden = trials.length > 0;
-  list.hidden = trials.length === 0;
-  list.scrollLeft = list.scrollWidth;
-  lineChart(document.getElementById("history-chart"), trials.map((e) => e.nominal_eas),
-    { xLabel: "trial", yLabel: "average speed" });
+  const history = await loadHistory(me);
+  trials = history.trials;
+  showHistory(me, history);
   fillTrialChoice();
   drawAllThumbnails();
 }
