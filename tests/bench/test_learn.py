@@ -230,7 +230,10 @@ def test_the_mlp_always_gets_the_paper_recipe_and_recipes_match_the_trainer() ->
 
     config = LearnConfig(recipe="intent", instructions=("always stay in the middle",))
     structure, mlp = config.bc_config("structured"), config.bc_config("mlp")
-    assert structure.anchor == 2.0 and structure.holdout == 0.2
+    from interpretrt.policy.intent import BASE_ANCHOR
+
+    assert config.anchor_base == BASE_ANCHOR
+    assert structure.anchor == 2.0 * BASE_ANCHOR and structure.holdout == 0.2
     assert mlp.anchor == 0.0 and mlp.holdout == 0.0
     assert RECIPES == TRAINER_RECIPES
     with pytest.raises(ValueError, match="recipe must be one of"):

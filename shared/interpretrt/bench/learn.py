@@ -135,8 +135,9 @@ class LearnConfig:
     recipe: str = "paper"
     """The structure's training: `paper`, `anchor` (prior anchor), `holdout` (held-out segments,
     best checkpoint kept) or `intent` (both). The MLP always gets the paper's recipe."""
-    anchor_base: float = 1.0
-    """The anchor of a plain instruction (`intent.anchor_strength`'s base), for anchor/intent."""
+    anchor_base: float = 10.0
+    """The anchor of a plain instruction (`intent.anchor_strength`'s base, `intent.BASE_ANCHOR`),
+    for the anchor and intent recipes."""
 
     def __post_init__(self) -> None:
         if not self.sizes or any(int(s) < 0 for s in self.sizes) or max(self.sizes) < 1:

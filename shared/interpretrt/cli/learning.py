@@ -53,7 +53,7 @@ def bench_learn_command(
                                              "or intent (anchor + holdout); the MLP always "
                                              "gets the paper's.")] = "paper",
     anchor_base: Annotated[float, typer.Option(help="Prior anchor of a plain instruction "
-                                                    "(anchor, intent).")] = 1.0,
+                                                    "(anchor, intent).")] = 10.0,
     demo_max_steps: Annotated[int, typer.Option(help="Cut every demonstration at this many "
                                                      "steps.")] = 1000,
     processes: Annotated[int, typer.Option(help="Worker processes (cores).")] = 2,

@@ -30,8 +30,10 @@ from torch import nn
 
 #: Below this magnitude a parameter is held on an absolute scale (a weight that starts at 0).
 ANCHOR_FLOOR = 0.05
-#: The anchor strength of a neutral instruction; see docs/benchmarks.md for how it was chosen.
-BASE_ANCHOR = 1.0
+#: The anchor strength of a plain instruction. Chosen from the learn bench (docs/benchmarks.md,
+#: "Training that keeps intent"): 10 is the weakest of 1, 3, 5 and 10 that left the structure no
+#: worse than its prior in any condition with both demonstrator families; 1 was worse than none.
+BASE_ANCHOR = 10.0
 #: Sure words make the anchor firmer, hedges weaker (multipliers on `BASE_ANCHOR`).
 _FIRM = re.compile(r"\b(always|never|must|definitely|absolutely|at all times|under no "
                    r"circumstances|no matter what|every time|whatever happens|do not|don't)\b",
@@ -60,6 +62,22 @@ def anchor_strength(instructions: Sequence[str], base: float = BASE_ANCHOR) -> f
     if not texts:
         return base * HEDGE_FACTOR
     return base * float(np.mean([instruction_certainty(t) for t in texts]))
+
+
+#: The structure's training recipes: the paper's, and the options of this module alone or both.
+RECIPES = ("paper", "anchor", "holdout", "intent")
+#: Share of segments held out by the `holdout` and `intent` recipes.
+HOLDOUT_SHARE = 0.2
+
+
+def recipe_options(recipe: str, instructions: Sequence[str], base: float = BASE_ANCHOR
+                   ) -> dict[str, float]:
+    """The `BCConfig` fields a recipe sets for a structure built from `instructions`."""
+    if recipe not in RECIPES:
+        raise ValueError(f"recipe must be one of {', '.join(RECIPES)}, not {recipe!r}")
+    anchor = anchor_strength(instructions, base) if recipe in ("anchor", "intent") else 0.0
+    holdout = HOLDOUT_SHARE if recipe in ("holdout", "intent") else 0.0
+    return {"anchor": anchor, "holdout": holdout}
 
 
 class Anchor:
