@@ -234,6 +234,14 @@ def test_the_history_counts_and_shows_every_test(browser: Any, web_system: WebSy
         word = "the same as" if abs(last - before) < 0.05 else "up" if last > before else "down"
         assert state["change"].startswith(f"Trial {TRIALS}: average speed {last:.1f}, {word}")
         assert state["change"].endswith(f"trial {TRIALS - 1}.")
+        # the words for each direction (this run's trials may well all score the same)
+        said = page.evaluate("""async () => {
+          const { changeSince } = await import('/static/js/history.js');
+          const trials = [41.2, null, 44.3, 44.32, 39.0].map((v) => ({ nominal_eas: v }));
+          return [1, 2, 3, 4].map((i) => changeSince(trials, i));
+        }""")
+        assert said == ["", "up 3.1 since trial 1", "the same as trial 3",
+                        "down 5.3 since trial 4"], said
         assert not page.js_errors, page.js_errors
         assert_accessible(page)
         page.locator("#history-chart").screenshot(path=str(SHOTS / "history-chart-5-trials.png"))
