@@ -225,3 +225,19 @@ def test_a_step_note_of_unknown_shape_never_reaches_people() -> None:
     assert leaked.step_note is None
     known = _Trained(**fields, step_note="it draws random numbers (aten::rand)")
     assert known.step_note == "it draws random numbers (aten::rand)"
+
+
+def test_the_budget_counts_cpu_time_and_the_wall_clock_only_against_a_looser_bound() -> None:
+    from interpretrt.policy.training import WALL_BUDGET_FACTOR, too_slow
+
+    config = BCConfig(time_budget_s=30.0)  # 800 batches
+    # A loaded machine: 20 ms of CPU a batch, three times that on the wall clock: it trains.
+    assert too_slow(0.020, 0.060, config) is None
+    # Too much computing, however quiet the machine.
+    refusal = too_slow(0.050, 0.050, config)
+    assert refusal is not None and "(the limit is 30 s" in str(refusal)
+    # Waiting instead of computing (a forward that sleeps 0.4 s): the wall clock catches it.
+    refusal = too_slow(0.001, 0.4, config)
+    assert refusal is not None
+    assert f"(the limit is {WALL_BUDGET_FACTOR * 30:.0f} s" in str(refusal)
+    assert too_slow(float("nan"), 0.01, config) is not None

@@ -28,9 +28,9 @@ from pydantic import BaseModel, ConfigDict
 from safetensors.torch import load as load_tensors
 
 from interpretrt.policy import wire
-from interpretrt.policy.errors import CodeRejected, SandboxError, StructureFailed, reportable
+from interpretrt.policy.errors import CodeRejected, SandboxError, StructureFailed
 from interpretrt.policy.sandbox import SandboxLimits, run_sandboxed
-from interpretrt.policy.training import BCConfig
+from interpretrt.policy.training import BCConfig, too_slow
 from interpretrt.policy.validation import FEATURES_CLASS, POLICY_CLASS, validate_code
 
 DRY_RUN_BATCH = 64
@@ -139,7 +139,10 @@ class _DryRun(BaseModel):
     params_with_bad_grad: list[wire.Name]
     """Parameters whose gradient is NaN or infinite on ordinary states."""
     step_seconds: float
-    """The fastest of a few training steps (forward, loss, backward) on a full batch."""
+    """The fastest of a few training steps (forward, loss, backward) on a full batch, on the
+    wall clock."""
+    step_cpu_seconds: float
+    """The same step's CPU time (what it costs whatever else the machine runs)."""
     output: wire.array("float32", (DRY_RUN_BATCH, None))  # type: ignore[valid-type]
     probe_actions: wire.array("float32", (len(PROBE_STATES), 3)) | None  # type: ignore[valid-type]
 
@@ -160,7 +163,7 @@ def _report(raw: _DryRun, kind: str) -> StructureReport:
         output_shape=list(raw.output.shape),
     )
     report.error = (_output_error(raw.output, kind) or _gradient_error(raw, parameters)
-                    or _speed_error(raw.step_seconds))
+                    or _speed_error(raw.step_cpu_seconds, raw.step_seconds))
     if report.error is not None:
         report.ok, report.stage = False, "dry_run"
         return report
@@ -197,15 +200,11 @@ def _gradient_error(raw: _DryRun, parameters: dict[str, Any]) -> str | None:
             "driving states; look for a square root, log or division at zero.")
 
 
-def _speed_error(step_seconds: float) -> str | None:
-    """Judged against the default budget, so a structure that passes here also trains."""
-    config = BCConfig()
-    projected = step_seconds * config.n_batches
-    if math.isfinite(step_seconds) and step_seconds >= 0 and projected <= config.time_budget_s:
-        return None
-    return str(reportable("training.too_slow", seconds_per_batch=step_seconds,
-                          n_batches=config.n_batches, projected_s=projected,
-                          budget_s=config.time_budget_s))
+def _speed_error(step_cpu_seconds: float, step_seconds: float) -> str | None:
+    """Judged against the default budget as training judges it (CPU time, and the wall clock
+    against a looser bound), so a structure that passes here also trains."""
+    refusal = too_slow(step_cpu_seconds, step_seconds, BCConfig())
+    return None if refusal is None else str(refusal)
 
 
 def _warnings(report: StructureReport, kind: str, probes_skipped: bool) -> list[str]:
@@ -261,18 +260,20 @@ def _dry_run_job(code: str, kind: str, validate: bool) -> dict[str, Any]:
                         if grad is None or not bool(torch.any(grad != 0))]
         bad_grad = [name for name, grad in named
                     if grad is not None and not bool(torch.isfinite(grad).all())]
+    step_cpu_seconds, step_seconds = _time_training_step(core, mode, list(trainable.values()))
     return {
         "call_mode": mode, "parameters": save_tensors(parameters),
         "params_without_grad": without_grad, "params_with_bad_grad": bad_grad,
-        "step_seconds": _time_training_step(core, mode, list(trainable.values())),
+        "step_seconds": step_seconds, "step_cpu_seconds": step_cpu_seconds,
         "output": out.detach().to(torch.float32).contiguous().numpy(),
         "probe_actions": _probe_actions(PolicyModel(core, mode=mode)) if kind != "feature_mlp"
         else None,
     }
 
 
-def _time_training_step(core: Any, mode: str, trainable: list[Any]) -> float:
-    """The fastest of three steps on a full batch: what each of training's batches will cost.
+def _time_training_step(core: Any, mode: str, trainable: list[Any]) -> tuple[float, float]:
+    """The fastest of three steps on a full batch, (CPU seconds, wall seconds): what each of
+    training's batches will cost.
 
     It stops at the first step that alone would blow the training budget.
     """
@@ -284,17 +285,18 @@ def _time_training_step(core: Any, mode: str, trainable: list[Any]) -> float:
 
     config = BCConfig()
     tiles, indicators = probe_inputs(batch=config.batch_size, seed=3)
-    fastest = math.inf
+    fastest_cpu = fastest = math.inf
     for _ in range(3):
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         out = call_module(core, mode, tiles, indicators)
         loss = torch.nn.functional.mse_loss(out, torch.zeros(out.shape))
         if loss.requires_grad and trainable:
             torch.autograd.grad(loss, trainable, allow_unused=True)
         fastest = min(fastest, time.perf_counter() - start)
-        if fastest * config.n_batches > config.time_budget_s:
+        fastest_cpu = min(fastest_cpu, time.process_time() - cpu_start)
+        if too_slow(fastest_cpu, fastest, config) is not None:
             break
-    return fastest
+    return fastest_cpu, fastest
 
 
 def _probe_actions(model: Any) -> np.ndarray | None:

@@ -19,7 +19,12 @@ itself, with the code it holds, so a structure cannot swap what gets stored.
 
 Budgets: the loop stops at the first non-finite loss, at a batch slower than `batch_budget_s`,
 and as soon as the batches so far show that the run would outlast `time_budget_s`, each with a
-sentence that says so; the sandbox's CPU and wall-clock limits stay the last word.
+sentence that says so; the sandbox's CPU and wall-clock limits stay the last word. The budgets
+count the child's CPU time, which is what the structure itself costs: the wall clock grows with
+whatever else the machine runs, and a busy lab server (the load bench saw 27 ms a batch at load
+11-25, within 15 % of the limit) must not refuse a good structure. A structure that waits
+instead of computing is still caught, by the wall clock against `WALL_BUDGET_FACTOR` times the
+budget.
 
 Options beyond the paper (off by default): `step_scale="init"` scales each parameter's step by its
 initial magnitude (Adam moves a parameter by at most ~lr per step, ~0.8 in 800 steps, so a gain
@@ -53,6 +58,10 @@ from interpretrt.policy.sandbox import SandboxLimits, report_progress, run_sandb
 from interpretrt.policy.validation import FEATURES_CLASS, POLICY_CLASS, validate_code
 
 KINDS = ("structured", "mlp", "feature_mlp")
+#: How many times the CPU budget a run may take on the wall clock before it counts as too slow:
+#: room for a shared machine (2 cores, many jobs), yet a structure that sleeps in its forward is
+#: refused within three batches rather than after the sandbox's wall-clock limit.
+WALL_BUDGET_FACTOR = 4.0
 ProgressFn = Callable[[int, float], None]
 EVAL_SAMPLES = 4096
 
@@ -286,26 +295,41 @@ def fit(
     return outcome
 
 
+def too_slow(cpu_per_batch: float, wall_per_batch: float, config: BCConfig) -> Exception | None:
+    """The refusal when `n_batches` batches would outlast the budget: in CPU time against
+    `time_budget_s`, or in wall time against `WALL_BUDGET_FACTOR` times it; None otherwise."""
+    for per_batch, budget_s in ((cpu_per_batch, config.time_budget_s),
+                                (wall_per_batch, WALL_BUDGET_FACTOR * config.time_budget_s)):
+        projected = per_batch * config.n_batches
+        if not (math.isfinite(per_batch) and per_batch >= 0) or projected > budget_s:
+            return reportable("training.too_slow", seconds_per_batch=per_batch,
+                              n_batches=config.n_batches, projected_s=projected,
+                              budget_s=budget_s)
+    return None
+
+
 class _Budget:
-    """The time budgets of one `fit`: per batch, and the whole run as projected so far."""
+    """The time budgets of one `fit`: per batch, and the whole run as projected so far (CPU
+    time of this process, the wall clock only against a looser bound: see the module)."""
 
     def __init__(self, config: BCConfig) -> None:
         self.config = config
-        self.start = self.last = time.perf_counter()
+        self.start = time.perf_counter()
+        self.cpu_start = self.cpu_last = time.process_time()
 
     def check(self, done: int) -> None:
-        now = time.perf_counter()
-        batch_s, self.last = now - self.last, now
+        cpu = time.process_time()
+        batch_s, self.cpu_last = cpu - self.cpu_last, cpu
         if batch_s > self.config.batch_budget_s:
             raise reportable("training.batch_too_slow", seconds=batch_s,
                              limit_s=self.config.batch_budget_s)
-        per_batch = (now - self.start) / done
-        projected = per_batch * self.config.n_batches
         # Three batches first: the first one also records the compiled step.
-        if done >= 3 and projected > self.config.time_budget_s:
-            raise reportable("training.too_slow", seconds_per_batch=per_batch,
-                             n_batches=self.config.n_batches, projected_s=projected,
-                             budget_s=self.config.time_budget_s)
+        if done < 3:
+            return
+        refusal = too_slow((cpu - self.cpu_start) / done,
+                           (time.perf_counter() - self.start) / done, self.config)
+        if refusal is not None:
+            raise refusal
 
 
 StepFn = Callable[[tuple[torch.Tensor, ...], torch.Tensor], torch.Tensor]
@@ -585,7 +609,8 @@ def budget_limits(config: BCConfig) -> SandboxLimits:
     limits = SandboxLimits()
     return limits.model_copy(update={
         "cpu_seconds": min(limits.cpu_seconds, config.time_budget_s + 15.0),
-        "wall_seconds": min(limits.wall_seconds, 2 * config.time_budget_s + 30.0)})
+        "wall_seconds": min(limits.wall_seconds,
+                            WALL_BUDGET_FACTOR * config.time_budget_s + 30.0)})
 
 
 def train(
