@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 FIND_LINKS := $(if $(wildcard /opt/wheels),--find-links /opt/wheels,)
 PIP_INSTALL := $(PY) -m pip install --quiet $(FIND_LINKS) -c constraints.txt
 
-.PHONY: setup run up test lint bench clean
+.PHONY: setup run up test browser lint bench clean
 
 setup: $(VENV)/.installed
 
@@ -21,8 +21,20 @@ run: setup
 up: setup
 	$(VENV)/bin/interpret up
 
-test: setup
+test: setup browser
 	$(VENV)/bin/pytest -q
+
+# The browser tests drive Debian's chromium. When it is missing, root installs it with apt (as
+# .ci/run does); anyone else is told how, and the run stops instead of skipping those tests.
+# INTERPRET_TEST_SKIP_BROWSER=1 skips them knowingly.
+browser:
+	@command -v chromium >/dev/null 2>&1 || [ -n "$$INTERPRET_TEST_SKIP_BROWSER" ] || \
+	  { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
+	    echo "installing Debian's chromium for the browser tests" && apt-get update -qq && \
+	    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } || \
+	  { echo "make test: the browser tests need Debian's chromium: run 'sudo apt-get install" \
+	         "chromium', or set INTERPRET_TEST_SKIP_BROWSER=1 to skip them knowingly" >&2; \
+	    exit 1; }
 
 lint: setup
 	$(VENV)/bin/ruff check .
