@@ -157,3 +157,29 @@ def test_secrets_never_show_in_a_settings_objects_text() -> None:
     for settings in shown:
         assert SECRET not in repr(settings) and SECRET not in str(settings.model_dump())
     assert StoreSettings(token=SECRET).token.get_secret_value() == SECRET
+
+
+def test_the_gateway_command_serves_on_the_host_and_port_it_is_given(tmp_path: Path) -> None:
+    import time
+
+    import httpx
+
+    from interpretrt.launcher.ports import free_port
+
+    port = free_port("127.0.0.1")
+    process = subprocess.Popen([*INTERPRET, "gateway", "--host", "127.0.0.1", "--port",
+                                str(port)], cwd=tmp_path, env=_clean_env(),
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120  # a loaded 2-core machine starts it slowly
+        while time.monotonic() < deadline:
+            assert process.poll() is None, process.stderr.read() if process.stderr else ""
+            try:
+                if httpx.get(f"http://127.0.0.1:{port}/health", timeout=1).is_success:
+                    return
+            except httpx.HTTPError:
+                time.sleep(0.3)
+        raise AssertionError(f"the gateway did not answer on port {port}")
+    finally:
+        process.terminate()
+        process.wait(15)

@@ -3,6 +3,7 @@ loop, headless), `interpret bench load` (a lab: reads and train-and-tests at a p
 
 from __future__ import annotations
 
+import os
 from typing import Annotated
 
 import typer
@@ -21,10 +22,20 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
     """Add the gateway commands to the `interpret` app and its `bench` group."""
 
     @app.command()
-    def gateway() -> None:
-        """Serve the public REST API (settings from INTERPRET_GATEWAY_*)."""
+    def gateway(
+        host: Annotated[str | None, typer.Option(help="Address to bind (default: "
+                                                 "INTERPRET_GATEWAY_HOST, 127.0.0.1).")] = None,
+        port: Annotated[int | None, typer.Option(min=0, max=65535, help="Port (default: "
+                                                 "INTERPRET_GATEWAY_PORT, 8000).")] = None,
+    ) -> None:
+        """Serve the public REST API and the web UI (settings from INTERPRET_GATEWAY_*)."""
         from interpretrt.gateway.__main__ import main
 
+        # The options win over the environment: pydantic-settings reads them from there.
+        if host is not None:
+            os.environ["INTERPRET_GATEWAY_HOST"] = host
+        if port is not None:
+            os.environ["INTERPRET_GATEWAY_PORT"] = str(port)
         main()
 
     @app.command()
