@@ -446,7 +446,8 @@ def test_withdrawing_later_asks_first_then_closes(browser: Any, web_system: WebS
         _check(page)
         _shot(page, screenshots, "13-withdraw-dialog")
         page.keyboard.press("Escape")  # Escape keeps the person in the study
-        assert dialog.count() == 0 and page.url.endswith("/background")
+        dialog.wait_for(state="detached")  # removed on the dialog's close event, a moment later
+        assert page.url.endswith("/background")
         page.get_by_role("button", name="Withdraw from the study").click()
         page.get_by_label("Why are you leaving? (optional)").fill("no time today")
         dialog.get_by_role("button", name="Yes, withdraw").click()

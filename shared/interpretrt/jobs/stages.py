@@ -125,9 +125,11 @@ class StageRun:
         """
         if self._superseded.is_set():
             raise Superseded(f"job {self.job.id} was claimed by a newer attempt")
+        fraction = min(1.0, max(0.0, float(fraction)))
         if stage is not None and stage != self.stage:
             self.stage, force = stage, True
-        fraction = min(1.0, max(0.0, float(fraction)))
+        else:  # within a stage the bar only moves forward, whatever order reports come in
+            fraction = max(fraction, self._fraction)
         self._fraction = fraction
         now = time.monotonic()
         overall = self._overall(fraction)

@@ -54,11 +54,17 @@ def _structure(run: StageRun) -> dict[str, Any]:
     return agent.structure
 
 
+#: The share of the train stage's bar the batches fill; the check of what was learned and the
+#: store write take the rest, so the bar never steps back after the last batch.
+BATCHES_SHARE = 0.9
+
+
 def _progress_callback(run: StageRun, n_batches: int):  # type: ignore[no-untyped-def]
     # Every batch reaches this callback; `run.report` sends at most ten events a second, and
     # the first batch always, so the bar moves as soon as training does.
     def on_progress(batch: int, loss: float) -> None:
-        run.report(batch / max(1, n_batches), message=f"batch {batch} of {n_batches}",
+        run.report(BATCHES_SHARE * batch / max(1, n_batches),
+                   message=f"batch {batch} of {n_batches}",
                    batch=batch, batches=n_batches, loss=loss,
                    force=batch in (1, n_batches))
     return on_progress
