@@ -13,8 +13,8 @@
 
 import { contract, dataflow } from "./diagram-graph.js";
 import { ORIGIN_TITLE, PART_ORDER, PART_TITLE, WORDS, wordsOf } from "./diagram-words.js";
+import { svgEl } from "./svg.js";
 
-const NS = "http://www.w3.org/2000/svg";
 const ACTIONS = new Set(["action", "steer", "gas", "brake"]);
 
 function signOf(text, allSign) {
@@ -102,12 +102,6 @@ export function parseConnections(connections, variablesText = "") {
 }
 
 
-function svgEl(tag, attributes, text) {
-  const node = document.createElementNS(NS, tag);
-  for (const [key, value] of Object.entries(attributes)) node.setAttribute(key, String(value));
-  if (text !== undefined) node.textContent = text;
-  return node;
-}
 
 // The graph to draw: from the code when it can be read, else from [Connections].
 export function structureGraph(policy) {

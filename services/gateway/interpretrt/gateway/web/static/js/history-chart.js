@@ -3,14 +3,7 @@
 // trial they tested), trial numbers under the axis, a speed scale that fits the values, and the
 // current and the handed-in agent marked with a word, not a colour alone.
 
-const NS = "http://www.w3.org/2000/svg";
-
-function svgEl(tag, attributes, text) {
-  const node = document.createElementNS(NS, tag);
-  for (const [key, value] of Object.entries(attributes)) node.setAttribute(key, String(value));
-  if (text !== undefined) node.textContent = text;
-  return node;
-}
+import { svgEl } from "./svg.js";
 
 // A round top for the scale, a little above the highest score, and the finest round step that
 // needs at most 6 lines: scores up to 46 get 0, 10, ... 50; up to 92, 0, 20, ... 100; never
