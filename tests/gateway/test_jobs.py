@@ -68,6 +68,20 @@ def test_polling_agrees_and_history_has_the_entry(trained: tuple) -> None:
     assert [kind for kind, _ in late] == ["snapshot", "end"]
 
 
+def test_the_test_drive_trajectory_revalidates_by_its_etag(trained: tuple) -> None:
+    client, _, _ = trained
+    rollout_id = client.get("/history").json()[0]["rollout_id"]
+    path = f"/rollouts/{rollout_id}/trajectory"
+    first = client.get(path)
+    assert first.status_code == 200 and first.content[:2] == b"PK"
+    assert first.headers["cache-control"] == "private, no-cache"
+    etag = first.headers["etag"]
+    assert etag.startswith(f'"r{rollout_id}-')
+    again = client.get(path, headers={"If-None-Match": f'W/{etag}, "other"'})
+    assert again.status_code == 304 and again.content == b""
+    assert client.get(path, headers={"If-None-Match": '"other"'}).content == first.content
+
+
 def test_strategy_shows_the_learned_constants(trained: tuple) -> None:
     client, _, _ = trained
     strategy = client.get("/strategy")

@@ -17,6 +17,7 @@ from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
 from interpretrt.gateway.limits import check_demonstration_quota
 from interpretrt.gateway.ownership import not_found, owned_by
 from interpretrt.gateway.path_params import RecordId
+from interpretrt.gateway.recording_cache import demonstration_etag, recording
 from interpretrt.gateway.schemas import ItemMove
 from interpretrt.gateway.state import GatewayState, get_state
 from interpretrt.store import schemas as store
@@ -103,11 +104,14 @@ async def get_demonstration(demonstration_id: RecordId, participant: Participant
 @router.get("/{demonstration_id}/npz", response_class=Response,
             responses={200: {"content": {"application/octet-stream": {}}}})
 async def get_demonstration_npz(demonstration_id: RecordId, participant: ParticipantDep,
-                                request: Request) -> Response:
+                                request: Request, v: str | None = None) -> Response:
+    """The recorded drive. With `v` = its `sha256` the answer may be cached for good
+    (`recording_cache`); every answer has an ETag, and `If-None-Match` gets a 304."""
     state = get_state(request)
-    await _own(state, participant.id, demonstration_id)
-    data = await state.store.demonstration_npz(demonstration_id)
-    return Response(data, media_type="application/octet-stream")
+    record = await _own(state, participant.id, demonstration_id)
+    return await recording(request, demonstration_etag(record.sha256),
+                           lambda: state.store.demonstration_npz(demonstration_id),
+                           immutable=v == record.sha256)
 
 
 @router.patch("/{demonstration_id}", response_model=store.Demonstration)

@@ -26,6 +26,7 @@ from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
 from interpretrt.gateway.instruction_status import statuses
 from interpretrt.gateway.ownership import not_found, owned_by
 from interpretrt.gateway.path_params import OptionalRecordId, RecordId
+from interpretrt.gateway.recording_cache import recording, rollout_etag
 from interpretrt.gateway.schemas import (
     RolloutRequest,
     RolloutView,
@@ -183,7 +184,8 @@ async def list_rollouts(participant: ParticipantDep, request: Request,
                              "description": "npz: x, y, angle, speed, actions, readout_*"}})
 async def rollout_trajectory(rollout_id: RecordId, participant: ParticipantDep,
                              request: Request) -> Response:
-    """The per-step record of a drive, for a replay."""
+    """The per-step record of a drive, for a replay; with an ETag (`If-None-Match` gets a 304,
+    `recording_cache`)."""
     state = get_state(request)
     try:
         rollout = await state.store.get_rollout(rollout_id)
@@ -193,8 +195,8 @@ async def rollout_trajectory(rollout_id: RecordId, participant: ParticipantDep,
     if not rollout.has_trajectory:
         raise ApiError(404, "no_trajectory", f"rollout {rollout_id} was stored without its "
                        "trajectory")
-    data = await state.store.rollout_trajectory(rollout_id)
-    return Response(data, media_type="application/octet-stream")
+    return await recording(request, rollout_etag(rollout.id, rollout.created_at),
+                           lambda: state.store.rollout_trajectory(rollout_id))
 
 
 def _rollout_body(state: GatewayState, weights: bytes, start: dict[str, Any],

@@ -132,7 +132,8 @@ async function refreshDemonstrations() {
 async function demoPath(demo, own) {
   const key = `demo:${demo.id}`;
   if (!paths.has(key)) {
-    paths.set(key, request(`/demonstrations/${demo.id}/npz`, { as: "bytes" }).then(readNpz).then((arrays) =>
+    // The sha256 names the bytes: the browser keeps them for good (recording_cache.py).
+    paths.set(key, request(`/demonstrations/${demo.id}/npz?v=${demo.sha256}`, { as: "bytes" }).then(readNpz).then((arrays) =>
       demonstrationTrajectory(own, demo.start, arrays)));
   }
   return paths.get(key);
