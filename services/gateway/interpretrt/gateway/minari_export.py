@@ -1,8 +1,12 @@
 """The study's demonstrations as a Minari dataset (its `arrow` data format), zipped as it streams.
 
 The folder layout, the spaces in Minari's JSON form and the per-episode Arrow files are what
-Minari's own arrow storage writes, so `minari.load_dataset` reads the unzipped export. The zip
-goes out one demonstration at a time: memory holds one demonstration's arrays, never the study's.
+Minari's own arrow storage writes, so `minari.load_dataset` reads the unzipped export, and the
+dataset is one Minari can act on: its `env_spec` is our registered environment
+(`recover_environment()` makes it), each episode's `seed` and `options` are what its `reset`
+takes to start where the demonstration started, and the rewards and the final observation are
+the environment's own, from replaying the recorded actions (`demonstration_replay`). The zip goes
+out one demonstration at a time: memory holds one demonstration's arrays, never the study's.
 """
 
 from __future__ import annotations
@@ -11,13 +15,17 @@ import io
 import json
 import zipfile
 from collections.abc import AsyncIterator
+from contextlib import suppress
+from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
 import anyio
 import numpy as np
 import pyarrow as pa
 
+from interpretrt.carracing import ENV_ID
 from interpretrt.demonstration import Demonstration
+from interpretrt.gateway.demonstration_replay import Replay, Replayer
 from interpretrt.gateway.state import GatewayState
 from interpretrt.gateway.stream_sink import ChunkSink
 from interpretrt.store import schemas as store
@@ -25,6 +33,8 @@ from interpretrt.store import schemas as store
 MINARI_FORMAT = "arrow"
 #: The Minari release whose layout this writes (Minari refuses datasets of unknown versions).
 MINARI_VERSION = "0.5.3"
+#: The distribution that holds the environment (pyproject's name).
+DISTRIBUTION = "interpret-rt"
 
 
 def dataset_id(study_id: int) -> str:
@@ -45,39 +55,53 @@ OBSERVATION_SPACE = {"type": "Dict", "subspaces": {
 ACTION_SPACE = _box([3], [-1.0, 0.0, 0.0], [1.0, 1.0, 1.0])
 
 
+def env_spec_json() -> str:
+    """Our environment's registered Gymnasium spec (id, entry point, the 1000-step
+    `max_episode_steps`) as `EnvSpec.to_json` writes it, which Minari reads back."""
+    import gymnasium
+
+    return gymnasium.spec(ENV_ID).to_json()
+
+
+def requirements() -> list[str]:
+    """What `recover_environment` needs, pinned to the versions that wrote the export: the
+    replay is bit-exact only with the same physics."""
+    import gymnasium
+
+    pins = [f"gymnasium=={gymnasium.__version__}"]
+    with suppress(PackageNotFoundError):  # a checkout that was never installed has no pin
+        pins.insert(0, f"{DISTRIBUTION}=={version(DISTRIBUTION)}")
+    return pins
+
+
 def _fixed(values: np.ndarray) -> pa.FixedSizeListArray:
     flat = values.reshape(values.shape[0], -1)
     return pa.FixedSizeListArray.from_arrays(pa.array(flat.reshape(-1)), flat.shape[1])
 
 
-def episode_arrow(episode_id: int, demo: Demonstration) -> bytes:
+def episode_arrow(episode_id: int, demo: Demonstration, replay: Replay) -> bytes:
     """One episode as an Arrow IPC file laid out as Minari's arrow storage writes it.
 
     Minari keeps T + 1 observations (the last is the one after the final action) and pads the
-    per-step columns to that length. A demonstration records the T observations an action was
-    chosen from, so the final observation repeats the last one; rewards are not recorded (0),
-    and the episode ends truncated unless its metrics say it completed or ended early.
+    per-step columns to that length. The T observations an action was chosen from are the
+    recorded ones; the last, the rewards and the end come from `replay`. The episode ends
+    terminated when the environment terminated it on the last action, truncated otherwise
+    (the 1000-step cutoff, or the driver stopped).
     """
     steps = len(demo)
-
-    def padded(values: np.ndarray) -> np.ndarray:
-        return np.concatenate([values, values[-1:]], axis=0)
-
-    done = np.zeros(steps + 1, dtype=bool)
-    done[steps - 1] = True
-    # The environment terminates an episode that completed the lap or left the track for good.
-    metrics = demo.metrics or {}
-    finished = bool(metrics.get("completed") or metrics.get("ended_early"))
+    tiles = np.concatenate([demo.tiles, replay.final_tiles[None]], axis=0)
+    indicators = np.concatenate([demo.indicators, replay.final_indicators[None]], axis=0)
+    last = np.zeros(steps + 1, dtype=bool)
+    last[steps - 1] = True
     actions = np.concatenate([demo.actions, np.zeros((1, 3), np.float32)], axis=0)
     batch = pa.RecordBatch.from_pydict({
         "episode_id": pa.array(np.full(steps + 1, episode_id, dtype=np.int32)),
-        "observations": pa.StructArray.from_arrays(
-            [_fixed(padded(demo.tiles)), _fixed(padded(demo.indicators))],
-            names=["tiles", "indicators"]),
+        "observations": pa.StructArray.from_arrays([_fixed(tiles), _fixed(indicators)],
+                                                   names=["tiles", "indicators"]),
         "actions": _fixed(actions),
-        "rewards": pa.array(np.zeros(steps + 1, dtype=np.float64)),
-        "terminations": pa.array(done & finished),
-        "truncations": pa.array(done & (not finished)),
+        "rewards": pa.array(np.concatenate([replay.rewards, [0.0]])),
+        "terminations": pa.array(last & replay.terminated),
+        "truncations": pa.array(last & (not replay.terminated)),
     })
     sink = io.BytesIO()
     with pa.ipc.new_file(sink, batch.schema) as writer:
@@ -85,17 +109,21 @@ def episode_arrow(episode_id: int, demo: Demonstration) -> bytes:
     return sink.getvalue()
 
 
-def _episode_metadata(episode_id: int, record: store.Demonstration,
+def _episode_metadata(episode_id: int, demo: Demonstration, replay: Replay,
+                      record: store.Demonstration,
                       participant: store.Participant) -> dict[str, Any]:
-    return {"id": episode_id, "total_steps": record.length, "seed": record.track_seed,
-            "options": {"start": record.start},
+    # `options` is exactly what the env's reset takes (a StartConfig dict), so
+    # `env.reset(seed=seed, options=options)` starts where the demonstration started.
+    return {"id": episode_id, "total_steps": len(demo), "seed": demo.track_seed,
+            "options": demo.start.to_dict(),
             "interpretrt": {"demonstration_id": record.id, "participant_id": participant.id,
                             "participant_label": participant.label,
                             "condition": participant.condition, "used": record.used,
                             "discarded": record.discarded,
                             "interrupted": record.interrupted, "note": record.note,
                             "source": record.source, "metrics": record.metrics,
-                            "created_at": record.created_at.isoformat()}}
+                            "created_at": record.created_at.isoformat(),
+                            "replay": replay.summary()}}
 
 
 def _dataset_metadata(study: store.Study, episodes: int, steps: int) -> dict[str, Any]:
@@ -103,11 +131,25 @@ def _dataset_metadata(study: store.Study, episodes: int, steps: int) -> dict[str
             "total_episodes": episodes, "total_steps": steps,
             "observation_space": json.dumps(OBSERVATION_SPACE),
             "action_space": json.dumps(ACTION_SPACE),
-            "env_spec": None, "eval_env_spec": None, "minari_version": MINARI_VERSION,
+            "env_spec": env_spec_json(), "eval_env_spec": None,
+            "minari_version": MINARI_VERSION,
             "author": "InterPReT study export", "algorithm_name": "human and teacher driving",
             "description": f"Demonstrations of study {study.id} ({study.name}); per-episode "
-                           "metadata.json holds the participant, condition and used flag.",
-            "requirements": []}
+                           "metadata.json holds the participant, condition and used flag, "
+                           "and whether replaying the actions reproduced the recording.",
+            "requirements": requirements()}
+
+
+def write_episode(archive: zipfile.ZipFile, root: str, episode: int, npz: bytes,
+                  record: store.Demonstration, participant: store.Participant,
+                  replayer: Replayer) -> int:
+    """Replay one demonstration and write its two files; returns its step count."""
+    demo = Demonstration.from_npz(npz)
+    replay = replayer.replay(demo)
+    archive.writestr(f"{root}/{episode}/part-0.arrow", episode_arrow(episode, demo, replay))
+    archive.writestr(f"{root}/{episode}/metadata.json",
+                     json.dumps(_episode_metadata(episode, demo, replay, record, participant)))
+    return len(demo)
 
 
 async def dataset_zip_stream(state: GatewayState, study: store.Study,
@@ -117,24 +159,20 @@ async def dataset_zip_stream(state: GatewayState, study: store.Study,
     root = f"{dataset_id(study.id)}/data"
     sink = ChunkSink()
     archive = zipfile.ZipFile(sink, "w", compression=zipfile.ZIP_DEFLATED)  # type: ignore[arg-type]
-    episodes = steps = 0
-    for participant in participants:
-        for record in await state.store.list_demonstrations(participant.id, used=used):
-            npz = await state.store.demonstration_npz(record.id)
-            episode = episodes
-
-            def write(npz: bytes = npz, episode: int = episode,
-                      record: store.Demonstration = record,
-                      participant: store.Participant = participant) -> None:
-                arrow = episode_arrow(episode, Demonstration.from_npz(npz))
-                archive.writestr(f"{root}/{episode}/part-0.arrow", arrow)
-                archive.writestr(f"{root}/{episode}/metadata.json",
-                                 json.dumps(_episode_metadata(episode, record, participant)))
-
-            await anyio.to_thread.run_sync(write)
-            episodes, steps = episodes + 1, steps + record.length
-            yield sink.take()
-    archive.writestr(f"{root}/metadata.json",
-                     json.dumps(_dataset_metadata(study, episodes, steps), indent=1))
+    # One environment for the whole export, used from one worker thread at a time.
+    replayer = await anyio.to_thread.run_sync(Replayer)
+    try:
+        episodes = steps = 0
+        for participant in participants:
+            for record in await state.store.list_demonstrations(participant.id, used=used):
+                npz = await state.store.demonstration_npz(record.id)
+                steps += await anyio.to_thread.run_sync(
+                    write_episode, archive, root, episodes, npz, record, participant, replayer)
+                episodes += 1
+                yield sink.take()
+        metadata = _dataset_metadata(study, episodes, steps)
+    finally:
+        replayer.close()
+    archive.writestr(f"{root}/metadata.json", json.dumps(metadata, indent=1))
     archive.close()
     yield sink.take()

@@ -1,0 +1,148 @@
+"""The demonstrations zip as a Minari dataset one can act on, through the real store and gateway:
+teacher drives uploaded, the zip downloaded, loaded with `minari.load_dataset`, the environment
+recovered from it, and every episode replayed from its own seed and options against the
+dataset's observations, rewards and ends. The comparisons are exact: the replay runs the same
+code on the same machine, and the environment is deterministic for a track seed, a start and the
+actions.
+"""
+
+from __future__ import annotations
+
+import io
+import uuid
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import pytest
+
+from interpretrt.carracing import ENV_ID
+from interpretrt.carracing.start import StartConfig
+from interpretrt.carracing.teachers import drive_demonstration
+from interpretrt.demonstration import Demonstration
+from tests.gateway.conftest import ParticipantFactory, System
+from tests.gateway.payloads import demonstration as random_demonstration
+
+minari = pytest.importorskip("minari")
+pytest.importorskip("PIL")  # Minari's arrow storage imports Pillow
+
+OCTET = {"Content-Type": "application/octet-stream"}
+
+
+@pytest.fixture(scope="module")
+def drives(system: System, experimenter: httpx.Client) -> Iterator[dict[str, Any]]:
+    """A study with one participant and three uploads: an expert's whole lap from the nominal
+    start (it ends terminated), a partial teacher's 120 steps from an odd start (the driver
+    stopped: truncated), set aside, and random numbers the environment cannot reproduce."""
+    study = experimenter.post("/studies", json={"name": f"minari-{uuid.uuid4().hex[:8]}"}).json()
+    factory = ParticipantFactory(system, experimenter, study["id"])
+    participant = factory("baseline")
+    odd_start = StartConfig(tile=40, lateral_offset=0.07, heading_offset=-0.1, speed=27.5)
+    demos = {"lap": drive_demonstration("expert", 0, seed=0),
+             "short": drive_demonstration("partial", 0, odd_start, seed=3, max_steps=120),
+             "random": random_demonstration(25, seed=5)}
+    ids = {}
+    for name, demo in demos.items():
+        response = participant.post("/demonstrations", content=demo.to_npz(), headers=OCTET)
+        assert response.status_code == 201, response.text
+        ids[response.json()["id"]] = name
+    short = next(i for i, name in ids.items() if name == "short")
+    assert participant.patch(f"/demonstrations/{short}", json={"used": False}).status_code == 200
+    yield {"study_id": study["id"], "demos": demos, "names": ids}
+    factory.close()
+
+
+def _load(zip_bytes: bytes, folder: Path, study_id: int, monkeypatch: pytest.MonkeyPatch) -> Any:
+    zipfile.ZipFile(io.BytesIO(zip_bytes)).extractall(folder)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(folder))
+    return minari.load_dataset(f"interpretrt/study-{study_id}-v0")
+
+
+def _episodes(dataset: Any, names: dict[int, str]) -> dict[str, tuple[Any, dict[str, Any]]]:
+    metadata = dataset.storage.get_episode_metadata(dataset.episode_indices)
+    return {names[meta["interpretrt"]["demonstration_id"]]: (episode, meta)
+            for episode, meta in zip(dataset.iterate_episodes(), metadata, strict=True)}
+
+
+def _replay(env: Any, episode: Any, meta: dict[str, Any]) -> dict[str, np.ndarray]:
+    """Drive the episode's actions in `env` from its seed and options, as a dataset user would."""
+    observation, _ = env.reset(seed=meta["seed"], options=meta["options"])
+    tiles, indicators = [observation["tiles"]], [observation["indicators"]]
+    rewards, terminations, truncations = [], [], []
+    for action in episode.actions:
+        observation, reward, terminated, truncated, _ = env.step(action)
+        tiles.append(observation["tiles"])
+        indicators.append(observation["indicators"])
+        rewards.append(reward)
+        terminations.append(terminated)
+        truncations.append(truncated)
+    return {"tiles": np.stack(tiles), "indicators": np.stack(indicators),
+            "rewards": np.asarray(rewards), "terminations": np.asarray(terminations),
+            "truncations": np.asarray(truncations)}
+
+
+def test_minari_recovers_the_env_and_a_replay_matches_the_dataset(
+        experimenter: httpx.Client, drives: dict[str, Any], tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    study_id = drives["study_id"]
+    response = experimenter.get(f"/admin/studies/{study_id}/export/demonstrations.zip")
+    assert response.status_code == 200, response.text
+    dataset = _load(response.content, tmp_path, study_id, monkeypatch)
+    assert dataset.total_episodes == 3
+    assert (dataset.env_spec.id, dataset.env_spec.max_episode_steps) == (ENV_ID, 1000)
+    env = dataset.recover_environment()
+    try:
+        assert env.spec.id == ENV_ID and env.spec.max_episode_steps == 1000
+        assert type(env.unwrapped).__name__ == "StructuredCarRacing"
+        episodes = _episodes(dataset, drives["names"])
+        for name in ("lap", "short"):
+            episode, meta = episodes[name]
+            original: Demonstration = drives["demos"][name]
+            assert meta["seed"] == original.track_seed
+            assert StartConfig.from_dict(meta["options"]) == original.start
+            assert meta["interpretrt"]["replay"] == {"reproduced": True,
+                                                    "steps": len(original),
+                                                    "max_observation_difference": 0.0}
+            steps = len(original)
+            np.testing.assert_array_equal(episode.observations["tiles"][:steps], original.tiles)
+            np.testing.assert_array_equal(episode.actions, original.actions)
+            replayed = _replay(env, episode, meta)
+            for key in ("tiles", "indicators"):
+                np.testing.assert_array_equal(replayed[key], episode.observations[key], key)
+            np.testing.assert_array_equal(replayed["rewards"], episode.rewards)
+            # The stored end flags are the environment's, except that a drive the driver stopped
+            # is truncated at its last step (the environment would have gone on).
+            np.testing.assert_array_equal(replayed["terminations"], episode.terminations)
+            assert not replayed["truncations"].any()
+            assert episode.truncations.tolist() == [False] * (steps - 1) + [name == "short"]
+            # The last observation is the one after the final action, not the last one repeated.
+            assert not np.array_equal(episode.observations["tiles"][-1],
+                                      episode.observations["tiles"][-2])
+        lap, _ = episodes["lap"]
+        metrics = drives["demos"]["lap"].metrics
+        assert metrics["completed"] and lap.terminations[-1]
+        # The rewards add up to the lap's progress less the 0.1 charged per step.
+        assert lap.rewards.sum() == pytest.approx(metrics["progress"] - 0.1 * len(lap.actions))
+    finally:
+        env.close()
+
+
+def test_a_recording_the_env_cannot_reproduce_is_marked(
+        experimenter: httpx.Client, drives: dict[str, Any], tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Random observations: the dataset keeps them (they are what was trained on), says the
+    replay differs, and still carries the environment's rewards for the recorded actions."""
+    study_id = drives["study_id"]
+    response = experimenter.get(f"/admin/studies/{study_id}/export/demonstrations.zip")
+    episode, meta = _episodes(_load(response.content, tmp_path, study_id, monkeypatch),
+                              drives["names"])["random"]
+    original = drives["demos"]["random"]
+    replay = meta["interpretrt"]["replay"]
+    assert replay["reproduced"] is False and replay["steps"] == len(original)
+    assert replay["max_observation_difference"] > 0.1
+    np.testing.assert_array_equal(episode.observations["indicators"][:-1], original.indicators)
+    assert np.isfinite(episode.rewards).all() and (episode.rewards != 0).any()
+    assert episode.truncations[-1] and not episode.terminations.any()
