@@ -1,14 +1,17 @@
 """The demonstrations zip as a Minari dataset one can act on, through the real store and gateway:
-teacher drives uploaded, the zip downloaded, loaded with `minari.load_dataset`, the environment
-recovered from it, and every episode replayed from its own seed and options against the
-dataset's observations, rewards and ends. The comparisons are exact: the replay runs the same
-code on the same machine, and the environment is deterministic for a track seed, a start and the
-actions.
+teacher drives uploaded, the zip downloaded (over HTTP, and with `interpret export` run as a
+subprocess), loaded with `minari.load_dataset`, the environment recovered from it, and every
+episode replayed from its own seed and options against the dataset's observations, rewards and
+ends. The comparisons are exact: the replay runs the same code on the same machine, and the
+environment is deterministic for a track seed, a start and the actions.
 """
 
 from __future__ import annotations
 
 import io
+import os
+import subprocess
+import sys
 import uuid
 import zipfile
 from collections.abc import Iterator
@@ -23,13 +26,14 @@ from interpretrt.carracing import ENV_ID
 from interpretrt.carracing.start import StartConfig
 from interpretrt.carracing.teachers import drive_demonstration
 from interpretrt.demonstration import Demonstration
-from tests.gateway.conftest import ParticipantFactory, System
+from tests.gateway.conftest import EXPERIMENTER_KEY, ParticipantFactory, System
 from tests.gateway.payloads import demonstration as random_demonstration
 
 minari = pytest.importorskip("minari")
 pytest.importorskip("PIL")  # Minari's arrow storage imports Pillow
 
 OCTET = {"Content-Type": "application/octet-stream"}
+INTERPRET = str(Path(sys.executable).with_name("interpret"))
 
 
 @pytest.fixture(scope="module")
@@ -146,3 +150,60 @@ def test_a_recording_the_env_cannot_reproduce_is_marked(
     np.testing.assert_array_equal(episode.observations["indicators"][:-1], original.indicators)
     assert np.isfinite(episode.rewards).all() and (episode.rewards != 0).any()
     assert episode.truncations[-1] and not episode.terminations.any()
+
+
+def _export(*args: str, url: str, key: str = EXPERIMENTER_KEY,
+            cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "COLUMNS": "200"}
+    env.pop("INTERPRET_GATEWAY_EXPERIMENTER_KEY", None)
+    return subprocess.run([INTERPRET, "export", *args, "--url", url, "--key", key],
+                          capture_output=True, text=True, timeout=300, env=env, cwd=cwd)
+
+
+def test_cli_export_downloads_the_zip(system: System, drives: dict[str, Any], tmp_path: Path,
+                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    study_id = drives["study_id"]
+    out = tmp_path / "all.zip"
+    done = _export("--study", str(study_id), "--out", str(out), url=system.gateway_url)
+    assert done.returncode == 0, done.stderr
+    assert f"Wrote {out}" in done.stderr and out.stat().st_size > 0
+    assert f"study {study_id} " in done.stderr  # the progress bar's last frame: its label
+    assert not out.with_name("all.zip.part").exists()
+    dataset = _load(out.read_bytes(), tmp_path / "all", study_id, monkeypatch)
+    assert dataset.total_episodes == 3
+    assert dataset.total_steps == sum(len(demo) for demo in drives["demos"].values())
+    # --unused keeps the set-aside drive only; the default name is in the working folder.
+    done = _export("--study", str(study_id), "--unused", "--no-progress",
+                   url=system.gateway_url, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert f"study {study_id} " not in done.stderr
+    unused = tmp_path / f"study-{study_id}-demonstrations.zip"
+    dataset = _load(unused.read_bytes(), tmp_path / "unused", study_id, monkeypatch)
+    assert dataset.total_steps == len(drives["demos"]["short"])
+    out = tmp_path / "used.zip"
+    assert _export("--study", str(study_id), "--used", "--out", str(out),
+                   url=system.gateway_url).returncode == 0
+    assert _load(out.read_bytes(), tmp_path / "used", study_id,
+                 monkeypatch).total_episodes == 2
+
+
+def test_cli_export_says_what_went_wrong(system: System, drives: dict[str, Any],
+                                         tmp_path: Path) -> None:
+    out = tmp_path / "x.zip"
+    study = str(drives["study_id"])
+    wrong_key = _export("--study", study, "--out", str(out), url=system.gateway_url,
+                        key="not-the-key-at-all")
+    assert wrong_key.returncode == 1
+    assert "refused the experimenter key (HTTP 401" in wrong_key.stderr
+    assert "--key" in wrong_key.stderr
+    unknown = _export("--study", "987654", "--out", str(out), url=system.gateway_url)
+    assert unknown.returncode == 1 and "has no study 987654" in unknown.stderr
+    from interpretrt.launcher.ports import free_ports
+
+    (port,) = free_ports(1)
+    nobody = _export("--study", study, "--out", str(out), url=f"http://127.0.0.1:{port}")
+    assert nobody.returncode == 1 and "does not answer" in nobody.stderr
+    assert "interpret up" in nobody.stderr
+    for result in (wrong_key, unknown, nobody):
+        assert "Traceback" not in result.stderr
+    assert not out.exists() and not out.with_name("x.zip.part").exists()

@@ -21,6 +21,7 @@ DISTRIBUTION = "interpret-rt"
 
 TOPIC_MODULES = (
     "simulation", "restructure", "policy", "system", "gateway", "learning", "analysis", "study",
+    "export",
 )
 
 app = typer.Typer(
