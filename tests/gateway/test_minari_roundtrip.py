@@ -9,6 +9,8 @@ environment is deterministic for a track seed, a start and the actions.
 from __future__ import annotations
 
 import io
+import json
+import math
 import os
 import subprocess
 import sys
@@ -21,6 +23,7 @@ from typing import Any
 import httpx
 import numpy as np
 import pytest
+from websockets.sync.client import ClientConnection, connect
 
 from interpretrt.carracing import ENV_ID
 from interpretrt.carracing.start import StartConfig
@@ -88,6 +91,16 @@ def _replay(env: Any, episode: Any, meta: dict[str, Any]) -> dict[str, np.ndarra
             "truncations": np.asarray(truncations)}
 
 
+def _assert_replay_matches(env: Any, episode: Any, meta: dict[str, Any]) -> dict[str, Any]:
+    """Replay the episode in `env` and compare, exactly, with what the dataset holds."""
+    replayed = _replay(env, episode, meta)
+    for key in ("tiles", "indicators"):
+        np.testing.assert_array_equal(replayed[key], episode.observations[key], key)
+    np.testing.assert_array_equal(replayed["rewards"], episode.rewards)
+    np.testing.assert_array_equal(replayed["terminations"], episode.terminations)
+    return replayed
+
+
 def test_minari_recovers_the_env_and_a_replay_matches_the_dataset(
         experimenter: httpx.Client, drives: dict[str, Any], tmp_path: Path,
         monkeypatch: pytest.MonkeyPatch) -> None:
@@ -113,13 +126,9 @@ def test_minari_recovers_the_env_and_a_replay_matches_the_dataset(
             steps = len(original)
             np.testing.assert_array_equal(episode.observations["tiles"][:steps], original.tiles)
             np.testing.assert_array_equal(episode.actions, original.actions)
-            replayed = _replay(env, episode, meta)
-            for key in ("tiles", "indicators"):
-                np.testing.assert_array_equal(replayed[key], episode.observations[key], key)
-            np.testing.assert_array_equal(replayed["rewards"], episode.rewards)
+            replayed = _assert_replay_matches(env, episode, meta)
             # The stored end flags are the environment's, except that a drive the driver stopped
             # is truncated at its last step (the environment would have gone on).
-            np.testing.assert_array_equal(replayed["terminations"], episode.terminations)
             assert not replayed["truncations"].any()
             assert episode.truncations.tolist() == [False] * (steps - 1) + [name == "short"]
             # The last observation is the one after the final action, not the last one repeated.
@@ -150,6 +159,56 @@ def test_a_recording_the_env_cannot_reproduce_is_marked(
     np.testing.assert_array_equal(episode.observations["indicators"][:-1], original.indicators)
     assert np.isfinite(episode.rewards).all() and (episode.rewards != 0).any()
     assert episode.truncations[-1] and not episode.terminations.any()
+
+
+def _drive(ws: ClientConnection, steps: int, phase: float) -> None:
+    for step in range(steps):
+        action = [0.3 * math.sin(step / 7 + phase), 0.4, 0.0]
+        ws.send(json.dumps({"type": "action", "action": action}))
+        assert json.loads(ws.recv(timeout=30))["type"] == "state"
+
+
+@pytest.mark.slow
+def test_live_drives_reproduce(system: System, simulator: str, experimenter: httpx.Client,
+                               tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two drives of one live session, as a person drives them through the gateway and the
+    simulator (the second in the environment the first one used, after a reset), export as
+    episodes the recovered environment reproduces exactly."""
+    study = experimenter.post("/studies", json={"name": f"minari-live-{uuid.uuid4().hex[:8]}"})
+    study_id = study.json()["id"]
+    factory = ParticipantFactory(system, experimenter, study_id)
+    try:
+        client = factory("interpret")
+        url = system.gateway_url.replace("http://", "ws://") + "/api/v1/drive"
+        with connect(f"{url}?token={client.token}") as ws:  # type: ignore[attr-defined]
+            ws.send(json.dumps({"type": "open",
+                                "start": {"tile": 12, "speed": 25.0, "lateral_offset": 0.05}}))
+            assert json.loads(ws.recv(timeout=30))["type"] == "ready"
+            _drive(ws, 60, 0.0)
+            ws.send(json.dumps({"type": "reset", "start": {"tile": 30, "heading_offset": 0.1}}))
+            saved = json.loads(ws.recv(timeout=30))
+            assert saved["type"] == "saved" and saved["stored_demonstration"]["length"] == 60
+            assert json.loads(ws.recv(timeout=30))["type"] == "ready"
+            _drive(ws, 40, 1.0)
+            ws.send(json.dumps({"type": "stop"}))
+            stopped = json.loads(ws.recv(timeout=30))
+            assert stopped["stored_demonstration"]["length"] == 40, stopped
+    finally:
+        factory.close()
+    response = experimenter.get(f"/admin/studies/{study_id}/export/demonstrations.zip")
+    assert response.status_code == 200, response.text
+    dataset = _load(response.content, tmp_path, study_id, monkeypatch)
+    metadata = list(dataset.storage.get_episode_metadata(dataset.episode_indices))
+    assert [meta["interpretrt"]["source"] for meta in metadata] == ["human", "human"]
+    assert [meta["options"]["tile"] for meta in metadata] == [12, 30]
+    env = dataset.recover_environment()
+    try:
+        for episode, meta in zip(dataset.iterate_episodes(), metadata, strict=True):
+            assert meta["interpretrt"]["replay"]["reproduced"] is True, meta
+            _assert_replay_matches(env, episode, meta)
+            assert episode.truncations[-1] and (episode.rewards != 0).all()
+    finally:
+        env.close()
 
 
 def _export(*args: str, url: str, key: str = EXPERIMENTER_KEY,

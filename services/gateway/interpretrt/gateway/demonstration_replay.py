@@ -1,7 +1,7 @@
 """Replaying a demonstration's actions in the environment, for what the recording lacks.
 
 A demonstration records the T observations its actions were chosen from and the actions, but no
-rewards and not the observation after the last action. `Replayer` drives the recorded actions
+rewards and not the observation after the last action. `replay` drives the recorded actions
 from the recorded start on the recorded track and keeps what a dataset needs: the reward of each
 step, the final observation, how the episode ended, and whether the replay saw the observations
 the driver saw (it does, bit for bit, for a drive recorded by this code on this machine).
@@ -53,39 +53,39 @@ class Replay:
                 "max_observation_difference": self.max_difference}
 
 
-class Replayer:
-    """One environment that replays demonstrations one after another (not thread-safe: use it
-    from one thread at a time)."""
+def replay(demo: Demonstration) -> Replay:
+    """Drive `demo`'s actions from its start in an environment of its own; see `Replay`.
 
-    def __init__(self) -> None:
-        from interpretrt.carracing.env import StructuredCarRacing
+    A fresh environment each time (about 1 ms to make, against 20-50 ms for the reset's track)
+    makes a demonstration's replay independent of whatever was replayed before it.
+    """
+    from interpretrt.carracing.env import StructuredCarRacing
 
-        # The registered spec's defaults (1000-step cutoff, hopeless runs ended), unwrapped:
-        # the dynamics are the env's own, without a wrapper's per-step checks.
-        self.env = StructuredCarRacing()
+    # The registered spec's defaults (1000-step cutoff, hopeless runs ended), unwrapped: the
+    # dynamics are the env's own, without a wrapper's per-step checks.
+    env = StructuredCarRacing()
+    try:
+        return _drive(env, demo)
+    finally:
+        env.close()
 
-    def replay(self, demo: Demonstration) -> Replay:
-        """Drive `demo`'s actions from its start; see `Replay`."""
-        total = len(demo)
-        observation, _ = self.env.reset(seed=int(demo.track_seed), options=demo.start.to_dict())
-        rewards = np.full(total, np.nan, dtype=np.float64)
-        difference = _difference(observation, demo, 0)
-        steps, terminated, ended = 0, False, False
-        for step in range(total):
-            observation, reward, terminated, truncated, _ = self.env.step(demo.actions[step])
-            rewards[step], steps = reward, step + 1
-            ended = bool(terminated or truncated)
-            if step + 1 < total:
-                difference = max(difference, _difference(observation, demo, step + 1))
-            if ended:
-                break
-        return Replay(rewards=rewards, final_tiles=observation["tiles"],
-                      final_indicators=observation["indicators"], steps=steps,
-                      terminated=bool(terminated) and steps == total,
-                      max_difference=difference)
 
-    def close(self) -> None:
-        self.env.close()
+def _drive(env: Any, demo: Demonstration) -> Replay:
+    total = len(demo)
+    observation, _ = env.reset(seed=int(demo.track_seed), options=demo.start.to_dict())
+    rewards = np.full(total, np.nan, dtype=np.float64)
+    difference = _difference(observation, demo, 0)
+    steps, terminated = 0, False
+    for step in range(total):
+        observation, reward, terminated, truncated, _ = env.step(demo.actions[step])
+        rewards[step], steps = reward, step + 1
+        if step + 1 < total:
+            difference = max(difference, _difference(observation, demo, step + 1))
+        if terminated or truncated:
+            break
+    return Replay(rewards=rewards, final_tiles=observation["tiles"],
+                  final_indicators=observation["indicators"], steps=steps,
+                  terminated=bool(terminated) and steps == total, max_difference=difference)
 
 
 def _difference(observation: dict[str, np.ndarray], demo: Demonstration, step: int) -> float:

@@ -25,7 +25,7 @@ import pyarrow as pa
 
 from interpretrt.carracing import ENV_ID
 from interpretrt.demonstration import Demonstration
-from interpretrt.gateway.demonstration_replay import Replay, Replayer
+from interpretrt.gateway.demonstration_replay import Replay, replay
 from interpretrt.gateway.state import GatewayState
 from interpretrt.gateway.stream_sink import ChunkSink
 from interpretrt.store import schemas as store
@@ -141,14 +141,14 @@ def _dataset_metadata(study: store.Study, episodes: int, steps: int) -> dict[str
 
 
 def write_episode(archive: zipfile.ZipFile, root: str, episode: int, npz: bytes,
-                  record: store.Demonstration, participant: store.Participant,
-                  replayer: Replayer) -> int:
+                  record: store.Demonstration, participant: store.Participant) -> int:
     """Replay one demonstration and write its two files; returns its step count."""
     demo = Demonstration.from_npz(npz)
-    replay = replayer.replay(demo)
-    archive.writestr(f"{root}/{episode}/part-0.arrow", episode_arrow(episode, demo, replay))
+    replayed = replay(demo)
+    archive.writestr(f"{root}/{episode}/part-0.arrow", episode_arrow(episode, demo, replayed))
     archive.writestr(f"{root}/{episode}/metadata.json",
-                     json.dumps(_episode_metadata(episode, demo, replay, record, participant)))
+                     json.dumps(_episode_metadata(episode, demo, replayed, record,
+                                                  participant)))
     return len(demo)
 
 
@@ -159,20 +159,16 @@ async def dataset_zip_stream(state: GatewayState, study: store.Study,
     root = f"{dataset_id(study.id)}/data"
     sink = ChunkSink()
     archive = zipfile.ZipFile(sink, "w", compression=zipfile.ZIP_DEFLATED)  # type: ignore[arg-type]
-    # One environment for the whole export, used from one worker thread at a time.
-    replayer = await anyio.to_thread.run_sync(Replayer)
-    try:
-        episodes = steps = 0
-        for participant in participants:
-            for record in await state.store.list_demonstrations(participant.id, used=used):
-                npz = await state.store.demonstration_npz(record.id)
-                steps += await anyio.to_thread.run_sync(
-                    write_episode, archive, root, episodes, npz, record, participant, replayer)
-                episodes += 1
-                yield sink.take()
-        metadata = _dataset_metadata(study, episodes, steps)
-    finally:
-        replayer.close()
+    episodes = steps = 0
+    for participant in participants:
+        for record in await state.store.list_demonstrations(participant.id, used=used):
+            npz = await state.store.demonstration_npz(record.id)
+            # The replay is CPU work (Box2D): a worker thread, so the event loop goes on.
+            steps += await anyio.to_thread.run_sync(write_episode, archive, root, episodes,
+                                                    npz, record, participant)
+            episodes += 1
+            yield sink.take()
+    metadata = _dataset_metadata(study, episodes, steps)
     archive.writestr(f"{root}/metadata.json", json.dumps(metadata, indent=1))
     archive.close()
     yield sink.take()
