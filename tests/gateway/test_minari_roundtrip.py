@@ -161,6 +161,31 @@ def test_a_recording_the_env_cannot_reproduce_is_marked(
     assert episode.truncations[-1] and not episode.terminations.any()
 
 
+def test_actions_past_the_episode_end_get_nan_rewards(
+        system: System, experimenter: httpx.Client, tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """An upload longer than any episode (1100 steps; the env ends one by step 1000): the replay
+    stops where the env ended the episode, and the rewards of the actions after it are NaN."""
+    study_id = experimenter.post("/studies", json={"name": f"minari-long-{uuid.uuid4().hex[:8]}"}
+                                 ).json()["id"]
+    factory = ParticipantFactory(system, experimenter, study_id)
+    try:
+        upload = factory("baseline").post("/demonstrations", headers=OCTET,
+                                          content=random_demonstration(1100, seed=8).to_npz())
+        assert upload.status_code == 201, upload.text
+    finally:
+        factory.close()
+    response = experimenter.get(f"/admin/studies/{study_id}/export/demonstrations.zip")
+    dataset = _load(response.content, tmp_path, study_id, monkeypatch)
+    (meta,) = dataset.storage.get_episode_metadata([0])
+    (episode,) = dataset.iterate_episodes()
+    steps = meta["interpretrt"]["replay"]["steps"]
+    assert 0 < steps <= 1000 and meta["interpretrt"]["replay"]["reproduced"] is False
+    assert len(episode.rewards) == 1100 and np.isfinite(episode.rewards[:steps]).all()
+    assert np.isnan(episode.rewards[steps:]).all()
+    assert episode.truncations[-1] and not episode.terminations.any()
+
+
 def _drive(ws: ClientConnection, steps: int, phase: float) -> None:
     for step in range(steps):
         action = [0.3 * math.sin(step / 7 + phase), 0.4, 0.0]
