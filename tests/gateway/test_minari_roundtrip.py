@@ -122,7 +122,8 @@ def test_minari_recovers_the_env_and_a_replay_matches_the_dataset(
             assert StartConfig.from_dict(meta["options"]) == original.start
             assert meta["interpretrt"]["replay"] == {"reproduced": True,
                                                     "steps": len(original),
-                                                    "max_observation_difference": 0.0}
+                                                    "max_observation_difference": 0.0,
+                                                    "problem": None}
             steps = len(original)
             np.testing.assert_array_equal(episode.observations["tiles"][:steps], original.tiles)
             np.testing.assert_array_equal(episode.actions, original.actions)
@@ -161,29 +162,43 @@ def test_a_recording_the_env_cannot_reproduce_is_marked(
     assert episode.truncations[-1] and not episode.terminations.any()
 
 
-def test_actions_past_the_episode_end_get_nan_rewards(
+def test_actions_the_env_cannot_take_get_nan_rewards(
         system: System, experimenter: httpx.Client, tmp_path: Path,
         monkeypatch: pytest.MonkeyPatch) -> None:
-    """An upload longer than any episode (1100 steps; the env ends one by step 1000): the replay
-    stops where the env ended the episode, and the rewards of the actions after it are NaN."""
-    study_id = experimenter.post("/studies", json={"name": f"minari-long-{uuid.uuid4().hex[:8]}"}
+    """Uploads the environment cannot replay to their end do not break the export. One longer
+    than any episode (1100 steps; the env ends one by step 1000): the replay stops where the env
+    ended it and the rewards after are NaN. One starting on tile 5000 of a 319-tile track: the
+    env cannot start it, every reward is NaN, and the episode says why."""
+    study_id = experimenter.post("/studies", json={"name": f"minari-odd-{uuid.uuid4().hex[:8]}"}
                                  ).json()["id"]
+    random = random_demonstration(30, seed=9)
+    off_track = Demonstration(track_seed=0, start=StartConfig(tile=5000), tiles=random.tiles,
+                              indicators=random.indicators, actions=random.actions,
+                              source="teacher:test")
     factory = ParticipantFactory(system, experimenter, study_id)
     try:
-        upload = factory("baseline").post("/demonstrations", headers=OCTET,
-                                          content=random_demonstration(1100, seed=8).to_npz())
-        assert upload.status_code == 201, upload.text
+        participant = factory("baseline")
+        for demo in (random_demonstration(1100, seed=8), off_track):
+            upload = participant.post("/demonstrations", headers=OCTET, content=demo.to_npz())
+            assert upload.status_code == 201, upload.text
     finally:
         factory.close()
     response = experimenter.get(f"/admin/studies/{study_id}/export/demonstrations.zip")
+    assert response.status_code == 200, response.text
     dataset = _load(response.content, tmp_path, study_id, monkeypatch)
-    (meta,) = dataset.storage.get_episode_metadata([0])
-    (episode,) = dataset.iterate_episodes()
-    steps = meta["interpretrt"]["replay"]["steps"]
-    assert 0 < steps <= 1000 and meta["interpretrt"]["replay"]["reproduced"] is False
-    assert len(episode.rewards) == 1100 and np.isfinite(episode.rewards[:steps]).all()
-    assert np.isnan(episode.rewards[steps:]).all()
-    assert episode.truncations[-1] and not episode.terminations.any()
+    (long_meta, odd_meta) = dataset.storage.get_episode_metadata([0, 1])
+    long, odd = dataset.iterate_episodes()
+    steps = long_meta["interpretrt"]["replay"]["steps"]
+    assert 0 < steps <= 1000 and long_meta["interpretrt"]["replay"]["reproduced"] is False
+    assert len(long.rewards) == 1100 and np.isfinite(long.rewards[:steps]).all()
+    assert np.isnan(long.rewards[steps:]).all()
+    assert long.truncations[-1] and not long.terminations.any()
+    replay = odd_meta["interpretrt"]["replay"]
+    assert (replay["reproduced"], replay["steps"], replay["max_observation_difference"]) == \
+        (False, 0, None)
+    assert "cannot start" in replay["problem"] and "'tile'" in replay["problem"]
+    assert np.isnan(odd.rewards).all() and odd.truncations[-1]
+    np.testing.assert_array_equal(odd.observations["tiles"][:-1], off_track.tiles)
 
 
 def _drive(ws: ClientConnection, steps: int, phase: float) -> None:

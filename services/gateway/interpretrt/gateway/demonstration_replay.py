@@ -25,14 +25,17 @@ class Replay:
 
     Attributes:
         rewards: float64 (T,), the environment's reward for each recorded action; NaN for the
-            actions after the environment had already ended the episode.
+            actions it did not take (after it ended the episode; all, if it could not start).
         final_tiles, final_indicators: the observation after the last action the environment
             took (the recorded last one if it took none).
         steps: actions the environment took (T unless it ended the episode sooner).
         terminated: the environment terminated the episode (lap complete, or hopeless) on the
             demonstration's last action.
         max_difference: the largest absolute difference between a replayed and a recorded
-            observation value, over the steps both have (0.0: the replay saw what was recorded).
+            observation value, over the steps both have (0.0: the replay saw what was recorded;
+            None: nothing was replayed).
+        problem: why the environment could not replay the demonstration at all (its start does
+            not fit the track), or None.
     """
 
     rewards: np.ndarray
@@ -40,7 +43,8 @@ class Replay:
     final_indicators: np.ndarray
     steps: int
     terminated: bool
-    max_difference: float
+    max_difference: float | None
+    problem: str | None = None
 
     @property
     def reproduced(self) -> bool:
@@ -50,7 +54,7 @@ class Replay:
     def summary(self) -> dict[str, Any]:
         """The JSON an episode's metadata carries about its replay."""
         return {"reproduced": self.reproduced, "steps": self.steps,
-                "max_observation_difference": self.max_difference}
+                "max_observation_difference": self.max_difference, "problem": self.problem}
 
 
 def replay(demo: Demonstration) -> Replay:
@@ -72,7 +76,13 @@ def replay(demo: Demonstration) -> Replay:
 
 def _drive(env: Any, demo: Demonstration) -> Replay:
     total = len(demo)
-    observation, _ = env.reset(seed=int(demo.track_seed), options=demo.start.to_dict())
+    try:
+        observation, _ = env.reset(seed=int(demo.track_seed), options=demo.start.to_dict())
+    except ValueError as error:  # an upload's start tile beyond this track's last tile
+        return Replay(rewards=np.full(total, np.nan), final_tiles=demo.tiles[-1],
+                      final_indicators=demo.indicators[-1], steps=0, terminated=False,
+                      max_difference=None,
+                      problem=f"the environment cannot start this demonstration: {error}")
     rewards = np.full(total, np.nan, dtype=np.float64)
     difference = _difference(observation, demo, 0)
     steps, terminated = 0, False
