@@ -12,8 +12,10 @@ import io
 import json
 import math
 import os
+import socket
 import subprocess
 import sys
+import threading
 import uuid
 import zipfile
 from collections.abc import Iterator
@@ -306,3 +308,29 @@ def test_cli_export_says_what_went_wrong(system: System, drives: dict[str, Any],
     for result in (wrong_key, unknown, nobody):
         assert "Traceback" not in result.stderr
     assert not out.exists() and not out.with_name("x.zip.part").exists()
+
+
+def test_cli_export_removes_a_download_that_broke_off(tmp_path: Path) -> None:
+    """A gateway that dies mid-stream (here a socket that sends the response head and five
+    bytes of a chunked body, then closes) leaves neither the zip nor its .part file."""
+    server = socket.create_server(("127.0.0.1", 0))
+
+    def serve_five_bytes() -> None:
+        connection, _ = server.accept()
+        with connection:
+            connection.recv(65536)
+            connection.sendall(b"HTTP/1.1 200 OK\r\nContent-Type: application/zip\r\n"
+                               b"Transfer-Encoding: chunked\r\n\r\n5\r\nPK\x03\x04x\r\n")
+
+    thread = threading.Thread(target=serve_five_bytes, daemon=True)
+    thread.start()
+    out = tmp_path / "broken.zip"
+    try:
+        result = _export("--study", "1", "--out", str(out),
+                         url=f"http://127.0.0.1:{server.getsockname()[1]}")
+    finally:
+        thread.join(timeout=30)
+        server.close()
+    assert result.returncode == 1, result.stderr
+    assert "broke off after 5 bytes" in result.stderr and "Traceback" not in result.stderr
+    assert not out.exists() and not out.with_name("broken.zip.part").exists()
