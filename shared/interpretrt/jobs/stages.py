@@ -38,8 +38,11 @@ from interpretrt.store.errors import Conflict, NotFound, StoreError, Unavailable
 
 log = logging.getLogger(__name__)
 
-#: Seconds between two progress reports to the store (events to Redis are sent more often).
-STORE_REPORT_INTERVAL_S = 0.5
+#: Seconds between two progress reports to the store. The page follows a job by its events in
+#: Redis (sent every `EVENT_INTERVAL_S`); the store's row is for the lease, for a page that
+#: reconnects and for the experimenter, and every write there takes SQLite's write lock from
+#: under the participants' reads (docs/benchmarks.md, "where a train-and-test's time goes").
+STORE_REPORT_INTERVAL_S = 2.0
 EVENT_INTERVAL_S = 0.1
 #: The store's refusal of a write whose claim a newer attempt took over.
 CLAIM_LOST = "claim_lost"
@@ -167,8 +170,14 @@ class StageRun:
             log.info("progress of job %s recorded again", self.job.id)
             self._unreported = False
 
-    def heartbeat(self) -> None:
-        """Renew the lease without news (a phase with no progress: loading, a cold sandbox)."""
+    def heartbeat(self, unless_within_s: float = 0.0) -> None:
+        """Renew the lease without news (a phase with no progress: loading, a cold sandbox).
+        A progress report written less than `unless_within_s` ago renewed it already: then
+        nothing is sent."""
+        now = time.monotonic()
+        if now - self._last_store < unless_within_s:
+            return
+        self._last_store = now
         try:
             self.store.report_progress(self.job.id, self._fraction, stage=self.stage,
                                        attempt=self.job.attempts)
@@ -204,7 +213,9 @@ def heartbeats(run: StageRun, interval_s: float) -> Iterator[None]:
 
     def beat() -> None:
         while not stop.wait(interval_s):
-            run.heartbeat()
+            # within half a beat of a progress report the claim is fresh: the gap between two
+            # writes stays under 1.5 beats, well inside the window of `heartbeat_misses` beats
+            run.heartbeat(unless_within_s=interval_s / 2)
 
     thread = threading.Thread(target=beat, name=f"heartbeat-{run.job.id}", daemon=True)
     thread.start()
