@@ -55,3 +55,9 @@ def make_celery(settings: JobsSettings | None = None) -> Celery:
 
 
 celery_app = make_celery()
+
+
+def consumed_queues(worker: object) -> set[str]:
+    """The queues a starting worker (a `worker_ready` signal's sender) consumes from."""
+    amqp = getattr(getattr(worker, "app", None), "amqp", None)
+    return set(getattr(getattr(amqp, "queues", None), "consume_from", None) or ())
