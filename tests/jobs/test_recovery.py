@@ -172,12 +172,15 @@ def test_a_store_outage_mid_job_ends_in_one_result_once_the_store_is_back(
     workers.store_proc.kill_group(signal.SIGKILL)  # a crash: no goodbye to open connections
     workers.store_proc.process.wait(10)
 
-    def retrying_the_policy_write() -> bool:
+    def retrying_a_result_write() -> bool:
+        # the policy write, or the stage's completion when the policy got in before the kill
+        # (a fast moment of the machine can finish the batches within the poll above)
         lines = trainer.log()[seen:].splitlines()
-        return any("/policies failed" in line and "retrying" in line for line in lines)
+        return any(("/policies failed" in line or f"{train_id}/complete failed" in line)
+                   and "retrying" in line for line in lines)
 
-    try:  # training goes on without the store; then its policy write waits for it
-        wait_for(retrying_the_policy_write, 240, "the trainer to retry its policy write",
+    try:  # training goes on without the store; then its result writes wait for it
+        wait_for(retrying_a_result_write, 240, "the trainer to retry writing its result",
                  interval_s=0.5)
     finally:
         workers.start_store()  # the same port and SQLite file
