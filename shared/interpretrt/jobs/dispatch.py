@@ -98,10 +98,14 @@ def _active_train_and_test(context: JobContext, participant_id: int) -> s.Job | 
 def submit_train_and_test(context: JobContext, participant_id: int, *,
                           job_id: str | None = None, n_batches: int | None = None,
                           track_seed: int | None = None,
-                          max_steps: int | None = None) -> s.Job:
+                          max_steps: int | None = None,
+                          finetune: bool | None = None) -> s.Job:
     """Start a train-and-test for the participant: restructure if the used instructions changed
     (structured agents only), train on the used demonstrations, drive the nominal test, add a
     history entry. Returns the parent job (queued).
+
+    `finetune` (structured agents only): tune the trained structure in the simulator too
+    (InterPReT+); None takes the participant's study protocol's `finetune` (off by default).
 
     Raises:
         JobAlreadyActive: a train-and-test of this participant is queued or running.
@@ -131,6 +135,9 @@ def submit_train_and_test(context: JobContext, participant_id: int, *,
         "track_seed": track_seed,
         "max_steps": max_steps or context.settings.rollout_max_steps,
     }
+    if agent.kind == "structured":
+        payload["finetune"] = (_protocol_finetunes(context, participant_id) if finetune is None
+                               else bool(finetune))
     try:
         parent = context.store.create_job(
             queues.KIND_TRAIN_AND_TEST, id=job_id or new_job_id(), participant_id=participant_id,
@@ -144,6 +151,13 @@ def submit_train_and_test(context: JobContext, participant_id: int, *,
         raise JobAlreadyActive(exc.message, details=exc.details) from None
     _send_or_leave_queued(lambda: chain.advance(context, parent.id), parent.id)
     return context.store.get_job(parent.id)
+
+
+def _protocol_finetunes(context: JobContext, participant_id: int) -> bool:
+    """Whether the participant's study runs InterPReT+ (its protocol's `finetune`)."""
+    participant = context.store.get_participant(participant_id)
+    protocol = context.store.get_study(participant.study_id).protocol
+    return bool(protocol is not None and protocol.finetune)
 
 
 def submit_restructure(context: JobContext, participant_id: int, *,

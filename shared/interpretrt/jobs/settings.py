@@ -66,6 +66,9 @@ class JobsSettings(BaseSettings):
     compiled_step: bool = True
     #: Step limit of the nominal rollout after training (the metric's cutoff is 1000).
     rollout_max_steps: int = Field(1000, ge=1, le=1000)
+    #: Wall-clock seconds the fine-tuning of InterPReT+ (a study protocol's `finetune`) may add
+    #: to a structure's training: what a participant waits on top of it.
+    finetune_budget_s: float = Field(40.0, gt=0.0, le=600.0)
 
     @model_validator(mode="after")
     def _visibility_must_outlast_lease(self) -> JobsSettings:

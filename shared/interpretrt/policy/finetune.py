@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -433,8 +433,12 @@ def finetune_runs(track_seed: int, starts: Sequence[Any], config: FinetuneConfig
 
 
 def finetune(artifact: bytes, track_seed: int, starts: Sequence[Any],
-             config: FinetuneConfig | None = None) -> FinetuneResult:
-    """Tune a trained structure's constants for speed on its track (see the module's text)."""
+             config: FinetuneConfig | None = None,
+             progress: Callable[[float, str], None] | None = None) -> FinetuneResult:
+    """Tune a trained structure's constants for speed on its track (see the module's text).
+
+    `progress(share, message)` hears after each generation how much of the budget is used.
+    """
     import cma
 
     from interpretrt.policy.artifact import load_artifact, save_artifact
@@ -478,6 +482,11 @@ def finetune(artifact: bytes, track_seed: int, starts: Sequence[Any],
         top = int(np.argmax(scores))
         if scores[top] > best:
             best, best_z = scores[top], np.asarray(zs[top], dtype=float)
+        if progress is not None:
+            used = max((time.perf_counter() - started) / config.budget_s,
+                       result.evaluations / config.max_evaluations)
+            progress(min(1.0, used), f"practising on your track: {result.evaluations} short "
+                                     f"drives, average speed {base:.0f} -> {max(best, base):.0f}")
     result.seconds = time.perf_counter() - started
     result.seconds_per_evaluation = result.seconds / max(1, result.evaluations)
     if best < base + MIN_GAIN:

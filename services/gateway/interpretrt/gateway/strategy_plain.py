@@ -5,6 +5,9 @@ that text is exact but written for engineers ("pure pursuit", "0.67 of squared s
 track unit"). This module says the same for a layperson, part by part, next to the instruction
 each part came from, and says in words when training made a part fade away or point against
 what it was meant to do. The technical form stays available (`technical` on each point).
+What the trainer found after training (the learned-values check's flags, and what fine-tuning in
+the simulator changed: "it learned to take bends faster: corner speed 35 -> 48") are general
+notes, in the words the trainer stored in the artefact.
 
 The parts are those of the offline restructurer's concept library, recognised by their parameter
 names (an LLM structure written to the same prompt uses them too); a structure whose parameters
@@ -278,6 +281,8 @@ def plain_strategy(header: Mapping[str, Any], notes: Sequence[str] = (),
     # what the trainer's drives found training broke (policy/learned_check.py), in its words
     checked = [str(text) for text in
                (sections.get("learned_check") or {}).get("messages", [])[:8]]
+    # what fine-tuning in the simulator changed (InterPReT+, policy/finetune.py), in its words
+    checked += [str(text) for text in (sections.get("finetune") or {}).get("messages", [])[:8]]
     if not points:
         return PlainStrategy(_unknown_points(description, learned), checked)
     unknown = sorted(set(values) - known - {"steer_lock"})

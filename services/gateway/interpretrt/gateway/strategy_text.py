@@ -62,4 +62,22 @@ def strategy_of(artifact: bytes, notes: Sequence[str] = (),
     # the technical form is one click away on the page: readable, but never raw markdown
     warnings = [without_code(text) for text in
                 [flip.message for flip in summary.sign_flips] + list(summary.notes)]
+    warnings += finetune_notes(sections)
     return StrategyText(summary.text, warnings, plain_strategy(header, notes, instructions))
+
+
+def finetune_notes(sections: dict[str, Any]) -> list[str]:
+    """The technical form of what fine-tuning in the simulator changed (InterPReT+): each
+    number before and after, as the structure uses it."""
+    found = sections.get("finetune") or {}
+    changes = [c for c in found.get("changes") or [] if isinstance(c, dict)][:24]
+    if not changes:
+        return []
+    try:
+        lines = [f"{c['label']} ({c['name']}): {float(c['before']):.3f} \u2192 "
+                 f"{float(c['after']):.3f}" for c in changes]
+        before, after = float(found["score_before"]), float(found["score_after"])
+    except (KeyError, TypeError, ValueError):
+        return ["The fine-tuning's record in this policy file is malformed."]
+    return [f"Fine-tuned in the simulator after training (average speed on the practice "
+            f"drives {before:.1f} \u2192 {after:.1f}): " + "; ".join(lines) + "."]

@@ -178,6 +178,9 @@ class ProtocolSettings(Input):
     bonus: BonusSettings = Field(default_factory=BonusSettings)
     #: Evaluation suite run on the submitted agent (`paper` or `quick`).
     evaluation_profile: Literal["paper", "quick"] = "paper"
+    #: InterPReT+: after behaviour cloning, an interpret participant's structure is tuned for
+    #: speed in the simulator on their track (policy/finetune.py). Off: the paper's conditions.
+    finetune: bool = False
     post_study_questions: list[SurveyQuestion] = Field(
         default_factory=default_post_study_questions, max_length=100)
     debrief_text: Prose = Field(DEFAULT_DEBRIEF, min_length=1, max_length=MAX_TEXT_CHARS * 4)

@@ -11,6 +11,13 @@ another, `"recipe": "paper"` for the paper's) and, before it is stored, checked 
 untrained prior (policy/learned_check.py): what training broke is said in words in the
 artefact (`sections["learned_check"]`, which the strategy page reads) and in the job's result
 (`learned_check`), which the history reads. The MLP always gets the paper's recipe.
+
+With `"finetune": true` in the payload (InterPReT+, a study protocol's `finetune`; off by
+default, so the paper's conditions stay as they were), a trained structure is then tuned for
+speed on the participant's track from their demonstrations' starts (policy/finetune.py), before
+the check, so the check judges what the person will drive. What changed is said in words in
+the artefact (`sections["finetune"]`, on the strategy page) and in the job's result
+(`finetune`). A fine-tuning that fails keeps the trained policy and says why.
 """
 
 from __future__ import annotations
@@ -57,13 +64,17 @@ def _structure(run: StageRun) -> dict[str, Any]:
 #: The share of the train stage's bar the batches fill; the check of what was learned and the
 #: store write take the rest, so the bar never steps back after the last batch.
 BATCHES_SHARE = 0.9
+#: With fine-tuning (which takes longer than the batches), the batches fill this share and the
+#: fine-tuning's generations the rest up to `BATCHES_SHARE`.
+BATCHES_SHARE_FINETUNE = 0.3
 
 
-def _progress_callback(run: StageRun, n_batches: int):  # type: ignore[no-untyped-def]
+def _progress_callback(run: StageRun, n_batches: int,  # type: ignore[no-untyped-def]
+                       share: float = BATCHES_SHARE):
     # Every batch reaches this callback; `run.report` sends at most ten events a second, and
     # the first batch always, so the bar moves as soon as training does.
     def on_progress(batch: int, loss: float) -> None:
-        run.report(BATCHES_SHARE * batch / max(1, n_batches),
+        run.report(share * batch / max(1, n_batches),
                    message=f"batch {batch} of {n_batches}",
                    batch=batch, batches=n_batches, loss=loss,
                    force=batch in (1, n_batches))
@@ -100,11 +111,14 @@ def train_stage(run: StageRun) -> dict[str, Any]:
     kind = str(run.payload.get("policy_kind", "mlp"))
     structure = _structure(run) if kind == "structured" else {}
     config = _config(run, kind)
+    tune = kind == "structured" and bool(run.payload.get("finetune", False))
     run.report(0.0, message=f"training on {len(demos)} demonstrations")
     sections = {name: structure.get(name, "") for name in SECTIONS} if structure else None
     try:
         result = train(kind, demos, config, code=structure.get("code"),
-                       progress=_progress_callback(run, int(config.n_batches)),
+                       progress=_progress_callback(
+                           run, int(config.n_batches),
+                           BATCHES_SHARE_FINETUNE if tune else BATCHES_SHARE),
                        # one pipe message a batch: the first one shows at once, and the cost is
                        # small next to a batch (docs/benchmarks.md, "training progress")
                        progress_every=1, sections=sections)
@@ -113,10 +127,12 @@ def train_stage(run: StageRun) -> dict[str, Any]:
             raise  # the child was killed from outside (out of memory?): worth another attempt
         raise StageFailed(f"training failed: {exc}") from exc
     loss_curve = [float(value) for value in result.loss_curve]
-    artifact, check = result.artifact, None
+    artifact, check, tuned = result.artifact, None, None
+    if tune:
+        artifact, tuned = _finetuned(run, artifact, demos)
     if kind == "structured" and run.payload.get("check_learned", True):
         run.report(0.95, message="checking what was learned: short drives", force=True)
-        artifact, check = _checked(result.artifact, structure, demos)
+        artifact, check = _checked(artifact, structure, demos)
     meta = s.PolicyCreate(
         kind=kind, job_id=run.job.id, attempt=run.attempt, instructions=_instruction_refs(run),
         demonstration_ids=demo_ids, variables=structure.get("variables", ""),
@@ -134,21 +150,48 @@ def train_stage(run: StageRun) -> dict[str, Any]:
                       "kept_batch": result.best_batch}}
     if check is not None:
         out["learned_check"] = check
+    if tuned is not None:
+        out["finetune"] = tuned
     return out
+
+
+def _track(demos: list[Demonstration]) -> int:
+    """The participant's track: the one most of the used demonstrations were driven on."""
+    from collections import Counter
+
+    return int(Counter(d.track_seed for d in demos).most_common(1)[0][0])
+
+
+def _finetuned(run: StageRun, artifact: bytes, demos: list[Demonstration]
+               ) -> tuple[bytes, dict[str, Any]]:
+    """(the artefact, fine-tuned when something faster was found; what happened, as a dict)."""
+    from interpretrt.policy.finetune import FinetuneConfig, finetune
+
+    track = _track(demos)
+    # the worker's own budget (INTERPRET_JOBS_FINETUNE_BUDGET_S): a job cannot ask for more
+    config = FinetuneConfig(budget_s=float(run.context.settings.finetune_budget_s))
+    span = BATCHES_SHARE - BATCHES_SHARE_FINETUNE
+    run.report(BATCHES_SHARE_FINETUNE, message="practising on your track in the simulator",
+               force=True)
+    try:
+        result = finetune(artifact, track, [d.start for d in demos if d.track_seed == track],
+                          config, progress=lambda share, message: run.report(
+                              BATCHES_SHARE_FINETUNE + span * share, message=message))
+    except PolicyError as exc:  # the trained policy is kept: fine-tuning is a bonus
+        return artifact, {"improved": False, "messages": [],
+                          "error": f"the fine-tuning could not run: {exc}"}
+    return result.artifact, result.to_dict()
 
 
 def _checked(artifact: bytes, structure: dict[str, Any], demos: list[Demonstration]
              ) -> tuple[bytes, dict[str, Any]]:
     """(the artefact with the learned-values check in its sections, the check as a dict)."""
-    from collections import Counter
-
     from interpretrt.policy.artifact import load_artifact, save_artifact
     from interpretrt.policy.learned_check import check_learned
     from interpretrt.policy.training import prior_artifact
 
-    track = Counter(d.track_seed for d in demos).most_common(1)[0][0]
     try:
-        check = check_learned(artifact, prior_artifact(structure["code"]), int(track), demos)
+        check = check_learned(artifact, prior_artifact(structure["code"]), _track(demos), demos)
     except PolicyError as exc:  # the check never costs the person their trained policy
         return artifact, {"ok": None, "messages": [], "error": f"the check could not run: {exc}"}
     found = check.to_dict()
