@@ -17,6 +17,7 @@ EXIT_ERROR = 1
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:
     bench.command("learn")(bench_learn_command)
+    bench.command("finetune")(bench_finetune_command)
 
 
 def bench_learn_command(
@@ -179,3 +180,83 @@ def _print_intent(console: Any, report: dict[str, Any]) -> None:
         + f"; margin >= {intent['margin']:.0f} in every condition: "
         + ("yes" if intent["margin_met"] else "no")
         + f". Issue #13's bar: {'met' if intent['met'] else 'not met'}.")
+
+
+def bench_finetune_command(
+    train_seed: Annotated[int, typer.Option(help="Seed of the training track.")] = 0,
+    seed: Annotated[int, typer.Option(help="Seeds the demonstrations and the training's "
+                                           "batch order.")] = 0,
+    profile: Annotated[str, typer.Option(help="Suite profile: quick, check, paper or "
+                                              "micro.")] = "quick",
+    demonstrator: Annotated[str, typer.Option(help="curriculum (the scripted layperson "
+                                                   "profiles) or a teacher that drives every "
+                                                   "demonstration, e.g. gamepad.")] = "gamepad",
+    demos: Annotated[int, typer.Option(help="Demonstrations to train on.")] = 12,
+    recipe: Annotated[str, typer.Option(help="The structure's training: paper, anchor, "
+                                             "holdout or intent (the trainer's).")] = "intent",
+    n_batches: Annotated[int, typer.Option(help="Behaviour-cloning batches.")] = 800,
+    budget_s: Annotated[float, typer.Option(help="The fine-tuning's wall-clock budget "
+                                                 "(the trainer's: 40).")] = 40.0,
+    max_evaluations: Annotated[int, typer.Option(help="Candidates the search may drive.")] = 200,
+    finetune_seed: Annotated[int, typer.Option(help="Seeds CMA-ES.")] = 0,
+    finetune_processes: Annotated[int, typer.Option(help="Sandbox children of the search "
+                                                         "(the trainer: 1).")] = 1,
+    processes: Annotated[int, typer.Option(help="Worker processes (cores) for driving, "
+                                                "training and evaluating.")] = 2,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """The structure untrained, trained, fine-tuned in the simulator (InterPReT+), and the MLP,
+    on conditions the fine-tuning never drives."""
+    from rich.console import Console
+
+    from interpretrt.bench.finetune import FinetuneBenchConfig, run_finetune_bench
+    from interpretrt.bench.learn import LearnConfig
+
+    err = Console(stderr=True)
+    try:
+        config = FinetuneBenchConfig(
+            learn=LearnConfig(train_seed=train_seed, seed=seed, profile=profile,
+                              sizes=(demos,), n_batches=n_batches, demonstrator=demonstrator,
+                              recipe=recipe, processes=processes),
+            budget_s=budget_s, max_evaluations=max_evaluations, finetune_seed=finetune_seed,
+            finetune_processes=finetune_processes)
+        from interpretrt.policy.finetune import FinetuneConfig
+
+        FinetuneConfig(budget_s=budget_s, max_evaluations=max_evaluations,
+                       processes=finetune_processes)  # refuses settings out of range
+    except ValueError as exc:
+        err.print(f"[red]Bad option: {exc}[/red]")
+        raise typer.Exit(EXIT_ERROR) from None
+    log = None if as_json else (lambda line: err.print(f"[dim]{line}[/dim]"))
+    try:
+        report = run_finetune_bench(config, log=log)
+    except (ValueError, KeyError) as exc:
+        err.print(f"[red]The benchmark could not run: {exc}[/red]")
+        raise typer.Exit(EXIT_ERROR) from None
+    if as_json:
+        sys.stdout.write(json.dumps(report) + "\n")
+    else:
+        _print_finetune(Console(), report)
+
+
+def _print_finetune(console: Any, report: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    table = Table(title="EAS per condition: the structure untrained, trained, fine-tuned "
+                        "(InterPReT+), and the MLP")
+    for column in ("condition", "untrained", "trained", "fine-tuned", "mlp", "gain",
+                   "fine-tuned - mlp"):
+        table.add_column(column, justify="left" if column == "condition" else "right")
+    for name, row in report["models"].items():
+        margin = report["margins"].get(name)
+        table.add_row(name, _fmt(row["untrained"]), _fmt(row["structured"]),
+                      _fmt(row["finetuned"]), _fmt(row["mlp"]), f"{report['gain'][name]:+.1f}",
+                      "" if margin is None else f"{margin:+.1f}")
+    console.print(table)
+    tuned = report["finetune"]
+    console.print(f"Fine-tuning: {tuned['evaluations']} candidates in {tuned['seconds']:.1f} s, "
+                  f"score on its own drives {tuned['score_before']:.1f} -> "
+                  f"{tuned['score_after']:.1f}; edge starts among its starts: "
+                  f"{report['held_out']['edge_starts_among_finetune_starts']}.")
+    for text in tuned["messages"]:
+        console.print(f"  {text}")

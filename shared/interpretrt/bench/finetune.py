@@ -1,0 +1,121 @@
+"""`interpret bench finetune`: what fine-tuning in the simulator (InterPReT+) adds, held out.
+
+On one training track, with the learn bench's demonstrations (`learn_curriculum`, one
+demonstrator or the scripted profiles) and its structure (`learn.build_structure`):
+
+1. train the structure (its recipe, `intent` by default, as the trainer does) and the MLP (the
+   paper's recipe) on every demonstration;
+2. fine-tune the trained structure as the trainer would (`policy.finetune.finetune`): short
+   drives on the training track from the demonstrations' starts, no noise;
+3. evaluate the untrained structure (its restructured values), the trained one, the fine-tuned
+   one and the MLP over the suite's conditions (`learn.evaluate_models`, sandboxed).
+
+The fine-tuning never drives what the robustness conditions hold out: unseen tracks, the edge
+starts (a salted stream of their own; the report checks none of them is among the fine-tuning's
+starts) and action noise. `nominal` (the training track's start line, where the first
+demonstration starts) is held in: it is the participant's own view of their agent.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from interpretrt.bench.learn import INTENT_CONDITIONS, LearnConfig, Log, evaluate_models
+
+MODELS = ("untrained", "structured", "finetuned", "mlp")
+
+
+@dataclass
+class FinetuneBenchConfig:
+    """One run: the learn bench's settings (demonstrations, structure, recipe) and the search's."""
+
+    learn: LearnConfig = field(default_factory=lambda: LearnConfig(recipe="intent",
+                                                                   sizes=(12,)))
+    budget_s: float = 40.0
+    """The fine-tuning's wall-clock budget (the trainer's default)."""
+    max_evaluations: int = 200
+    finetune_seed: int = 0
+    finetune_processes: int = 1
+    """Sandbox children of the search (the trainer uses one)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**self.learn.to_dict(), "budget_s": self.budget_s,
+                "max_evaluations": self.max_evaluations, "finetune_seed": self.finetune_seed,
+                "finetune_processes": self.finetune_processes}
+
+
+def _train(kind: str, demos: list[Any], config: LearnConfig, code: str | None) -> Any:
+    from interpretrt.policy.training import train
+
+    return train(kind, demos, config.bc_config(kind), code=code)
+
+
+def run_finetune_bench(config: FinetuneBenchConfig, log: Log | None = None) -> dict[str, Any]:
+    """The whole benchmark; returns the JSON object `interpret bench finetune --json` prints."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from interpretrt.bench.learn_curriculum import curriculum, drive_curriculum
+    from interpretrt.carracing.suite_conditions import edge_starts
+    from interpretrt.policy.finetune import FinetuneConfig, finetune, finetune_runs
+    from interpretrt.policy.training import prior_artifact
+
+    learn = config.learn
+    started = time.perf_counter()
+    timings: dict[str, float] = {}
+    specs = curriculum(learn.train_seed, learn.seed, count=max(learn.sizes),
+                       max_steps=learn.demo_max_steps,
+                       demonstrator=None if learn.demonstrator == "curriculum"
+                       else learn.demonstrator)
+    demos = drive_curriculum(specs, learn.train_seed, processes=learn.processes)
+    from interpretrt.bench.learn import build_structure
+
+    structure = build_structure(learn)
+    mark = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=min(2, learn.processes)) as pool:  # sandbox children
+        structured = pool.submit(_train, "structured", demos, learn, structure.code)
+        mlp = pool.submit(_train, "mlp", demos, learn, None)
+        trained, baseline = structured.result(), mlp.result()
+    timings["training_s"] = time.perf_counter() - mark
+    search = FinetuneConfig(budget_s=config.budget_s, max_evaluations=config.max_evaluations,
+                            seed=config.finetune_seed, processes=config.finetune_processes)
+    starts = [demo.start for demo in demos]
+    mark = time.perf_counter()
+    tuned = finetune(trained.artifact, learn.train_seed, starts, search)
+    timings["finetune_s"] = time.perf_counter() - mark
+    if log is not None:
+        log(f"fine-tuning: {tuned.evaluations} candidates in {tuned.seconds:.1f} s, score "
+            f"{tuned.score_before:.1f} -> {tuned.score_after:.1f}")
+    held_in = {repr(run.start) for run in finetune_runs(learn.train_seed, starts, search)}
+    edges = {repr(start) for start in edge_starts(learn.train_seed, _edge_count(learn))}
+    artifacts = {"untrained": prior_artifact(structure.code), "structured": trained.artifact,
+                 "finetuned": tuned.artifact, "mlp": baseline.artifact}
+    mark = time.perf_counter()
+    stats, per_run, deadlocks = evaluate_models(artifacts, learn, log)
+    timings["suite_s"] = time.perf_counter() - mark
+    timings["total_s"] = time.perf_counter() - started
+    models = {name: {kind: stats[kind][name]["eas"] for kind in MODELS} for name in stats["mlp"]}
+    return {
+        "models": models,
+        "gain": {name: row["finetuned"] - row["structured"] for name, row in models.items()},
+        "margins": {name: models[name]["finetuned"] - models[name]["mlp"]
+                    for name in INTENT_CONDITIONS},
+        "never_worse_than_trained": all(row["finetuned"] >= row["structured"]
+                                        for row in models.values()),
+        "edge_deadlocks": deadlocks,
+        "held_out": {"edge_starts_among_finetune_starts": len(held_in & edges),
+                     "finetune_starts": len(held_in), "noise": False, "unseen_tracks": False},
+        "finetune": tuned.to_dict(),
+        "details": stats,
+        "per_run": per_run,
+        "demonstration_steps": sum(len(demo.actions) for demo in demos),
+        "config": config.to_dict(),
+        "timings": timings,
+    }
+
+
+def _edge_count(learn: LearnConfig) -> int:
+    from interpretrt.bench.learn import resolve_profile
+
+    return int(resolve_profile(learn.profile).edge_starts)
