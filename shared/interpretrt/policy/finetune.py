@@ -503,8 +503,8 @@ def finetune(artifact: bytes, track_seed: int, starts: Sequence[Any],
     result.changes = sorted((c for c in changes if c.shown), key=lambda c: -c.share)
     result.message = (f"After learning from your drives it practised on your track in the "
                       f"simulator ({result.evaluations} short drives) and became faster there: "
-                      f"average speed {base:.0f} \u2192 {best:.0f}, every number within "
-                      f"{FACTOR:g} times what it learned from you.")
+                      f"average speed on those drives {base:.0f} \u2192 {best:.0f}, every "
+                      f"number within {FACTOR:g} times what it learned from you.")
     result.artifact = save_artifact(_tuned_artifact(loaded, tuned, result))
     return result
 
