@@ -103,6 +103,9 @@ def test_the_phases_report_reads_like_the_web_ui_makes_them(
     total = sum(route["n"] for route in quick["routes_ms"].values())
     assert quick["all_ms"]["n"] == total
     assert quick["resent_reads"] >= 0
+    # a home page loaded again takes its demonstrations from the browser cache, and the test
+    # drives' trajectories after a 304 (gateway.recording_cache)
+    assert idle["cache_hits"] > 0 and quick["not_modified"] > 0
     demand = quick["read_demand"]
     assert demand["cpu_ms_per_read"] > 0 and demand["reads_per_page"] >= 2  # /me, /protocol
     assert demand["cores_if_pages_took_no_time"] > 0

@@ -386,6 +386,9 @@ def _reads(rec: lab.Recorder, phase: str) -> dict[str, Any]:
               if name == phase and route != "/health"}
     everything = [v for values in routes.values() for v in values]
     return {"all_ms": _spread(everything), "resent_reads": rec.retries.get(phase, 0),
+            # recordings the browser cache answered without a request, and 304s (in all_ms)
+            "cache_hits": rec.cache_hits.get(phase, 0),
+            "not_modified": rec.not_modified.get(phase, 0),
             "routes_ms": {route: _spread(values) for route, values in sorted(routes.items())},
             "pages_ms": {page: _spread(values) for (name, page), values
                          in sorted(rec.pages.items()) if name == phase},
@@ -534,6 +537,9 @@ def report_lines(figures: dict[str, Any]) -> list[str]:
                        f"{phase['loadavg_end'][0]:.1f})")
         lines.append(f"  reads p50/p95/p99 {_fmt(reads['p50'], reads['p95'], reads['p99'])} ms "
                      f"({reads['n']}); /health p50/p95 {_fmt(health['p50'], health['p95'])} ms")
+        if phase.get("cache_hits") or phase.get("not_modified"):
+            lines.append(f"  recordings from the browser cache: {phase['cache_hits']} without a "
+                         f"request, {phase['not_modified']} after a 304")
         jobs = phase.get("jobs")
         if jobs:
             lines.append(

@@ -5,8 +5,10 @@ What a page costs is what its JS asks for (services/gateway/.../web/static/js/pa
 
 - home: `/me`, then `/protocol`, then at once `/demonstrations`, `/history` (and
   `/instructions` with `/instructions/status` in the InterPReT condition), then every
-  demonstration's npz and every test drive's trajectory for the thumbnails (the page keeps them
-  for its own lifetime only, and the answers carry no caching headers, so every load asks again);
+  demonstration's npz and every test drive's trajectory for the thumbnails. The page keeps
+  them for its own lifetime only; the browser keeps them as their caching headers allow
+  (`gateway.recording_cache`: a demonstration asked for by its sha256 for good, a trajectory
+  until it revalidates it with `If-None-Match`), and so does each participant's `BrowserCache`;
 - strategy (InterPReT, once trained): `/me`, `/protocol`, then `/strategy` with
   `/policies/{id}`; a baseline participant has no strategy page and loads home instead;
 - watch a test drive: `/me`, `/protocol`, the drive's trajectory;
@@ -67,6 +69,33 @@ class JobRecord:
     streams: int = 0
 
 
+@dataclass
+class BrowserCache:
+    """What a browser keeps of a participant's answers, by URL: the answers with an `ETag` or
+    `immutable` (the recordings), and nothing else (the JSON reads carry neither)."""
+
+    #: path -> (ETag or None, may be used without asking, body)
+    kept: dict[str, tuple[str | None, bool, bytes]] = field(default_factory=dict)
+
+    def fresh(self, path: str) -> bytes | None:
+        entry = self.kept.get(path)
+        return entry[2] if entry and entry[1] else None
+
+    def validator(self, path: str) -> dict[str, str]:
+        entry = self.kept.get(path)
+        return {"If-None-Match": entry[0]} if entry and entry[0] else {}
+
+    def answer(self, path: str, response: httpx.Response) -> bytes:
+        """The body to use: the kept one for a 304, else the response's (kept if it may be)."""
+        if response.status_code == 304:
+            return self.kept[path][2]
+        control = response.headers.get("cache-control", "")
+        etag = response.headers.get("etag")
+        if "no-store" not in control and (etag or "immutable" in control):
+            self.kept[path] = (etag, "immutable" in control, response.content)
+        return response.content
+
+
 class Recorder:
     """Every read's latency by phase and route, every page view's by phase and page."""
 
@@ -79,18 +108,28 @@ class Recorder:
         self.recording = True
         #: Reads sent again after the connection dropped, by phase.
         self.retries: dict[str, int] = {}
+        #: Reads the browser answered from its cache without asking, and 304s, by phase.
+        self.cache_hits: dict[str, int] = {}
+        self.not_modified: dict[str, int] = {}
+
+    def _count(self, counts: dict[str, int]) -> None:
+        counts[self.phase] = counts.get(self.phase, 0) + 1
 
     async def get(self, client: httpx.AsyncClient, path: str, route: str,
-                  as_bytes: bool = False) -> Any:
+                  as_bytes: bool = False, cache: BrowserCache | None = None) -> Any:
+        if cache is not None and (kept := cache.fresh(path)) is not None:
+            self._count(self.cache_hits)
+            return kept
+        headers = cache.validator(path) if cache is not None else {}
         began = time.perf_counter()
         try:
             try:
-                response = await client.get(path)
+                response = await client.get(path, headers=headers)
             except (httpx.ReadError, httpx.RemoteProtocolError):
                 # A kept-alive connection the server closed as it was reused: a browser sends
                 # an idempotent request again on a new one, and so does the bench (counted).
-                self.retries[self.phase] = self.retries.get(self.phase, 0) + 1
-                response = await client.get(path)
+                self._count(self.retries)
+                response = await client.get(path, headers=headers)
         except httpx.HTTPError as error:
             self.failures.append(f"{self.phase}: GET {route}: {type(error).__name__}: {error}")
             return None
@@ -101,6 +140,11 @@ class Recorder:
             return None
         if self.recording:
             self.reads.setdefault((self.phase, route), []).append(elapsed)
+        if cache is not None:
+            if response.status_code == 304:
+                self._count(self.not_modified)
+            body = cache.answer(path, response)
+            return body if as_bytes else json.loads(body)
         return response.content if as_bytes else response.json()
 
     def page(self, page: str, began: float) -> None:
@@ -120,6 +164,8 @@ class LabParticipant:
     me: dict[str, Any] = field(default_factory=dict)
     job: JobRecord | None = None
     instructions_given: int = 0
+    #: The participant's browser's cache, kept across page loads as a browser keeps it.
+    cache: BrowserCache = field(default_factory=BrowserCache)
 
     @property
     def interpret(self) -> bool:
@@ -145,13 +191,17 @@ async def home(p: LabParticipant, rec: Recorder) -> None:
     demos, history, *_ = await asyncio.gather(*reads)
     if history is not None:
         p.history = history
-    thumbnails = [rec.get(p.client, f"/demonstrations/{d['id']}/npz",
-                          "/demonstrations/{id}/npz", as_bytes=True) for d in demos or []]
-    thumbnails += [rec.get(p.client, f"/rollouts/{h['rollout_id']}/trajectory",
-                           "/rollouts/{id}/trajectory", as_bytes=True)
-                   for h in p.history if h.get("rollout_id")]
+    thumbnails = [rec.get(p.client, f"/demonstrations/{d['id']}/npz?v={d['sha256']}",
+                          "/demonstrations/{id}/npz", as_bytes=True, cache=p.cache)
+                  for d in demos or []]
+    thumbnails += [_trajectory(p, rec, h["rollout_id"]) for h in p.history if h.get("rollout_id")]
     await asyncio.gather(*thumbnails)
     rec.page("home", began)
+
+
+def _trajectory(p: LabParticipant, rec: Recorder, rollout_id: int) -> Awaitable[Any]:
+    return rec.get(p.client, f"/rollouts/{rollout_id}/trajectory", "/rollouts/{id}/trajectory",
+                   as_bytes=True, cache=p.cache)
 
 
 async def strategy(p: LabParticipant, rec: Recorder) -> None:
@@ -169,8 +219,7 @@ async def watch(p: LabParticipant, rec: Recorder) -> None:
     await _enter(p, rec)
     drives = [h["rollout_id"] for h in p.history if h.get("rollout_id")]
     if drives:
-        await rec.get(p.client, f"/rollouts/{p.rng.choice(drives)}/trajectory",
-                      "/rollouts/{id}/trajectory", as_bytes=True)
+        await _trajectory(p, rec, p.rng.choice(drives))
     rec.page("watch", began)
 
 
@@ -243,8 +292,7 @@ async def _after_job(p: LabParticipant, rec: Recorder) -> None:
     if history:
         p.history = history
         if history[-1].get("rollout_id"):
-            await rec.get(p.client, f"/rollouts/{history[-1]['rollout_id']}/trajectory",
-                          "/rollouts/{id}/trajectory", as_bytes=True)
+            await _trajectory(p, rec, history[-1]["rollout_id"])
     rec.page("after a job", began)
 
 
