@@ -8,7 +8,6 @@ of their own, and train with a small budget so a test stays short.
 
 from __future__ import annotations
 
-import os
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,34 +30,19 @@ class WebSystem:
     stack: launcher.Stack
     url: str
     log_dir: Path
-    saved_environ: dict[str, str | None]
 
     def stop(self) -> None:
         self.stack.stop(lambda _line: None)
-        _restore(self.saved_environ)
 
 
 def start_system(data_dir: Path) -> WebSystem:
     extra = {**FAST_JOBS, "INTERPRET_JOBS_KEY_PREFIX": f"web-{uuid.uuid4().hex[:8]}:",
              "INTERPRET_GATEWAY_EXPERIMENTER_KEY": EXPERIMENTER_KEY,
              "INTERPRET_GATEWAY_LOG_LEVEL": "warning"}
-    # The launcher's children inherit this process's environment (plus their own variables).
-    saved = {key: os.environ.get(key) for key in extra}
-    os.environ.update(extra)
+    # Given to the launcher's children only: this process's environment stays as it was, so
+    # the tests that run after (in any order) never inherit this stack's key or prefix.
     gateway, store, simulator = free_ports(3)
     settings = LauncherSettings(data_dir=data_dir, gateway_port=gateway, store_port=store,
                                 simulator_port=simulator, start_timeout_s=180)
-    try:
-        stack = launcher.start_stack(settings, lambda _line: None)
-    except BaseException:
-        _restore(saved)
-        raise
-    return WebSystem(stack, f"http://127.0.0.1:{settings.gateway_port}", data_dir / "logs", saved)
-
-
-def _restore(saved: dict[str, str | None]) -> None:
-    for key, value in saved.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value
+    stack = launcher.start_stack(settings, lambda _line: None, extra_env=extra)
+    return WebSystem(stack, f"http://127.0.0.1:{settings.gateway_port}", data_dir / "logs")

@@ -8,11 +8,17 @@ a result. Modules:
 - `queues`: the queue and task names, and which stage runs on which queue.
 - `app`: `make_celery(settings)` and the process-wide `celery_app` the workers run.
 - `events`: progress reports, published on a Redis pub/sub channel per job and kept in the store.
-- `claiming`: `run_claimed(...)`, the claim / heartbeat / complete-or-fail frame of every task.
-- `dispatch`: `submit_train_and_test(...)`, `submit_restructure(...)`, `submit_evaluation(...)`,
-  `send_job(...)`: what the gateway calls.
+- `stages`: `run_stage(...)`, the claim / heartbeat / complete-or-fail frame of every task, and
+  `StageRun`, the job as its stage code sees it.
+- `dispatch`: `submit_train_and_test(...)`, `submit_evaluation(...)`: what the gateway calls.
+- `chain`: the train-and-test chain's plan, and moving a chain on to its next step.
+- `context`: `JobContext`, what a process needs to send and run jobs (store, Celery, publisher).
+- `store_client`, `store_retry`: the workers' store client, and which of its calls it repeats
+  while the store does not answer.
 - `broker_inspection`: which jobs have a message waiting in (or held unacknowledged by) Redis.
-- `reconciler`: finds jobs whose worker died or whose message was lost, and sends them again.
+- `reconciler`, `sweep`: finds jobs whose worker died or whose message was lost, and sends them
+  again (once, not every pass).
+- `healthcheck`: a worker container's check that it reaches Redis and the store.
 
 This package imports neither torch nor the simulator: the gateway imports it to submit work.
 """

@@ -21,7 +21,6 @@ import redis
 
 from interpretrt.jobs import chain, queues
 from interpretrt.jobs.context import JobContext
-from interpretrt.jobs.sweep import Sweep
 from interpretrt.store import schemas as s
 from interpretrt.store.errors import Conflict
 
@@ -160,15 +159,6 @@ def _protocol_finetunes(context: JobContext, participant_id: int) -> bool:
     return bool(protocol is not None and protocol.finetune)
 
 
-def submit_restructure(context: JobContext, participant_id: int, *,
-                       job_id: str | None = None) -> s.Job:
-    """Restructure the participant's agent from its used instructions, on its own (the
-    participant wants to read the new strategy before training)."""
-    instructions = used_instruction_texts(context, participant_id)
-    return _create_and_send(context, queues.KIND_RESTRUCTURE, participant_id, job_id,
-                            {"instructions": instructions})
-
-
 def submit_evaluation(context: JobContext, participant_id: int, policy_id: int, *,
                       profile: str = "paper", job_id: str | None = None,
                       bonus_starts: int = 0, require: bool = True) -> s.Job:
@@ -183,15 +173,6 @@ def submit_evaluation(context: JobContext, participant_id: int, policy_id: int, 
         payload["bonus_starts"] = bonus_starts
     return _create_and_send(context, queues.KIND_EVALUATE, participant_id, job_id, payload,
                             require=require)
-
-
-def send_job(context: JobContext, job: s.Job) -> None:
-    """Send (again) the message of a job the store holds; a chain is moved on instead, and its
-    current child sent again if it is queued (a running child is the reconciler's to judge)."""
-    if job.kind == queues.KIND_TRAIN_AND_TEST:
-        chain.advance(context, job.id, sweep=Sweep(queued_grace_s=0.0))
-    else:
-        chain.send(context, job)
 
 
 def _existing(context: JobContext, job_id: str) -> s.Job | None:

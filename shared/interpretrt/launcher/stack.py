@@ -15,10 +15,9 @@ import importlib.util
 import signal
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from urllib.parse import urlsplit, urlunsplit
 
 from interpretrt.jobs import queues
 from interpretrt.launcher import health, redis_server
@@ -72,12 +71,6 @@ class Stack:
         if self.watchdog is not None:
             self.watchdog.close()
             self.watchdog = None
-
-
-def _with_db(url: str, db: int | None = None) -> str:
-    parts = urlsplit(url)
-    path = parts.path if db is None else f"/{db}"
-    return urlunsplit((parts.scheme, parts.netloc, path, parts.query, parts.fragment))
 
 
 def _environment(settings: LauncherSettings, redis_url: str, data: Path) -> dict[str, str]:
@@ -175,11 +168,16 @@ def _start(stack: Stack, spec: ChildSpec, say: Say, cancel: threading.Event | No
 
 
 def _wait_for_workers(stack: Stack, workers: list[Child], redis_url: str,
-                      cancel: threading.Event | None, say: Say) -> None:
+                      cancel: threading.Event | None, say: Say,
+                      env: Mapping[str, str]) -> None:
     from interpretrt.jobs.app import make_celery
     from interpretrt.jobs.settings import JobsSettings
 
-    app = make_celery(JobsSettings(redis_url=redis_url))
+    # Ping where the workers listen: their key prefix is in their environment, which may not
+    # be this process's (`start_stack`'s `extra_env`).
+    prefix = env.get("INTERPRET_JOBS_KEY_PREFIX")
+    app = make_celery(JobsSettings(redis_url=redis_url,
+                                   **({"key_prefix": prefix} if prefix is not None else {})))
     expected = {child.spec.name.removeprefix("worker-") for child in workers}
     seen: set[str] = set()
 
@@ -214,10 +212,13 @@ def _redis(stack: Stack, data: Path, say: Say, cancel: threading.Event | None) -
 
 
 def start_stack(settings: LauncherSettings, say: Say,
-                cancel: threading.Event | None = None) -> Stack:
+                cancel: threading.Event | None = None,
+                extra_env: Mapping[str, str] | None = None) -> Stack:
     """Start everything and wait until it is healthy; stops what started if anything fails.
 
-    Setting `cancel` (a signal handler does) stops the start-up at its next wait.
+    Setting `cancel` (a signal handler does) stops the start-up at its next wait. `extra_env`
+    adds settings for every child (over the launcher's own) without changing this process's
+    environment, so a caller that runs two stacks keeps them apart.
     """
     data = settings.data_dir.resolve()
     log_dir = data / "logs"
@@ -227,12 +228,12 @@ def start_stack(settings: LauncherSettings, say: Say,
         stack.watchdog = Watchdog(log_dir / "watchdog.log", settings.orphan_grace_s)
         say(f"started watchdog (pid {stack.watchdog.pid}, log {log_dir / 'watchdog.log'})")
         redis_url = _redis(stack, data, say, cancel)
-        env = _environment(settings, redis_url, data)
+        env = {**_environment(settings, redis_url, data), **(extra_env or {})}
         for spec in service_specs(settings, env):
             _start(stack, spec, say, cancel)
             stack.urls[spec.name] = spec.public_url or ""
         workers = [_start(stack, spec, say, cancel) for spec in worker_specs(settings, env)]
-        _wait_for_workers(stack, workers, redis_url, cancel, say)
+        _wait_for_workers(stack, workers, redis_url, cancel, say, env)
         if settings.reconciler:
             _start(stack, reconciler_spec(env), say, cancel)
         stack.urls["redis"] = redis_url

@@ -40,9 +40,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-#: The stages of `forward`, in the order their lines are emitted.
-STAGES = ("features", "steer", "target", "throttle")
-
 
 @dataclass(frozen=True)
 class Param:

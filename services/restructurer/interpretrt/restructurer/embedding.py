@@ -71,10 +71,6 @@ def model() -> Encoder:
         return _model
 
 
-def is_loaded() -> bool:
-    return _model is not None
-
-
 @lru_cache(maxsize=1)
 def english_words() -> frozenset[str]:
     """The whole words of the model's WordPiece vocabulary (about 22,000, lower case).

@@ -18,8 +18,6 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-TEMPLATE_FILES = ("system.md", "example_lander_task.md", "example_lander_model.md",
-                  "racecar_task.md", "repair.md", "feature_layer.md")
 #: What the LLM is asked to write: the whole policy (`structure`) or only a feature layer for the
 #: feature-engineered MLP (`feature_layer`, the paper's third variant).
 VARIANTS = ("structure", "feature_layer")

@@ -32,10 +32,6 @@ class StoreError(Exception):
         if status is not None:
             self.status = status
 
-    def to_body(self) -> dict[str, Any]:
-        """The JSON error envelope for this error."""
-        return {"error": {"code": self.code, "message": self.message, "details": self.details}}
-
 
 class InvalidInput(StoreError):
     """The request was malformed or out of range; the message says what to send instead."""

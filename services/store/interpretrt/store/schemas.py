@@ -28,9 +28,7 @@ AssignmentScheme = Literal["alternate", "blocked"]
 AgentKind = Literal["structured", "mlp"]
 PolicyKind = Literal["structured", "mlp", "feature_mlp"]
 JobKind = Literal["restructure", "train", "rollout", "evaluate", "train_and_test"]
-JOB_KINDS: tuple[JobKind, ...] = ("restructure", "train", "rollout", "evaluate", "train_and_test")
 JobState = Literal["queued", "running", "succeeded", "failed"]
-JOB_STATES: tuple[JobState, ...] = ("queued", "running", "succeeded", "failed")
 RolloutPurpose = Literal["train_and_test", "test", "evaluation"]
 #: Rollouts of these purposes are ones the participant watched: they count as "tested".
 TESTED_PURPOSES: tuple[RolloutPurpose, ...] = ("train_and_test", "test")
