@@ -2,25 +2,18 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 from typing import Any
 
 import httpx
+from httpx_sse import connect_sse
 
 
 def read_events(client: httpx.Client, path: str,
                 timeout_s: float = 180.0) -> Iterator[tuple[str, dict[str, Any]]]:
     """`(event, data)` pairs of the stream at `path`, until the server closes it."""
-    with client.stream("GET", path, timeout=httpx.Timeout(10.0, read=timeout_s)) as response:
-        response.raise_for_status()
-        event, data = "message", []
-        for line in response.iter_lines():
-            if line == "":
-                if data:
-                    yield event, json.loads("\n".join(data))
-                event, data = "message", []
-            elif line.startswith("event:"):
-                event = line[6:].strip()
-            elif line.startswith("data:"):
-                data.append(line[5:].strip())
+    with connect_sse(client, "GET", path, timeout=httpx.Timeout(10.0, read=timeout_s)) as source:
+        source.response.raise_for_status()
+        for event in source.iter_sse():
+            if event.data:  # a block with only `retry:` or `id:` carries no event
+                yield event.event, event.json()

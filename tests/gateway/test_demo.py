@@ -7,17 +7,9 @@ import io
 import pytest
 from rich.console import Console
 
-from interpretrt.demo.api import parse_sse
 from interpretrt.demo.runner import DemoOptions, run_demo
 from tests.gateway.conftest import EXPERIMENTER_KEY, System
 from tests.gateway.processes import ServiceProcess
-
-
-def test_sse_lines_are_parsed_into_events() -> None:
-    lines = iter([": waiting", "", "id: 1", "event: progress", 'data: {"fraction": 0.5}', "",
-                  "event: end", 'data: {"state": "succeeded"}', ""])
-    assert list(parse_sse(lines)) == [("progress", {"fraction": 0.5}),
-                                      ("end", {"state": "succeeded"})]
 
 
 @pytest.mark.slow

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import httpx
+from httpx_sse import SSEError, aconnect_sse
 
 #: (page, weight) of the page views; a page a participant cannot see falls back to home.
 PAGE_MIX = (("home", 0.6), ("strategy", 0.2), ("watch", 0.2))
@@ -260,21 +261,19 @@ async def follow(p: LabParticipant, record: JobRecord, until: float) -> dict[str
     while time.monotonic() < until:
         record.streams += 1
         try:
-            async with p.client.stream("GET", f"/jobs/{record.job_id}/events",
-                                       headers={"Accept": "text/event-stream"},
-                                       timeout=httpx.Timeout(30.0, read=60.0)) as response:
+            async with aconnect_sse(p.client, "GET", f"/jobs/{record.job_id}/events",
+                                    timeout=httpx.Timeout(30.0, read=60.0)) as source:
+                response = source.response
                 if response.status_code != 200:
                     await response.aread()
                     raise RuntimeError(f"{response.status_code} {response.text[:200]}")
-                name = None
-                async for line in response.aiter_lines():
-                    if line.startswith("event:"):
-                        name = line[6:].strip()
-                    elif line.startswith("data:"):
-                        record.events += 1
-                        if name == "end":
-                            return json.loads(line[5:])  # type: ignore[no-any-return]
-        except (httpx.HTTPError, RuntimeError) as error:
+                async for event in source.aiter_sse():
+                    if not event.data:  # a block with only `retry:` or `id:`
+                        continue
+                    record.events += 1
+                    if event.event == "end":
+                        return event.json()  # type: ignore[no-any-return]
+        except (httpx.HTTPError, SSEError, RuntimeError) as error:
             await asyncio.sleep(1.0)
             if time.monotonic() >= until:
                 raise RuntimeError(f"job {record.job_id}: its event stream failed: "

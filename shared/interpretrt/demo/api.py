@@ -6,11 +6,11 @@ gateway's error envelope, so a script can print what went wrong in the gateway's
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 from typing import Any
 
 import httpx
+from httpx_sse import connect_sse
 
 
 class ApiFailure(RuntimeError):
@@ -61,27 +61,15 @@ class GatewayApi:
         return _checked(self.http.patch(path, json=body))
 
     def events(self, job_id: str, timeout_s: float = 900.0) -> Iterator[tuple[str, dict[str, Any]]]:
-        """The job's Server-Sent Events as `(event, data)` until the stream ends."""
-        with self.http.stream("GET", f"/jobs/{job_id}/events",
-                              timeout=httpx.Timeout(10.0, read=timeout_s)) as response:
-            if response.status_code >= 400:
-                response.read()
-                _checked(response)
-            yield from parse_sse(response.iter_lines())
-
-
-def parse_sse(lines: Iterator[str]) -> Iterator[tuple[str, dict[str, Any]]]:
-    """`(event, JSON data)` pairs from the lines of an event stream (comments skipped)."""
-    event, data = "message", []
-    for line in lines:
-        if line == "":
-            if data:
-                yield event, json.loads("\n".join(data))
-            event, data = "message", []
-        elif line.startswith("event:"):
-            event = line[6:].strip()
-        elif line.startswith("data:"):
-            data.append(line[5:].strip())
+        """The job's Server-Sent Events as `(event, JSON data)` until the stream ends."""
+        with connect_sse(self.http, "GET", f"/jobs/{job_id}/events",
+                         timeout=httpx.Timeout(10.0, read=timeout_s)) as source:
+            if source.response.status_code >= 400:
+                source.response.read()
+                _checked(source.response)
+            for event in source.iter_sse():
+                if event.data:  # a block with only `retry:` or `id:` carries no event
+                    yield event.event, event.json()
 
 
 def gateway_answers(url: str) -> bool:
