@@ -56,7 +56,7 @@ def run_finetune_bench(config: FinetuneBenchConfig, log: Log | None = None) -> d
     """The whole benchmark; returns the JSON object `interpret bench finetune --json` prints."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from interpretrt.bench.learn_curriculum import curriculum, drive_curriculum
+    from interpretrt.bench.learn import build_structure, curriculum_demos
     from interpretrt.carracing.suite_conditions import edge_starts
     from interpretrt.policy.finetune import FinetuneConfig, finetune, finetune_runs
     from interpretrt.policy.training import prior_artifact
@@ -64,13 +64,7 @@ def run_finetune_bench(config: FinetuneBenchConfig, log: Log | None = None) -> d
     learn = config.learn
     started = time.perf_counter()
     timings: dict[str, float] = {}
-    specs = curriculum(learn.train_seed, learn.seed, count=max(learn.sizes),
-                       max_steps=learn.demo_max_steps,
-                       demonstrator=None if learn.demonstrator == "curriculum"
-                       else learn.demonstrator)
-    demos = drive_curriculum(specs, learn.train_seed, processes=learn.processes)
-    from interpretrt.bench.learn import build_structure
-
+    _, demos = curriculum_demos(learn)
     structure = build_structure(learn)
     mark = time.perf_counter()
     with ThreadPoolExecutor(max_workers=min(2, learn.processes)) as pool:  # sandbox children

@@ -31,10 +31,13 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from interpretrt.bench.learn_curriculum import DEFAULT_SIZES, curriculum, drive_curriculum
 from interpretrt.bench.learn_stats import bar_intervals
+
+if TYPE_CHECKING:
+    from interpretrt.demonstration import Demonstration
 
 DEFAULT_INSTRUCTIONS = (
     "stay in the middle of the road",
@@ -435,15 +438,21 @@ def _structure_report(structure: Any, config: LearnConfig, learned: Any) -> dict
             "sign_flips": _sign_flips(learned, forms)}
 
 
-def run_learn(config: LearnConfig, log: Log | None = None) -> dict[str, Any]:
-    """The whole benchmark; returns the JSON object `interpret bench learn --json` prints."""
-    started = time.perf_counter()
-    timings: dict[str, float] = {}
+def curriculum_demos(config: LearnConfig) -> tuple[list[Any], list[Demonstration]]:
+    """The benchmark's demonstrations and the curriculum they were driven from: its
+    demonstrator's, on the training track, as many as the largest size asks for."""
     specs = curriculum(config.train_seed, config.seed, count=max(config.sizes),
                        max_steps=config.demo_max_steps,
                        demonstrator=None if config.demonstrator == "curriculum"
                        else config.demonstrator)
-    demos = drive_curriculum(specs, config.train_seed, processes=config.processes)
+    return specs, drive_curriculum(specs, config.train_seed, processes=config.processes)
+
+
+def run_learn(config: LearnConfig, log: Log | None = None) -> dict[str, Any]:
+    """The whole benchmark; returns the JSON object `interpret bench learn --json` prints."""
+    started = time.perf_counter()
+    timings: dict[str, float] = {}
+    specs, demos = curriculum_demos(config)
     timings["demonstrations_s"] = time.perf_counter() - started
     structure = build_structure(config)
     mark = time.perf_counter()

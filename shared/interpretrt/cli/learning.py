@@ -79,16 +79,25 @@ def bench_learn_command(
     except ValueError as exc:
         err.print(f"[red]Bad option: {exc}[/red]")
         raise typer.Exit(EXIT_ERROR) from None
+    _run_and_report(run_learn, config, _print_report, as_json, err)
+
+
+def _run_and_report(run: Any, config: Any, print_report: Any, as_json: bool,
+                    err: Any) -> None:
+    """Run a learning benchmark, its progress on `err` (a stderr console); the report on
+    stdout as JSON or as tables."""
+    from rich.console import Console
+
     log = None if as_json else (lambda line: err.print(f"[dim]{line}[/dim]"))
     try:
-        report = run_learn(config, log=log)
+        report = run(config, log=log)
     except (ValueError, KeyError) as exc:
         err.print(f"[red]The benchmark could not run: {exc}[/red]")
         raise typer.Exit(EXIT_ERROR) from None
     if as_json:
         sys.stdout.write(json.dumps(report) + "\n")
     else:
-        _print_report(Console(), report)
+        print_report(Console(), report)
 
 
 def _fmt(value: float | None, digits: int = 1) -> str:
@@ -227,16 +236,7 @@ def bench_finetune_command(
     except ValueError as exc:
         err.print(f"[red]Bad option: {exc}[/red]")
         raise typer.Exit(EXIT_ERROR) from None
-    log = None if as_json else (lambda line: err.print(f"[dim]{line}[/dim]"))
-    try:
-        report = run_finetune_bench(config, log=log)
-    except (ValueError, KeyError) as exc:
-        err.print(f"[red]The benchmark could not run: {exc}[/red]")
-        raise typer.Exit(EXIT_ERROR) from None
-    if as_json:
-        sys.stdout.write(json.dumps(report) + "\n")
-    else:
-        _print_finetune(Console(), report)
+    _run_and_report(run_finetune_bench, config, _print_finetune, as_json, err)
 
 
 def _print_finetune(console: Any, report: dict[str, Any]) -> None:
