@@ -20,6 +20,13 @@ def where_am_i() -> dict[str, Any]:
     return {"pid": os.getpid(), "in_sandbox": in_sandbox(), "threads": torch.get_num_threads()}
 
 
+def fork_origin() -> dict[str, Any]:
+    """Who forked this child, and whether torch was imported before this function ran."""
+    import sys
+
+    return {"parent": os.getppid(), "torch_loaded": "torch" in sys.modules}
+
+
 def count_with_progress(n: int) -> int:
     for i in range(n):
         report_progress(i)
@@ -32,6 +39,12 @@ def spin_forever() -> None:
 
 
 def sleep_forever() -> None:
+    time.sleep(3600)
+
+
+def report_pid_then_sleep() -> None:
+    """Tell the parent this child's pid (as progress), then never finish."""
+    report_progress(os.getpid())
     time.sleep(3600)
 
 
@@ -184,7 +197,7 @@ def send_garbage(kind: str) -> None:
     }
     data = bodies[kind]
     os.write(result_pipe_fd(), struct.pack("!i", len(data)) + data)
-    time.sleep(5)
+    time.sleep(3600)  # only the parent's reading of the garbage can end this before the limit
 
 
 def send_oversized() -> None:

@@ -8,7 +8,6 @@ import resource
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -60,12 +59,25 @@ def test_progress_reaches_the_parent(warm_sandbox: float) -> None:
     assert seen == [0, 1, 2, 3, 4]
 
 
-def test_a_warm_call_is_quick(warm_sandbox: float) -> None:
-    run_sandboxed(tasks.add, 1, 1, result=int)
-    start = time.perf_counter()
-    run_sandboxed(tasks.add, 1, 1, result=int)
-    # Generous on a shared machine; a cold torch import alone takes about 2 s.
-    assert time.perf_counter() - start < 1.0
+def test_a_warm_call_forks_from_the_warm_server(warm_sandbox: float) -> None:
+    # What makes a warm call cheap: the child is forked by the one running fork server, which
+    # imported torch before (a cold torch import alone takes about 2 s).
+    from multiprocessing import forkserver
+
+    first = run_sandboxed(tasks.fork_origin, result=dict[str, int | bool])
+    second = run_sandboxed(tasks.fork_origin, result=dict[str, int | bool])
+    server = forkserver._forkserver._forkserver_pid  # type: ignore[attr-defined]
+    assert first["parent"] == second["parent"] == server != os.getpid()
+    assert first["torch_loaded"] is True and second["torch_loaded"] is True
+
+
+def _process_gone(pid: int) -> bool:
+    """No process `pid` runs any more (none at all, or a zombie waiting to be reaped)."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as stat:
+            return stat.read().rsplit(b")", 1)[1].split()[0] in (b"Z", b"X")
+    except FileNotFoundError:
+        return True
 
 
 def test_cpu_limit(warm_sandbox: float) -> None:
@@ -76,11 +88,13 @@ def test_cpu_limit(warm_sandbox: float) -> None:
 
 
 def test_wall_clock_limit(warm_sandbox: float) -> None:
-    start = time.monotonic()
-    with pytest.raises(SandboxTimeout, match="longer than 0.5 s"):
-        run_sandboxed(tasks.sleep_forever, result=None,
-                      limits=SandboxLimits(wall_seconds=0.5))
-    assert time.monotonic() - start < 3
+    pids: list[int] = []
+    # The message names the wall-clock limit and its value, not the CPU limit.
+    with pytest.raises(SandboxTimeout, match="ran longer than 0.5 s") as stopped:
+        run_sandboxed(tasks.report_pid_then_sleep, result=None, progress=pids.append,
+                      limits=SandboxLimits(cpu_seconds=60, wall_seconds=0.5))
+    assert "CPU" not in str(stopped.value)
+    assert len(pids) == 1 and _process_gone(pids[0])  # killed, not left to sleep its hour
 
 
 def test_memory_limit(tight_limits: SandboxLimits) -> None:
@@ -213,10 +227,10 @@ def test_a_pickle_from_the_child_is_never_loaded(tight_limits: SandboxLimits,
 
 @pytest.mark.parametrize("kind", ["magic", "header", "nesting", "blob"])
 def test_malformed_messages_stop_the_child(kind: str, tight_limits: SandboxLimits) -> None:
-    start = time.monotonic()
+    # The child sleeps for an hour after the garbage: had the parent not stopped it on
+    # reading the garbage, the 6 s wall limit would have raised SandboxTimeout instead.
     with pytest.raises(SandboxProtocolError):
         run_sandboxed(tasks.send_garbage, kind, result=Any, limits=tight_limits)
-    assert time.monotonic() - start < 4  # stopped at once, not left to sleep out its 5 s
 
 
 def test_an_oversized_message_is_refused_before_it_is_read(tight_limits: SandboxLimits) -> None:
