@@ -148,6 +148,7 @@ def test_cli_json_has_the_issue_shape() -> None:
     # micro: one run per condition, no spread to measure
     assert report["bar"]["ci95"] == {"unseen": None, "edge": None, "noise": None}
     assert report["bar"]["settled"] == {"unseen": False, "edge": False, "noise": False}
+    assert report["finetune"] is None and report["config"]["finetune"] is False
 
 
 def test_sign_flips_ignore_terms_that_only_shrank_to_zero() -> None:
@@ -259,3 +260,54 @@ def test_the_intent_bar_needs_every_part() -> None:
     assert not locked["no_edge_deadlock"] and not locked["met"]
     too_many = intent_verdict(_models(), none, {"steps": 600, "demos": 6}, full)
     assert not too_many["met"]
+
+
+def test_a_bad_finetune_budget_is_refused_only_when_it_would_run() -> None:
+    LearnConfig(finetune_budget_s=0.0)  # off: the budget is never used
+    with pytest.raises(ValueError, match="fine-tuning settings out of range"):
+        LearnConfig(finetune=True, finetune_budget_s=0.0)
+    done = _cli("--finetune", "--finetune-budget-s", "0", "--json", timeout=60)
+    assert done.returncode == 1
+    assert "fine-tuning settings out of range" in done.stderr
+
+
+def test_the_finetune_effect_is_gain_over_trained_and_margin_over_the_mlp() -> None:
+    from interpretrt.bench.finetune import finetune_effect
+
+    models = {name: {"structured": 50.0, "finetuned": 53.0, "mlp": 30.0}
+              for name in ("nominal", "unseen", "edge", "noise_low", "noise_high")}
+    models["noise_high"]["finetuned"] = 48.0
+    effect = finetune_effect(models)
+    assert effect["gain"]["nominal"] == 3.0 and effect["gain"]["noise_high"] == -2.0
+    assert set(effect["margins"]) == {"unseen", "edge", "noise_low", "noise_high"}
+    assert effect["margins"]["noise_high"] == 18.0
+    assert not effect["never_worse_than_trained"]
+    models["noise_high"]["finetuned"] = 50.0
+    assert finetune_effect(models)["never_worse_than_trained"]
+
+
+@pytest.mark.slow
+def test_cli_json_with_finetune_adds_the_finetuned_model() -> None:
+    done = _cli("--json", "--profile", "micro", "--sizes", "0,1,2", "--n-batches", "20",
+                "--demo-max-steps", "120", "--processes", "1", "--train-seed", "4",
+                "--finetune", "--finetune-budget-s", "10", timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    report = json.loads(done.stdout)
+    for row in report["models"].values():
+        assert set(row) == {"untrained", "structured", "structured_half", "mlp", "finetuned"}
+    # the older keys keep their two models
+    assert all(set(pair) == {"structured", "mlp"} for pair in report["conditions"].values())
+    tuned = report["finetune"]
+    for name, gain in tuned["gain"].items():
+        row = report["models"][name]
+        assert gain == pytest.approx(row["finetuned"] - row["structured"])
+    assert tuned["margins"]["edge"] == pytest.approx(
+        report["models"]["edge"]["finetuned"] - report["models"]["edge"]["mlp"])
+    assert tuned["never_worse_than_prior"] == all(
+        row["finetuned"] >= row["untrained"] for row in report["models"].values())
+    assert isinstance(tuned["never_worse_than_trained"], bool)
+    assert tuned["edge_deadlocks"] == report["intent"]["edge_deadlocks"]["finetuned"]
+    held = tuned["held_out"]
+    assert held["edge_starts_among_finetune_starts"] == 0 and 1 <= held["finetune_starts"] <= 2
+    assert tuned["search"]["evaluations"] >= 1 and tuned["search"]["messages"]
+    assert report["config"]["finetune"] is True and "finetune_s" in report["timings"]

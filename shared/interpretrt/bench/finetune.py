@@ -52,13 +52,51 @@ def _train(kind: str, demos: list[Any], config: LearnConfig, code: str | None) -
     return train(kind, demos, config.bc_config(kind), code=code)
 
 
+def search_config(budget_s: float = 40.0, max_evaluations: int = 200, seed: int = 0,
+                  processes: int = 1) -> Any:
+    """The search's settings (`policy.finetune.FinetuneConfig`; the trainer's by default)."""
+    from interpretrt.policy.finetune import FinetuneConfig
+
+    return FinetuneConfig(budget_s=budget_s, max_evaluations=max_evaluations, seed=seed,
+                          processes=processes)
+
+
+def finetune_trained(trained: bytes, demos: list[Any], learn: LearnConfig, search: Any,
+                     log: Log | None = None) -> tuple[Any, dict[str, Any]]:
+    """Fine-tune a trained structure's artefact as the trainer does: short noise-free drives on
+    the training track from the demonstrations' starts. Returns the `FinetuneResult` and what
+    it held out (`held_out`: the edge starts it drove, which must be none)."""
+    from interpretrt.carracing.suite_conditions import edge_starts
+    from interpretrt.policy.finetune import finetune, finetune_runs
+
+    starts = [demo.start for demo in demos]
+    tuned = finetune(trained, learn.train_seed, starts, search)
+    if log is not None:
+        log(f"fine-tuning: {tuned.evaluations} candidates in {tuned.seconds:.1f} s, score "
+            f"{tuned.score_before:.1f} -> {tuned.score_after:.1f}")
+    held_in = {repr(run.start) for run in finetune_runs(learn.train_seed, starts, search)}
+    edges = {repr(start) for start in edge_starts(learn.train_seed, _edge_count(learn))}
+    return tuned, {"edge_starts_among_finetune_starts": len(held_in & edges),
+                   "finetune_starts": len(held_in), "noise": False, "unseen_tracks": False}
+
+
+def finetune_effect(models: dict[str, dict[str, float]], trained: str = "structured",
+                    tuned: str = "finetuned") -> dict[str, Any]:
+    """What fine-tuning did, from condition -> model -> EAS: `gain` (tuned - trained) per
+    condition, `margins` (tuned - MLP) per robustness condition, `never_worse_than_trained`."""
+    return {
+        "gain": {name: row[tuned] - row[trained] for name, row in models.items()},
+        "margins": {name: models[name][tuned] - models[name]["mlp"]
+                    for name in INTENT_CONDITIONS},
+        "never_worse_than_trained": all(row[tuned] >= row[trained] for row in models.values()),
+    }
+
+
 def run_finetune_bench(config: FinetuneBenchConfig, log: Log | None = None) -> dict[str, Any]:
     """The whole benchmark; returns the JSON object `interpret bench finetune --json` prints."""
     from concurrent.futures import ThreadPoolExecutor
 
     from interpretrt.bench.learn import build_structure, curriculum_demos
-    from interpretrt.carracing.suite_conditions import edge_starts
-    from interpretrt.policy.finetune import FinetuneConfig, finetune, finetune_runs
     from interpretrt.policy.training import prior_artifact
 
     learn = config.learn
@@ -72,17 +110,11 @@ def run_finetune_bench(config: FinetuneBenchConfig, log: Log | None = None) -> d
         mlp = pool.submit(_train, "mlp", demos, learn, None)
         trained, baseline = structured.result(), mlp.result()
     timings["training_s"] = time.perf_counter() - mark
-    search = FinetuneConfig(budget_s=config.budget_s, max_evaluations=config.max_evaluations,
-                            seed=config.finetune_seed, processes=config.finetune_processes)
-    starts = [demo.start for demo in demos]
+    search = search_config(config.budget_s, config.max_evaluations, config.finetune_seed,
+                           config.finetune_processes)
     mark = time.perf_counter()
-    tuned = finetune(trained.artifact, learn.train_seed, starts, search)
+    tuned, held_out = finetune_trained(trained.artifact, demos, learn, search, log)
     timings["finetune_s"] = time.perf_counter() - mark
-    if log is not None:
-        log(f"fine-tuning: {tuned.evaluations} candidates in {tuned.seconds:.1f} s, score "
-            f"{tuned.score_before:.1f} -> {tuned.score_after:.1f}")
-    held_in = {repr(run.start) for run in finetune_runs(learn.train_seed, starts, search)}
-    edges = {repr(start) for start in edge_starts(learn.train_seed, _edge_count(learn))}
     artifacts = {"untrained": prior_artifact(structure.code), "structured": trained.artifact,
                  "finetuned": tuned.artifact, "mlp": baseline.artifact}
     mark = time.perf_counter()
@@ -92,14 +124,9 @@ def run_finetune_bench(config: FinetuneBenchConfig, log: Log | None = None) -> d
     models = {name: {kind: stats[kind][name]["eas"] for kind in MODELS} for name in stats["mlp"]}
     return {
         "models": models,
-        "gain": {name: row["finetuned"] - row["structured"] for name, row in models.items()},
-        "margins": {name: models[name]["finetuned"] - models[name]["mlp"]
-                    for name in INTENT_CONDITIONS},
-        "never_worse_than_trained": all(row["finetuned"] >= row["structured"]
-                                        for row in models.values()),
+        **finetune_effect(models),
         "edge_deadlocks": deadlocks,
-        "held_out": {"edge_starts_among_finetune_starts": len(held_in & edges),
-                     "finetune_starts": len(held_in), "noise": False, "unseen_tracks": False},
+        "held_out": held_out,
         "finetune": tuned.to_dict(),
         "details": stats,
         "per_run": per_run,

@@ -56,6 +56,8 @@ MODELS = ("structured", "mlp")
 #: Every model the suite evaluates: the structure untrained (its restructured values), trained
 #: on the whole curriculum and on at most half its steps, and the MLP on the whole curriculum.
 SUITE_MODELS = ("untrained", "structured", "structured_half", "mlp")
+#: With `LearnConfig.finetune`: the structure trained on the whole curriculum, then fine-tuned.
+FINETUNED = "finetuned"
 #: Issue #13's bar: the structure's margin over the MLP in each robustness condition, with at
 #: most `HALF_SHARE` of the MLP's demonstration steps.
 INTENT_MARGIN = 10.0
@@ -141,6 +143,13 @@ class LearnConfig:
     anchor_base: float = 10.0
     """The anchor of a plain instruction (`intent.anchor_strength`'s base, `intent.BASE_ANCHOR`),
     for the anchor and intent recipes."""
+    finetune: bool = False
+    """Also fine-tune the structure trained on the whole curriculum as the trainer does
+    (InterPReT+, `bench.finetune.finetune_trained`) and evaluate it as `finetuned`."""
+    finetune_budget_s: float = 40.0
+    """The fine-tuning's wall-clock budget (the trainer's default)."""
+    finetune_max_evaluations: int = 200
+    """Candidates the fine-tuning may drive (the trainer's default)."""
 
     def __post_init__(self) -> None:
         if not self.sizes or any(int(s) < 0 for s in self.sizes) or max(self.sizes) < 1:
@@ -155,6 +164,14 @@ class LearnConfig:
             raise ValueError(f"recipe must be one of {', '.join(RECIPES)}, not {self.recipe!r}")
         if not self.anchor_base >= 0:
             raise ValueError(f"anchor_base must be 0 or more, got {self.anchor_base}")
+        if self.finetune:
+            self.search_config()  # refuses a budget or a count out of range
+
+    def search_config(self) -> Any:
+        """The fine-tuning's settings: the trainer's, with this run's budget (one child)."""
+        from interpretrt.bench.finetune import search_config
+
+        return search_config(self.finetune_budget_s, self.finetune_max_evaluations)
 
     def batch_candidates(self) -> tuple[int, ...]:
         """The training lengths tried: just `n_batches`, or three with `stop_on_eas`."""
@@ -186,6 +203,8 @@ class LearnConfig:
                 "keep_best": self.keep_best, "stop_on_eas": self.stop_on_eas,
                 "variant": self.variant, "demonstrator": self.demonstrator,
                 "recipe": self.recipe, "anchor_base": self.anchor_base,
+                "finetune": self.finetune, "finetune_budget_s": self.finetune_budget_s,
+                "finetune_max_evaluations": self.finetune_max_evaluations,
                 "demo_max_steps": self.demo_max_steps, "processes": self.processes}
 
 
@@ -438,6 +457,20 @@ def _structure_report(structure: Any, config: LearnConfig, learned: Any) -> dict
             "sign_flips": _sign_flips(learned, forms)}
 
 
+def _finetune_report(models: dict[str, dict[str, float]], tuned: Any, held_out: dict[str, Any],
+                     deadlocks: dict[str, int]) -> dict[str, Any]:
+    """The fine-tuned structure's part: its gain over the trained one and margins over the MLP
+    (`bench.finetune.finetune_effect`), whether it stays at least as fast as the untrained
+    prior, its edge deadlocks, what the search held out and its record."""
+    from interpretrt.bench.finetune import finetune_effect
+
+    return {**finetune_effect(models, trained="structured", tuned=FINETUNED),
+            "never_worse_than_prior": all(row[FINETUNED] >= row["untrained"]
+                                          for row in models.values()),
+            "edge_deadlocks": deadlocks[FINETUNED], "held_out": held_out,
+            "search": tuned.to_dict()}
+
+
 def curriculum_demos(config: LearnConfig) -> tuple[list[Any], list[Demonstration]]:
     """The benchmark's demonstrations and the curriculum they were driven from: its
     demonstrator's, on the training track, as many as the largest size asks for."""
@@ -467,13 +500,22 @@ def run_learn(config: LearnConfig, log: Log | None = None) -> dict[str, Any]:
                  "structured": full["structured"]["result"].artifact,
                  "structured_half": (half or full)["structured"]["result"].artifact,
                  "mlp": full["mlp"]["result"].artifact}
+    tuned = None
+    if config.finetune:
+        from interpretrt.bench.finetune import finetune_trained
+
+        tuned, held_out = finetune_trained(artifacts["structured"], demos, config,
+                                           config.search_config(), log)
+        artifacts[FINETUNED] = tuned.artifact
+        timings["finetune_s"] = time.perf_counter() - mark
+        mark = time.perf_counter()
     all_stats, all_runs, deadlocks = evaluate_models(artifacts, config, log)
     stats = {kind: all_stats[kind] for kind in MODELS}
     per_run = {kind: all_runs[kind] for kind in MODELS}
     timings["suite_s"] = time.perf_counter() - mark
     conditions = {name: {kind: stats[kind][name]["eas"] for kind in MODELS}
                   for name in stats["mlp"]}
-    every_model = {name: {kind: all_stats[kind][name]["eas"] for kind in SUITE_MODELS}
+    every_model = {name: {kind: all_stats[kind][name]["eas"] for kind in artifacts}
                    for name in stats["mlp"]}
     steps = {kind: steps_to_target(rows, kind) for kind in MODELS}
     # The same figure over trained sizes only: size 0 credits the instructions alone.
@@ -488,6 +530,8 @@ def run_learn(config: LearnConfig, log: Log | None = None) -> dict[str, Any]:
         "bar": {**bar_verdict(conditions, steps), **bar_intervals(per_run, MARGIN)},
         "models": every_model,
         "intent": intent_verdict(every_model, deadlocks, half or full, full),
+        "finetune": None if tuned is None else _finetune_report(every_model, tuned, held_out,
+                                                               deadlocks),
         "details": all_stats,
         "curve": [{"demos": row["demos"], "steps": row["steps"],
                    **{kind: row[kind]["nominal"].eas for kind in MODELS},

@@ -58,6 +58,12 @@ def bench_learn_command(
     demo_max_steps: Annotated[int, typer.Option(help="Cut every demonstration at this many "
                                                      "steps.")] = 1000,
     processes: Annotated[int, typer.Option(help="Worker processes (cores).")] = 2,
+    finetune: Annotated[bool, typer.Option(help="Also fine-tune the structure trained on the "
+                                                "whole curriculum in the simulator, as the "
+                                                "trainer does (InterPReT+), and report it as "
+                                                "'finetuned'.")] = False,
+    finetune_budget_s: Annotated[float, typer.Option(help="The fine-tuning's wall-clock budget "
+                                                          "(the trainer's: 40).")] = 40.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Train a structure and the MLP on scripted layperson demonstrations and compare their EAS."""
@@ -74,7 +80,7 @@ def bench_learn_command(
             n_batches=n_batches, step_scale=step_scale, keep_best=keep_best,
             stop_on_eas=stop_on_eas, variant=variant, demo_max_steps=demo_max_steps,
             processes=processes, demonstrator=demonstrator, recipe=recipe,
-            anchor_base=anchor_base,
+            anchor_base=anchor_base, finetune=finetune, finetune_budget_s=finetune_budget_s,
         )
     except ValueError as exc:
         err.print(f"[red]Bad option: {exc}[/red]")
@@ -171,17 +177,32 @@ def _print_intent(console: Any, report: dict[str, Any]) -> None:
     table = Table(title=f"The structure before and after training (half = "
                         f"{intent['half_demos']} demonstrations, {intent['half_steps']} of "
                         f"{intent['full_steps']} steps), beside the MLP on all of them")
-    for column in ("condition", "untrained", "trained", "trained (half)", "mlp",
-                   "half - mlp", "beyond nominal gap"):
+    tuned = report.get("finetune")
+    columns = ["condition", "untrained", "trained", "trained (half)", "mlp", "half - mlp",
+               "beyond nominal gap"]
+    if tuned:
+        columns[4:4] = ["fine-tuned", "gain"]
+    for column in columns:
         table.add_column(column, justify="left" if column == "condition" else "right")
     for name, row in report["models"].items():
         margin = intent["margins"].get(name)
         beyond = intent["beyond_nominal"].get(name)
-        table.add_row(name, _fmt(row["untrained"]), _fmt(row["structured"]),
-                      _fmt(row["structured_half"]), _fmt(row["mlp"]),
-                      "" if margin is None else f"{margin:+.1f}",
-                      "" if beyond is None else f"{beyond:+.1f}")
+        cells = [name, _fmt(row["untrained"]), _fmt(row["structured"]),
+                 _fmt(row["structured_half"]), _fmt(row["mlp"]),
+                 "" if margin is None else f"{margin:+.1f}",
+                 "" if beyond is None else f"{beyond:+.1f}"]
+        if tuned:
+            cells[4:4] = [_fmt(row["finetuned"]), f"{tuned['gain'][name]:+.1f}"]
+        table.add_row(*cells)
     console.print(table)
+    if tuned:
+        search = tuned["search"]
+        console.print(
+            f"Fine-tuning: {search['evaluations']} candidates in {search['seconds']:.1f} s; "
+            "fine-tuned - mlp: " + ", ".join(f"{k} {v:+.1f}" for k, v in tuned["margins"].items())
+            + f"; never worse than trained: "
+            f"{'yes' if tuned['never_worse_than_trained'] else 'no'}, than the prior: "
+            f"{'yes' if tuned['never_worse_than_prior'] else 'no'}.")
     locks = intent["edge_deadlocks"]
     console.print(
         f"Never worse than the prior: {'yes' if intent['never_worse'] else 'no'}; edge starts "
