@@ -8,22 +8,11 @@ import json
 import numpy as np
 
 from interpretrt.carracing.start import NOMINAL_START
-from interpretrt.demonstration import Demonstration
-
-
-def demonstration(steps: int = 50, seed: int = 0, source: str = "teacher:test") -> Demonstration:
-    """A well-formed demonstration of `steps` random (in-range) steps."""
-    rng = np.random.default_rng(seed)
-    actions = np.stack([rng.uniform(-1, 1, steps), rng.uniform(0, 1, steps),
-                        np.zeros(steps)], axis=1).astype(np.float32)
-    return Demonstration(track_seed=0, start=NOMINAL_START,
-                         tiles=rng.uniform(-1, 1, (steps, 8, 7)).astype(np.float32),
-                         indicators=rng.uniform(-1, 1, (steps, 7)).astype(np.float32),
-                         actions=actions, source=source)
+from tests.support.factories import demonstration
 
 
 def valid_npz(steps: int = 50, seed: int = 0) -> bytes:
-    return demonstration(steps, seed).to_npz()
+    return demonstration(steps, seed=seed).to_npz()
 
 
 def _npz(tiles: np.ndarray, indicators: np.ndarray, actions: np.ndarray) -> bytes:

@@ -17,9 +17,9 @@ import httpx
 import pytest
 
 from tests.gateway.conftest import EXPERIMENTER_KEY, ParticipantFactory, System
-from tests.gateway.payloads import demonstration
 from tests.store import payloads as hostile
 from tests.store.databases import fresh_database, postgres_reachable
+from tests.support.factories import demonstration
 
 OCTET = {"Content-Type": "application/octet-stream"}
 BEYOND = [2**31, 2**63, 2**64 + 7, 0, -1]

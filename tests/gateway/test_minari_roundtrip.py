@@ -32,7 +32,7 @@ from interpretrt.carracing.start import StartConfig
 from interpretrt.carracing.teachers import drive_demonstration
 from interpretrt.demonstration import Demonstration
 from tests.gateway.conftest import EXPERIMENTER_KEY, ParticipantFactory, System
-from tests.gateway.payloads import demonstration as random_demonstration
+from tests.support.factories import demonstration as random_demonstration
 
 minari = pytest.importorskip("minari")
 pytest.importorskip("PIL")  # Minari's arrow storage imports Pillow

@@ -17,7 +17,7 @@ import pyarrow as pa
 import pytest
 
 from tests.gateway.conftest import ParticipantFactory, System
-from tests.gateway.payloads import demonstration
+from tests.support.factories import demonstration
 
 OCTET = {"Content-Type": "application/octet-stream"}
 

@@ -9,36 +9,16 @@ route, measured in the same run, alternating, best of 3) and the time to the fir
 from __future__ import annotations
 
 import base64
-import os
-import subprocess
-import sys
 import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import httpx
 
-from interpretrt.launcher.ports import free_port
+from tests.simulator.conftest import simulator_service
 
 ROUNDS = 3
-
-
-def _start() -> tuple[subprocess.Popen[bytes], str]:
-    port = free_port()
-    env = {**os.environ, "INTERPRET_SIMULATOR_PORT": str(port),
-           "INTERPRET_SIMULATOR_HOST": "127.0.0.1", "INTERPRET_SIMULATOR_LOG_LEVEL": "warning",
-           "INTERPRET_SIMULATOR_DEMONSTRATIONS_DIR": tempfile.mkdtemp()}
-    process = subprocess.Popen([sys.executable, "-m", "interpretrt.simulator"], env=env)
-    base = f"http://127.0.0.1:{port}"
-    for _ in range(600):
-        try:
-            if httpx.get(base + "/health", timeout=1).status_code == 200:
-                return process, base
-        except httpx.TransportError:
-            pass
-        time.sleep(0.2)
-    process.terminate()
-    raise RuntimeError("the simulator did not start")
 
 
 def _plain(base: str, body: dict[str, Any]) -> float:
@@ -60,8 +40,8 @@ def _streamed(base: str, body: dict[str, Any]) -> tuple[float, float]:
 def main() -> None:
     from tests.simulator.policies import small_mlp_artifact
 
-    process, base = _start()
-    try:
+    with simulator_service(Path(tempfile.mkdtemp())) as service:
+        base = service.url
         artifact = base64.b64encode(small_mlp_artifact()).decode()
         for name, policy in (("teacher", {"teacher": "expert"}),
                              ("artefact", {"artifact": artifact})):
@@ -77,9 +57,6 @@ def main() -> None:
                   f"{min(streamed):.2f} s, ratio {min(streamed) / min(plain):.3f}; first state "
                   f"after {min(first):.3f} s (runs: plain {[round(x, 2) for x in plain]}, "
                   f"streamed {[round(x, 2) for x in streamed]})")
-    finally:
-        process.terminate()
-        process.wait(10)
 
 
 if __name__ == "__main__":

@@ -14,17 +14,14 @@ from safetensors.numpy import save
 
 from interpretrt.carracing.start import StartConfig
 from interpretrt.demonstration import FORMAT_NAME, FORMAT_VERSION, Demonstration
+from tests.support import factories
 
 
 def demonstration(steps: int = 40, track_seed: int = 7, source: str = "human",
                   speed: float = 40.0) -> Demonstration:
-    rng = np.random.default_rng(track_seed + steps)
-    actions = np.stack([rng.uniform(-1, 1, steps), rng.uniform(0, 1, steps),
-                        np.zeros(steps)], axis=1)
-    return Demonstration(track_seed=track_seed, start=StartConfig(tile=3, speed=speed),
-                         tiles=rng.uniform(-1, 1, (steps, 8, 7)),
-                         indicators=rng.uniform(-1, 1, (steps, 7)), actions=actions,
-                         source=source)
+    """The suite's random demonstration on a track and start of the store tests' own."""
+    return factories.demonstration(steps, seed=track_seed + steps, track_seed=track_seed,
+                                   start=StartConfig(tile=3, speed=speed), source=source)
 
 
 def raw_npz(tiles: np.ndarray, indicators: np.ndarray, actions: np.ndarray) -> bytes:

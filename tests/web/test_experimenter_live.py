@@ -13,26 +13,14 @@ from pathlib import Path
 from typing import Any
 
 import httpx
-import numpy as np
 import pytest
 
-from interpretrt.carracing.start import NOMINAL_START
-from interpretrt.demonstration import Demonstration
+from tests.support.factories import demonstration
 from tests.web.conftest import skip_reason
 from tests.web.system import EXPERIMENTER_KEY, WebSystem
 
 _REASON = skip_reason()
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(_REASON is not None, reason=_REASON or "")]
-
-
-def _demonstration(steps: int) -> Demonstration:
-    rng = np.random.default_rng(steps)
-    actions = np.stack([rng.uniform(-1, 1, steps), rng.uniform(0, 1, steps),
-                        np.zeros(steps)], axis=1).astype(np.float32)
-    return Demonstration(track_seed=0, start=NOMINAL_START,
-                         tiles=rng.uniform(-1, 1, (steps, 8, 7)).astype(np.float32),
-                         indicators=rng.uniform(-1, 1, (steps, 7)).astype(np.float32),
-                         actions=actions, source="teacher:web-test")
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +35,7 @@ def live_study(web_system: WebSystem) -> dict[str, Any]:
                json={"label": "L02", "condition": "baseline"}).raise_for_status()
     token = httpx.post(f"{api}/join", json={"join_code": taught["join_code"]}).json()["token"]
     me = {"Authorization": f"Bearer {token}"}
-    demo = _demonstration(40)
+    demo = demonstration(40, seed=40)
     httpx.post(f"{api}/demonstrations", headers={**me, "Content-Type": "application/octet-stream"},
                content=demo.to_npz()).raise_for_status()
     httpx.post(f"{api}/instructions", headers=me,

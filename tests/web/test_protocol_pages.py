@@ -20,11 +20,9 @@ from pathlib import Path
 from typing import Any
 
 import httpx
-import numpy as np
 import pytest
 
-from interpretrt.carracing.start import NOMINAL_START
-from interpretrt.demonstration import Demonstration
+from tests.support.factories import demonstration
 from tests.web.axe import assert_accessible
 from tests.web.conftest import skip_reason
 from tests.web.system import EXPERIMENTER_KEY, WebSystem
@@ -127,16 +125,6 @@ def _token(page: Any) -> dict[str, str]:
     return {"Authorization": f"Bearer {joined['token']}"}
 
 
-def _demonstration(steps: int) -> bytes:
-    rng = np.random.default_rng(steps)
-    actions = np.stack([rng.uniform(-1, 1, steps), rng.uniform(0, 1, steps),
-                        np.zeros(steps)], axis=1).astype(np.float32)
-    return Demonstration(track_seed=0, start=NOMINAL_START,
-                         tiles=rng.uniform(-1, 1, (steps, 8, 7)).astype(np.float32),
-                         indicators=rng.uniform(-1, 1, (steps, 7)).astype(np.float32),
-                         actions=actions, source="teacher:web-test").to_npz()
-
-
 def _train(api: str, me: dict[str, str]) -> str:
     job = httpx.post(f"{api}/train-and-test", headers=me, json={})
     job.raise_for_status()
@@ -174,7 +162,7 @@ def test_a_participant_walks_the_whole_protocol(browser: Any, web_system: WebSys
         _walk_to_teaching(page, _code(study, "T01"), screenshots)
         me = _token(page)
         # A first trial trains through the API while the page drives (one job at a time).
-        httpx.post(f"{api}/demonstrations", content=_demonstration(80), headers={
+        httpx.post(f"{api}/demonstrations", content=demonstration(80, seed=80).to_npz(), headers={
             **me, "Content-Type": "application/octet-stream"}).raise_for_status()
         first = _train(api, me)
         _stop_dialog_and_pause(page, api, me, screenshots)

@@ -24,10 +24,10 @@ import pytest
 from interpretrt.gateway.strategy_plain import PARTS, origins_by_part
 from interpretrt.restructurer.concepts import CONCEPTS
 from interpretrt.restructurer.offline import OfflineRestructurer
+from tests.support.factories import demonstration
 from tests.web.axe import assert_accessible
 from tests.web.conftest import skip_reason
 from tests.web.system import EXPERIMENTER_KEY, WebSystem
-from tests.web.test_experimenter_live import _demonstration
 
 _REASON = skip_reason()
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(_REASON is not None, reason=_REASON or "")]
@@ -67,14 +67,15 @@ def taught(web_system: WebSystem) -> dict[str, Any]:
     joined = httpx.post(f"{api}/join", json={"join_code": enrolled.json()["join_code"]})
     joined.raise_for_status()
     me = {"Authorization": f"Bearer {joined.json()['token']}"}
-    httpx.post(f"{api}/demonstrations", content=_demonstration(60).to_npz(),
+    httpx.post(f"{api}/demonstrations", content=demonstration(60, seed=60).to_npz(),
                headers={**me, "Content-Type": "application/octet-stream"}).raise_for_status()
     for text in [*ALL_CONCEPTS, MISSPELT, NOT_AN_INSTRUCTION]:
         httpx.post(f"{api}/instructions", headers=me, json={"text": text}).raise_for_status()
     watched = []
     for trial in range(1, TRIALS + 1):
         if trial > 1:  # one more demonstration each time, so that the trials differ
-            httpx.post(f"{api}/demonstrations", content=_demonstration(40 + 20 * trial).to_npz(),
+            npz = demonstration(40 + 20 * trial, seed=trial).to_npz()
+            httpx.post(f"{api}/demonstrations", content=npz,
                        headers={**me, "Content-Type": "application/octet-stream"},
                        ).raise_for_status()
         job = httpx.post(f"{api}/train-and-test", headers=me, json={})
