@@ -147,8 +147,8 @@ def test_secrets_never_show_in_a_settings_objects_text() -> None:
     from interpretrt.jobs.settings import JobsSettings
     from interpretrt.launcher.settings import LauncherSettings
     from interpretrt.restructurer.settings import LLMSettings
-    from interpretrt.store.client import StoreClientSettings
     from interpretrt.store.settings import StoreSettings
+    from interpretrt.store_api.client import StoreClientSettings
 
     shown = [StoreSettings(token=SECRET), StoreClientSettings(token=SECRET),
              GatewaySettings(experimenter_key=SECRET, store_token=SECRET),

@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from interpretrt.store.client import StoreClient
+from interpretrt.store_api.client import StoreClient
 from tests.gateway.conftest import STORE_TOKEN, System
 from tests.gateway.processes import ServiceProcess
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from interpretrt.launcher.ports import free_port
-from interpretrt.store.client import StoreClient
+from interpretrt.store_api.client import StoreClient
 from tests.gateway.conftest import STORE_TOKEN, ParticipantFactory, System
 from tests.gateway.payloads import valid_npz
 from tests.gateway.processes import ServiceProcess

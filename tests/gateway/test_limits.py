@@ -16,7 +16,7 @@ import pytest
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
-from interpretrt.store.client import StoreClient
+from interpretrt.store_api.client import StoreClient
 from tests.gateway.conftest import EXPERIMENTER_KEY, STORE_TOKEN, ParticipantFactory, System
 from tests.gateway.payloads import valid_npz
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from interpretrt.store.client import StoreClient
+from interpretrt.store_api.client import StoreClient
 from tests.gateway.conftest import STORE_TOKEN, ParticipantFactory, System
 
 pytestmark = pytest.mark.slow

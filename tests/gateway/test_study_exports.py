@@ -24,7 +24,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from interpretrt.demonstration import Demonstration
-from interpretrt.store.client import StoreClient
+from interpretrt.store_api.client import StoreClient
 from tests.gateway.conftest import STORE_TOKEN, ParticipantFactory, System
 from tests.gateway.payloads import valid_npz
 from tests.gateway.processes import ServiceProcess

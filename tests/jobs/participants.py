@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 from interpretrt.jobs.context import JobContext
-from interpretrt.store import schemas as s
+from interpretrt.store_api import schemas as s
 from tests.jobs.system_under_test import synthetic_demonstration
 
 INSTRUCTIONS = ("slow down before turns", "stay in the middle of the road")

@@ -26,7 +26,7 @@ from interpretrt.jobs.broker_inspection import inspect_broker
 from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.reconciler import run_loop
 from interpretrt.jobs.store_client import JobStoreClient
-from interpretrt.store.errors import NotFound
+from interpretrt.store_api.errors import NotFound
 from tests.jobs.claim_pause import RECEIVED
 from tests.jobs.participants import enrol, wait_finished
 from tests.jobs.system_under_test import Proc, System, wait_for

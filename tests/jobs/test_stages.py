@@ -20,8 +20,8 @@ from interpretrt.jobs.reconciler import reconcile_once
 from interpretrt.jobs.stages import StageFailed, StageRun, run_stage
 from interpretrt.jobs.store_client import JobStoreClient
 from interpretrt.jobs.sweep import LostJobs
-from interpretrt.store import schemas as s
-from interpretrt.store.errors import Conflict
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.errors import Conflict
 from interpretrt.trainer import testing_stage
 from tests.jobs.participants import enrol
 from tests.store import payloads

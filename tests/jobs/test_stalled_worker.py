@@ -13,7 +13,7 @@ import pytest
 from interpretrt.jobs import chain, dispatch, queues
 from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.reconciler import run_loop
-from interpretrt.store.errors import NotFound
+from interpretrt.store_api.errors import NotFound
 from tests.jobs.participants import enrol, wait_finished
 from tests.jobs.system_under_test import System, wait_for
 

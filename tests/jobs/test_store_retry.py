@@ -15,8 +15,8 @@ import pytest
 
 from interpretrt.jobs.store_client import JobStoreClient
 from interpretrt.jobs.store_retry import Backoff, never_repeated, replay_reason
-from interpretrt.store import schemas as s
-from interpretrt.store.errors import Unavailable
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.errors import Unavailable
 from tests.jobs.system_under_test import System
 from tests.store import payloads
 

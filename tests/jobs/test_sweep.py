@@ -8,7 +8,7 @@ from typing import Any
 
 from interpretrt.jobs.broker_inspection import BrokerView
 from interpretrt.jobs.sweep import LostJobs, Sweep
-from interpretrt.store import schemas as s
+from interpretrt.store_api import schemas as s
 
 NOW = datetime(2026, 12, 18, 12, 0, tzinfo=UTC)
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from interpretrt.store.client import StoreClient
+from interpretrt.store_api.client import StoreClient
 from tests.store.databases import BACKENDS, fresh_database, postgres_reachable
 from tests.store.servers import StoreServer
 

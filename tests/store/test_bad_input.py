@@ -17,8 +17,8 @@ import psycopg
 import pytest
 from sqlalchemy.engine import make_url
 
-from interpretrt.store.client import TOKEN_HEADER, StoreClient
-from interpretrt.store.errors import InvalidInput, NotFound, Unavailable
+from interpretrt.store_api.client import TOKEN_HEADER, StoreClient
+from interpretrt.store_api.errors import InvalidInput, NotFound, Unavailable
 from tests.store import payloads
 from tests.store.databases import fresh_database
 from tests.store.servers import StoreServer

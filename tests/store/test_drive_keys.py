@@ -13,9 +13,9 @@ import pytest
 from sqlalchemy import create_engine, text
 from sqlalchemy.exc import IntegrityError
 
-from interpretrt.store.client import TOKEN_HEADER, StoreClient
-from interpretrt.store.errors import Conflict, InvalidInput
 from interpretrt.store.migrate import upgrade
+from interpretrt.store_api.client import TOKEN_HEADER, StoreClient
+from interpretrt.store_api.errors import Conflict, InvalidInput
 from tests.store import payloads
 from tests.store.databases import fresh_database
 from tests.store.servers import StoreServer

@@ -15,8 +15,8 @@ from typing import Any
 import httpx
 import pytest
 
-from interpretrt.store.client import TOKEN_HEADER, StoreClient
-from interpretrt.store.errors import Conflict, InvalidInput, NotFound, StoreError
+from interpretrt.store_api.client import TOKEN_HEADER, StoreClient
+from interpretrt.store_api.errors import Conflict, InvalidInput, NotFound, StoreError
 from tests.store.servers import StoreServer
 
 
@@ -303,7 +303,7 @@ def test_racing_completions_keep_one_result(client: StoreClient, server: StoreSe
 def test_the_async_client_speaks_the_same_api(server: StoreServer, token: str) -> None:
     import asyncio
 
-    from interpretrt.store.client import AsyncStoreClient
+    from interpretrt.store_api.client import AsyncStoreClient
 
     async def scenario() -> tuple[str, str, dict[str, Any] | None]:
         async with AsyncStoreClient(server.url, token) as store:

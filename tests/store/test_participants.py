@@ -10,11 +10,11 @@ import httpx
 import pytest
 from sqlalchemy import select
 
-from interpretrt.store.client import TOKEN_HEADER, StoreClient
 from interpretrt.store.database import make_engine
-from interpretrt.store.errors import Conflict, InvalidInput, NotFound, Unauthorized
 from interpretrt.store.migrate import head_revision
 from interpretrt.store.models import ParticipantRow
+from interpretrt.store_api.client import TOKEN_HEADER, StoreClient
+from interpretrt.store_api.errors import Conflict, InvalidInput, NotFound, Unauthorized
 from tests.store import payloads
 from tests.store.servers import StoreServer
 

@@ -9,9 +9,9 @@ from typing import Any
 
 import pytest
 
-from interpretrt.store.client import StoreClient
-from interpretrt.store.errors import Conflict, InvalidInput, NotFound
-from interpretrt.store.protocol_schemas import BonusSettings, ProtocolSettings
+from interpretrt.store_api.client import StoreClient
+from interpretrt.store_api.errors import Conflict, InvalidInput, NotFound
+from interpretrt.store_api.protocol_schemas import BonusSettings, ProtocolSettings
 from tests.store import payloads
 
 SUS_ALL_THREES = {f"sus_{n}": 3 for n in range(1, 11)}

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from interpretrt.demonstration import Demonstration
-from interpretrt.store.client import AsyncStoreClient, StoreClient
-from interpretrt.store.errors import NotFound
+from interpretrt.store_api.client import AsyncStoreClient, StoreClient
+from interpretrt.store_api.errors import NotFound
 from tests.store import payloads
 from tests.store.servers import StoreServer
 

@@ -13,9 +13,9 @@ from pathlib import Path
 import httpx
 import pytest
 
-from interpretrt.store import schemas as s
-from interpretrt.store.client import TOKEN_HEADER, StoreClient
-from interpretrt.store.errors import Conflict, InvalidInput, StoreError
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.client import TOKEN_HEADER, StoreClient
+from interpretrt.store_api.errors import Conflict, InvalidInput, StoreError
 from tests.store import payloads
 from tests.store.servers import StoreServer
 from tests.store.test_jobs import _race

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from interpretrt.demonstration import Demonstration
-from interpretrt.store.client import TOKEN_HEADER, StoreClient
-from interpretrt.store.errors import Conflict, InvalidInput, NotFound
+from interpretrt.store_api.client import TOKEN_HEADER, StoreClient
+from interpretrt.store_api.errors import Conflict, InvalidInput, NotFound
 from tests.store import payloads
 from tests.store.servers import StoreServer
 

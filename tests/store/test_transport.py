@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 import httpx
 import pytest
 
-from interpretrt.store.client import AsyncStoreClient
-from interpretrt.store.errors import Unavailable
-from interpretrt.store.transport import StoreTransport
+from interpretrt.store_api.client import AsyncStoreClient
+from interpretrt.store_api.errors import Unavailable
+from interpretrt.store_api.transport import StoreTransport
 from tests.store.servers import free_port
 
 #: (request number on this connection, method, body) -> raw response bytes, or None to hang up.

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import pytest
 
-from interpretrt.store import errors
 from interpretrt.store.assignment import condition_for
 from interpretrt.store.join_codes import (
     hash_token,
@@ -13,6 +12,7 @@ from interpretrt.store.join_codes import (
     normalise_join_code,
 )
 from interpretrt.store.settings import StoreSettings
+from interpretrt.store_api import errors
 
 
 def test_alternate_assignment_alternates() -> None:
@@ -93,26 +93,28 @@ def test_statuses_map_to_the_exception_hierarchy(status: int, cls: type) -> None
 
 
 def test_client_module_exports() -> None:
-    from interpretrt.store import client
+    from interpretrt.store_api import client
 
     assert set(client.__all__) == {"AsyncStoreClient", "StoreClient", "StoreClientSettings",
                                    "StoreError", "TOKEN_HEADER"}
 
 
-def test_package_exports_the_clients_and_errors_only() -> None:
+def test_store_api_exports_the_clients_and_errors_only() -> None:
     import subprocess
     import sys
 
-    import interpretrt.store as store
+    import interpretrt.store_api as store_api
 
-    assert set(store.__all__) == {"AsyncStoreClient", "Conflict", "InvalidInput", "NotFound",
-                                  "StoreClient", "StoreClientSettings", "StoreError",
-                                  "Unauthorized", "Unavailable"}
-    assert all(hasattr(store, name) for name in store.__all__)
-    assert issubclass(store.Conflict, store.StoreError)
-    # A client (gateway, worker) must not pay for the server's imports.
-    probe = ("import sys, interpretrt.store; "
-             "print(sorted(m for m in ('sqlalchemy', 'fastapi', 'alembic') if m in sys.modules))")
+    assert set(store_api.__all__) == {"AsyncStoreClient", "Conflict", "InvalidInput", "NotFound",
+                                      "StoreClient", "StoreClientSettings", "StoreError",
+                                      "Unauthorized", "Unavailable"}
+    assert all(hasattr(store_api, name) for name in store_api.__all__)
+    assert issubclass(store_api.Conflict, store_api.StoreError)
+    # A client (gateway, worker, simulator) must not pay for the server's imports nor torch's.
+    probe = ("import sys, interpretrt.store_api, interpretrt.store_api.schemas, "
+             "interpretrt.store_api.protocol_schemas; print(sorted(m for m in "
+             "('sqlalchemy', 'fastapi', 'alembic', 'torch', 'interpretrt.store') "
+             "if m in sys.modules))")
     output = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                             check=True).stdout.strip()
     assert output == "[]"

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from interpretrt.store import protocol as rules
-from interpretrt.store import protocol_schemas as p
+from interpretrt.store_api import protocol_schemas as p
 from interpretrt.study_simulation.driver import LaypersonDriver, record_demonstration
 from interpretrt.study_simulation.instructions import POOL
 from interpretrt.study_simulation.profiles import make_profile, make_profiles

@@ -19,8 +19,8 @@ from typing import Any
 from interpretrt.jobs import queues
 from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.sweep import Sweep
-from interpretrt.store import schemas as s
-from interpretrt.store.errors import Conflict, NotFound
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.errors import Conflict, NotFound
 
 log = logging.getLogger(__name__)
 

@@ -18,7 +18,7 @@ from celery import Celery
 from interpretrt.jobs.events import ProgressPublisher
 from interpretrt.jobs.settings import JobsSettings
 from interpretrt.jobs.store_client import JobStoreClient
-from interpretrt.store.client import StoreClient
+from interpretrt.store_api.client import StoreClient
 
 
 @dataclass

@@ -21,8 +21,8 @@ import redis
 
 from interpretrt.jobs import chain, queues
 from interpretrt.jobs.context import JobContext
-from interpretrt.store import schemas as s
-from interpretrt.store.errors import Conflict
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.errors import Conflict
 
 log = logging.getLogger(__name__)
 
@@ -108,7 +108,7 @@ def submit_train_and_test(context: JobContext, participant_id: int, *,
 
     Raises:
         JobAlreadyActive: a train-and-test of this participant is queued or running.
-        interpretrt.store.errors.NotFound: no such participant.
+        interpretrt.store_api.errors.NotFound: no such participant.
         QueueUnavailable: Redis does not answer (nothing was created).
     """
     if job_id is not None:
@@ -176,7 +176,7 @@ def submit_evaluation(context: JobContext, participant_id: int, policy_id: int, 
 
 
 def _existing(context: JobContext, job_id: str) -> s.Job | None:
-    from interpretrt.store.errors import NotFound
+    from interpretrt.store_api.errors import NotFound
 
     try:
         return context.store.get_job(job_id)

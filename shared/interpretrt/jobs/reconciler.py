@@ -25,8 +25,8 @@ from interpretrt.jobs import chain, queues
 from interpretrt.jobs.broker_inspection import inspect_broker
 from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.sweep import LostJobs, Sweep
-from interpretrt.store import schemas as s
-from interpretrt.store.errors import NotFound, StoreError
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.errors import NotFound, StoreError
 
 log = logging.getLogger(__name__)
 

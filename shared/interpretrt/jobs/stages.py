@@ -33,8 +33,8 @@ from typing import Any
 from interpretrt.jobs import chain
 from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.store_client import JobStoreClient
-from interpretrt.store import schemas as s
-from interpretrt.store.errors import Conflict, NotFound, StoreError, Unavailable
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.errors import Conflict, NotFound, StoreError, Unavailable
 
 log = logging.getLogger(__name__)
 

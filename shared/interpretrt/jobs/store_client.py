@@ -17,9 +17,9 @@ import httpx
 
 from interpretrt.jobs.settings import JobsSettings
 from interpretrt.jobs.store_retry import Backoff, never_repeated, replay_reason, transient, unsent
-from interpretrt.store import schemas as s
-from interpretrt.store.client import StoreClient
-from interpretrt.store.errors import Unavailable
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.client import StoreClient
+from interpretrt.store_api.errors import Unavailable
 
 log = logging.getLogger(__name__)
 

@@ -28,8 +28,8 @@ from typing import Any
 import httpx
 
 from interpretrt.jobs.settings import JobsSettings
-from interpretrt.store.client import UNREACHABLE
-from interpretrt.store.errors import Unavailable
+from interpretrt.store_api.client import UNREACHABLE
+from interpretrt.store_api.errors import Unavailable
 
 #: Answers of a proxy in front of the store that mean "the store is not there right now".
 TRANSIENT_STATUSES = frozenset({502, 503, 504})

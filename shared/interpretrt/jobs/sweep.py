@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
 from interpretrt.jobs.broker_inspection import BrokerView
-from interpretrt.store import schemas as s
+from interpretrt.store_api import schemas as s
 
 
 def age_s(moment: datetime, now: datetime | None = None) -> float:

@@ -19,7 +19,7 @@ from pydantic_settings import BaseSettings
 #: (part, module, class), in the order the page lists them.
 PARTS: tuple[tuple[str, str, str], ...] = (
     ("Store (service)", "interpretrt.store.settings", "StoreSettings"),
-    ("Store clients (workers, simulator, gateway)", "interpretrt.store.client",
+    ("Store clients (workers, simulator, gateway)", "interpretrt.store_api.client",
      "StoreClientSettings"),
     ("Gateway", "interpretrt.gateway.settings", "GatewaySettings"),
     ("Simulator", "interpretrt.simulator.settings", "SimulatorSettings"),

@@ -22,8 +22,8 @@ from typing import Any
 
 from interpretrt.gateway.state import GatewayState
 from interpretrt.gateway.study_reads import gather_capped
-from interpretrt.store import protocol_schemas as p
-from interpretrt.store import schemas as store
+from interpretrt.store_api import protocol_schemas as p
+from interpretrt.store_api import schemas as store
 
 PARTICIPANTS_FILE = "participants.csv"
 RUNS_FILE = "evaluation_runs.csv"

@@ -25,9 +25,9 @@ from fastapi.security import APIKeyHeader, HTTPAuthorizationCredentials, HTTPBea
 from interpretrt.gateway.errors import ApiError
 from interpretrt.gateway.state import GatewayState, get_state
 from interpretrt.input_rules import plain_text_problem
-from interpretrt.store.errors import InvalidInput, NotFound, Unauthorized
-from interpretrt.store.schemas import MAX_TOKEN_CHARS
-from interpretrt.store.schemas import Participant as StoreParticipant
+from interpretrt.store_api.errors import InvalidInput, NotFound, Unauthorized
+from interpretrt.store_api.schemas import MAX_TOKEN_CHARS
+from interpretrt.store_api.schemas import Participant as StoreParticipant
 
 _BEARER = "bearer "
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from interpretrt.gateway.errors import ApiError
-from interpretrt.store.schemas import Participant
+from interpretrt.store_api.schemas import Participant
 
 
 def require_interpret_condition(participant: Participant, what: str) -> None:

@@ -17,8 +17,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from interpretrt.http_errors import STATUS_CODES, error_response
 from interpretrt.http_errors import install_error_handlers as install_common_handlers
-from interpretrt.store.client import UNREACHABLE
-from interpretrt.store.errors import StoreError, Unauthorized, Unavailable
+from interpretrt.store_api.client import UNREACHABLE
+from interpretrt.store_api.errors import StoreError, Unauthorized, Unavailable
 
 log = logging.getLogger(__name__)
 

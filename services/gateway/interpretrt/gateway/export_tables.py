@@ -19,8 +19,8 @@ from typing import Any, Literal, get_args
 
 from interpretrt.gateway.state import GatewayState
 from interpretrt.gateway.study_reads import STORE_CONCURRENCY, gather_capped
-from interpretrt.store import protocol_schemas as p
-from interpretrt.store import schemas as store
+from interpretrt.store_api import protocol_schemas as p
+from interpretrt.store_api import schemas as store
 
 ColumnKind = Literal["int", "float", "bool", "text", "time", "json"]
 Row = list[Any]

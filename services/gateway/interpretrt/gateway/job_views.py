@@ -6,7 +6,7 @@ import json
 from typing import Any
 
 from interpretrt.gateway.schemas import JobView
-from interpretrt.store import schemas as store
+from interpretrt.store_api import schemas as store
 
 TERMINAL_STATES = ("succeeded", "failed")
 

@@ -17,7 +17,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from interpretrt.gateway.errors import ApiError
-from interpretrt.store import schemas as store
+from interpretrt.store_api import schemas as store
 
 
 class InFlight:

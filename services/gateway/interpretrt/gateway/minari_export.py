@@ -28,7 +28,7 @@ from interpretrt.demonstration import Demonstration
 from interpretrt.gateway.demonstration_replay import Replay, replay
 from interpretrt.gateway.state import GatewayState
 from interpretrt.gateway.stream_sink import ChunkSink
-from interpretrt.store import schemas as store
+from interpretrt.store_api import schemas as store
 
 MINARI_FORMAT = "arrow"
 #: The Minari release whose layout this writes (Minari refuses datasets of unknown versions).

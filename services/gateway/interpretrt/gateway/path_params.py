@@ -14,7 +14,7 @@ from typing import Annotated
 
 from fastapi import Path, Query
 
-from interpretrt.store.schemas import JOB_ID_PATTERN, MAX_JOB_ID_CHARS, MAX_ROW_ID
+from interpretrt.store_api.schemas import JOB_ID_PATTERN, MAX_JOB_ID_CHARS, MAX_ROW_ID
 
 #: A record id in a path (study, participant, instruction, demonstration, policy, rollout).
 RecordId = Annotated[int, Path(ge=1, le=MAX_ROW_ID, description="A record id.",

@@ -2,7 +2,7 @@
 
 Requests forbid unknown fields (`extra="forbid"`): a misspelt field is a 422 naming it, never a
 silently ignored value. Where the store's own models already say the right thing they are reused
-(`interpretrt.store.schemas`), with examples added; the gateway's own views leave out what a
+(`interpretrt.store_api.schemas`), with examples added; the gateway's own views leave out what a
 client has no business seeing (leases, worker names, token hashes).
 """
 
@@ -15,7 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from interpretrt.carracing.start import MAX_TILE_INDEX
 from interpretrt.gateway.instruction_status import InstructionStatus
-from interpretrt.store import schemas as store
+from interpretrt.store_api import schemas as store
 
 Condition = store.Condition
 

@@ -20,7 +20,7 @@ from interpretrt.gateway.strategy_text import StrategyText
 from interpretrt.gateway.token_cache import TokenCache
 from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.settings import JobsSettings
-from interpretrt.store.client import AsyncStoreClient, StoreClient, StoreClientSettings
+from interpretrt.store_api.client import AsyncStoreClient, StoreClient, StoreClientSettings
 
 
 @dataclass

@@ -14,8 +14,8 @@ from typing import TypeVar
 
 from interpretrt.gateway.errors import ApiError
 from interpretrt.gateway.state import GatewayState
-from interpretrt.store import schemas as store
-from interpretrt.store.errors import NotFound
+from interpretrt.store_api import schemas as store
+from interpretrt.store_api.errors import NotFound
 
 #: Store requests a study-wide read keeps in flight at once.
 STORE_CONCURRENCY = 16

@@ -24,7 +24,7 @@ from typing import Any
 import httpx
 
 from interpretrt.gateway.errors import ApiError, store_failure
-from interpretrt.store.errors import StoreError
+from interpretrt.store_api.errors import StoreError
 
 log = logging.getLogger(__name__)
 

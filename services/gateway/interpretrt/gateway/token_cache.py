@@ -14,7 +14,7 @@ import hashlib
 import time
 from dataclasses import dataclass
 
-from interpretrt.store.schemas import Participant
+from interpretrt.store_api.schemas import Participant
 
 _MAX_ENTRIES = 10_000
 

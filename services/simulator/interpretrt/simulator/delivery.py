@@ -33,8 +33,8 @@ from interpretrt.demonstration import Demonstration, DemonstrationError
 from interpretrt.drive_notes import drive_note
 from interpretrt.simulator.owners import DriveOwner
 from interpretrt.simulator.sinks import DemonstrationSink, UnknownDemonstration, is_recording_id
-from interpretrt.store.client import StoreClient, StoreClientSettings
-from interpretrt.store.errors import StoreError
+from interpretrt.store_api.client import StoreClient, StoreClientSettings
+from interpretrt.store_api.errors import StoreError
 
 log = logging.getLogger(__name__)
 

@@ -12,7 +12,7 @@ class SimulatorSettings(BaseSettings):
     """Where the service listens, where demonstrations go, and how much work one request may ask.
 
     The store it hands drives to when their gateway is gone is `INTERPRET_STORE_URL` /
-    `INTERPRET_STORE_TOKEN` (`interpretrt.store.client.StoreClientSettings`)."""
+    `INTERPRET_STORE_TOKEN` (`interpretrt.store_api.client.StoreClientSettings`)."""
 
     model_config = SettingsConfigDict(env_prefix="INTERPRET_SIMULATOR_", env_file=".env",
                                       extra="ignore",

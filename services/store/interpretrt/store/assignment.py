@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import random
 
-from interpretrt.store.schemas import CONDITIONS, Condition
+from interpretrt.store_api.schemas import CONDITIONS, Condition
 
 
 def condition_for(index: int, scheme: str, block_size: int, seed: int) -> Condition:

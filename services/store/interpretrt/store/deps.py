@@ -21,12 +21,12 @@ from fastapi import Depends, Path, Request
 from sqlalchemy import Engine, and_, select
 from sqlalchemy.orm import Session, sessionmaker
 
-from interpretrt.store import schemas as s
-from interpretrt.store.client import TOKEN_HEADER
 from interpretrt.store.database import make_sessionmaker, read_only_engine
-from interpretrt.store.errors import NotFound, Unauthorized
 from interpretrt.store.models import ParticipantRow
 from interpretrt.store.settings import StoreSettings
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.client import TOKEN_HEADER
+from interpretrt.store_api.errors import NotFound, Unauthorized
 
 RowT = TypeVar("RowT")
 

@@ -13,7 +13,7 @@ from fastapi.responses import JSONResponse
 
 from interpretrt.http_errors import error_response
 from interpretrt.http_errors import install_error_handlers as install_common_handlers
-from interpretrt.store.errors import StoreError
+from interpretrt.store_api.errors import StoreError
 
 
 async def _store_error(_: Request, exc: Exception) -> JSONResponse:

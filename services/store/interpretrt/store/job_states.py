@@ -31,9 +31,9 @@ from sqlalchemy.orm import Session
 
 from interpretrt.input_rules import check_json_value
 from interpretrt.store import protocol as protocol_rules
-from interpretrt.store import schemas as s
-from interpretrt.store.errors import Conflict, InvalidInput, NotFound
 from interpretrt.store.models import JobRow, ParticipantRow
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.errors import Conflict, InvalidInput, NotFound
 
 #: Most jobs one reconciler listing returns per group (the reconciler sweeps again).
 RECONCILE_LIMIT = 500

@@ -17,7 +17,7 @@ import safetensors
 from fastapi import UploadFile
 
 from interpretrt.demonstration import Demonstration, DemonstrationError
-from interpretrt.store.errors import InvalidInput
+from interpretrt.store_api.errors import InvalidInput
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _FLOAT_DTYPES = {"F16": np.float16, "F32": np.float32, "F64": np.float64}

@@ -16,8 +16,6 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from interpretrt.input_rules import check_plain_text
-from interpretrt.store import protocol_schemas as p
-from interpretrt.store.errors import Conflict, InvalidInput
 from interpretrt.store.models import (
     EventRow,
     ParticipantRow,
@@ -25,6 +23,8 @@ from interpretrt.store.models import (
     StudyRow,
     utcnow,
 )
+from interpretrt.store_api import protocol_schemas as p
+from interpretrt.store_api.errors import Conflict, InvalidInput
 
 #: What each stage is, in words, for refusals ("... while you are <doing this>").
 STAGE_WORDS: dict[str, str] = {

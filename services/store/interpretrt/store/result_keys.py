@@ -17,8 +17,8 @@ from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from interpretrt.store.errors import Conflict, InvalidInput
 from interpretrt.store.models import Base, JobRow
+from interpretrt.store_api.errors import Conflict, InvalidInput
 
 RowT = TypeVar("RowT", bound=Base)
 

@@ -11,7 +11,6 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from interpretrt.store import schemas as s
 from interpretrt.store.models import (
     AgentRow,
     AuditRow,
@@ -26,6 +25,7 @@ from interpretrt.store.models import (
     StudyRow,
     SubmissionRow,
 )
+from interpretrt.store_api import schemas as s
 
 
 def study_view(session: Session, row: StudyRow) -> s.Study:

@@ -52,7 +52,7 @@ def evaluate_stage(run: StageRun) -> dict[str, Any]:
 def _bonus_runs(run: StageRun, participant_id: int, train_seed: int) -> list[Any]:
     """The bonus drives a submission's evaluation makes first (none for other evaluations, or
     once the bonus is recorded: a retried job does not drive them again)."""
-    from interpretrt.store.errors import NotFound
+    from interpretrt.store_api.errors import NotFound
     from interpretrt.trainer.bonus import bonus_runs, seen_fractions
 
     count = int(run.payload.get("bonus_starts") or 0)

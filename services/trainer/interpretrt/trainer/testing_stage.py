@@ -15,7 +15,7 @@ from typing import Any
 from interpretrt.jobs import chain
 from interpretrt.jobs.stages import StageFailed, StageRun
 from interpretrt.policy.errors import PolicyError, SandboxCrashed
-from interpretrt.store import schemas as s
+from interpretrt.store_api import schemas as s
 from interpretrt.trainer.drive import nominal_drive
 
 

@@ -27,7 +27,7 @@ from typing import Any
 from interpretrt.demonstration import Demonstration, DemonstrationError
 from interpretrt.jobs.stages import StageFailed, StageRun
 from interpretrt.policy.errors import PolicyError, SandboxCrashed
-from interpretrt.store import schemas as s
+from interpretrt.store_api import schemas as s
 
 SECTIONS = ("variables", "description", "connections", "code")
 #: The structure's training recipe (policy/intent.py); docs/benchmarks.md has the figures.

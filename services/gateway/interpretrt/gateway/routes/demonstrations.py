@@ -20,8 +20,8 @@ from interpretrt.gateway.path_params import RecordId
 from interpretrt.gateway.recording_cache import demonstration_etag, recording
 from interpretrt.gateway.schemas import ItemMove
 from interpretrt.gateway.state import GatewayState, get_state
-from interpretrt.store import schemas as store
-from interpretrt.store.errors import NotFound
+from interpretrt.store_api import schemas as store
+from interpretrt.store_api.errors import NotFound
 
 router = APIRouter(prefix="/demonstrations", tags=["demonstrations"], responses=ERROR_RESPONSES)
 

@@ -46,10 +46,10 @@ from interpretrt.gateway.errors import ApiError, store_failure
 from interpretrt.gateway.routes.demonstrations import check_npz, save_demonstration
 from interpretrt.gateway.state import GatewayState
 from interpretrt.simulator.owners import owner_claim
-from interpretrt.store import schemas as store
-from interpretrt.store.client import StoreClientSettings
-from interpretrt.store.errors import StoreError
-from interpretrt.store.protocol_schemas import ProtocolStatus
+from interpretrt.store_api import schemas as store
+from interpretrt.store_api.client import StoreClientSettings
+from interpretrt.store_api.errors import StoreError
+from interpretrt.store_api.protocol_schemas import ProtocolStatus
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["demonstrations"])

@@ -22,8 +22,8 @@ from interpretrt.gateway.schemas import (
 )
 from interpretrt.gateway.state import GatewayState, get_state
 from interpretrt.input_rules import short_repr
-from interpretrt.store import schemas as store
-from interpretrt.store.errors import NotFound
+from interpretrt.store_api import schemas as store
+from interpretrt.store_api.errors import NotFound
 
 router = APIRouter(tags=["experimenter"], responses=ERROR_RESPONSES)
 

@@ -25,8 +25,8 @@ from interpretrt.gateway.routes.policy import require_teaching
 from interpretrt.gateway.schemas import InstructionCreate, InstructionEdit, ItemMove
 from interpretrt.gateway.state import GatewayState, get_state
 from interpretrt.input_rules import plain_text_problem
-from interpretrt.store import schemas as store
-from interpretrt.store.errors import NotFound
+from interpretrt.store_api import schemas as store
+from interpretrt.store_api.errors import NotFound
 
 router = APIRouter(prefix="/instructions", tags=["instructions"], responses=ERROR_RESPONSES)
 

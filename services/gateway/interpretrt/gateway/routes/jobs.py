@@ -31,8 +31,8 @@ from interpretrt.gateway.path_params import is_job_id
 from interpretrt.gateway.schemas import JobView, TrainAndTestRequest
 from interpretrt.gateway.state import GatewayState, get_state
 from interpretrt.jobs.events import job_channel
-from interpretrt.store import schemas as store
-from interpretrt.store.errors import NotFound
+from interpretrt.store_api import schemas as store
+from interpretrt.store_api.errors import NotFound
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["training"], responses=ERROR_RESPONSES)

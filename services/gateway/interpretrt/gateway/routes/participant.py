@@ -8,7 +8,7 @@ from interpretrt.gateway.auth import ParticipantDep
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
 from interpretrt.gateway.schemas import JoinRequest, JoinResponse, Me
 from interpretrt.gateway.state import get_state
-from interpretrt.store.errors import InvalidInput, NotFound
+from interpretrt.store_api.errors import InvalidInput, NotFound
 
 router = APIRouter(tags=["participant"], responses=ERROR_RESPONSES)
 

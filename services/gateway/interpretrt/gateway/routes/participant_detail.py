@@ -25,9 +25,9 @@ from interpretrt.gateway.routes.study_admin import CurrentJob, current_job
 from interpretrt.gateway.state import GatewayState, get_state
 from interpretrt.gateway.strategy_text import StrategyText, strategy_of
 from interpretrt.gateway.study_reads import missing, no_rows
-from interpretrt.store import protocol_schemas as p
-from interpretrt.store import schemas as store
-from interpretrt.store.errors import NotFound
+from interpretrt.store_api import protocol_schemas as p
+from interpretrt.store_api import schemas as store
+from interpretrt.store_api.errors import NotFound
 
 log = logging.getLogger(__name__)
 router = APIRouter(prefix="/admin", tags=["experimenter"], responses=ERROR_RESPONSES)

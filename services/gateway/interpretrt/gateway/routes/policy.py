@@ -46,9 +46,9 @@ from interpretrt.gateway.test_drive_stream import (
     simulator_refusal,
 )
 from interpretrt.gateway.trajectories import trajectory_npz
-from interpretrt.store import schemas as store
-from interpretrt.store.errors import NotFound
-from interpretrt.store.protocol_schemas import ProtocolSettings, SubmissionView
+from interpretrt.store_api import schemas as store
+from interpretrt.store_api.errors import NotFound
+from interpretrt.store_api.protocol_schemas import ProtocolSettings, SubmissionView
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["policy"], responses=ERROR_RESPONSES)

@@ -17,7 +17,7 @@ from pydantic import BaseModel
 from interpretrt.gateway.auth import ParticipantDep
 from interpretrt.gateway.errors import ERROR_RESPONSES
 from interpretrt.gateway.state import get_state
-from interpretrt.store import protocol_schemas as p
+from interpretrt.store_api import protocol_schemas as p
 
 router = APIRouter(tags=["protocol"], responses=ERROR_RESPONSES)
 

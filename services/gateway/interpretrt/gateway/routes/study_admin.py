@@ -21,8 +21,8 @@ from interpretrt.gateway.errors import ERROR_RESPONSES
 from interpretrt.gateway.path_params import RecordId
 from interpretrt.gateway.state import GatewayState, get_state
 from interpretrt.gateway.study_reads import gather_capped, no_rows, study_and_participants
-from interpretrt.store import protocol_schemas as p
-from interpretrt.store import schemas as store
+from interpretrt.store_api import protocol_schemas as p
+from interpretrt.store_api import schemas as store
 
 router = APIRouter(prefix="/admin", tags=["experimenter"], responses=ERROR_RESPONSES)
 

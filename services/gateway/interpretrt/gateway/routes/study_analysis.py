@@ -26,7 +26,7 @@ from interpretrt.gateway.path_params import RecordId
 from interpretrt.gateway.routes.study_exports import attachment
 from interpretrt.gateway.state import get_state
 from interpretrt.gateway.study_reads import study_and_participants
-from interpretrt.store import schemas as store
+from interpretrt.store_api import schemas as store
 
 router = APIRouter(prefix="/admin", tags=["experimenter"], responses=ERROR_RESPONSES)
 

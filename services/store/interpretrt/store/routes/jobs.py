@@ -8,10 +8,10 @@ from fastapi import APIRouter, Query, Response, status
 from sqlalchemy import select
 
 from interpretrt.store import job_states
-from interpretrt.store import schemas as s
 from interpretrt.store.deps import DbDep, JobIdPath
 from interpretrt.store.models import JobRow, utcnow
 from interpretrt.store.views import job_view
+from interpretrt.store_api import schemas as s
 
 router = APIRouter(prefix="/jobs")
 

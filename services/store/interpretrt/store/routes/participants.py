@@ -11,11 +11,8 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from interpretrt.store import protocol as rules
-from interpretrt.store import protocol_schemas as p
-from interpretrt.store import schemas as s
 from interpretrt.store.assignment import condition_for
 from interpretrt.store.deps import DbDep, IdPath, get_or_404, rows_of_participant
-from interpretrt.store.errors import Conflict, InvalidInput, NotFound, Unauthorized
 from interpretrt.store.join_codes import hash_token, new_join_code, new_token, normalise_join_code
 from interpretrt.store.models import (
     AgentRow,
@@ -38,6 +35,9 @@ from interpretrt.store.views import (
     study_view,
     tested_count,
 )
+from interpretrt.store_api import protocol_schemas as p
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.errors import Conflict, InvalidInput, NotFound, Unauthorized
 
 router = APIRouter()
 

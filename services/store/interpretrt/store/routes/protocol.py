@@ -16,9 +16,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from interpretrt.store import protocol as rules
-from interpretrt.store import protocol_schemas as p
 from interpretrt.store.deps import DbDep, IdPath, get_or_404
-from interpretrt.store.errors import Conflict, InvalidInput, NotFound
 from interpretrt.store.models import (
     EventRow,
     HistoryRow,
@@ -31,6 +29,8 @@ from interpretrt.store.models import (
     utcnow,
 )
 from interpretrt.store.views import tested_count
+from interpretrt.store_api import protocol_schemas as p
+from interpretrt.store_api.errors import Conflict, InvalidInput, NotFound
 
 router = APIRouter()
 

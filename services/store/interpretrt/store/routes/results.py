@@ -18,9 +18,7 @@ from starlette.concurrency import run_in_threadpool
 
 from interpretrt.input_rules import check_json_value, loads_json
 from interpretrt.store import protocol as rules
-from interpretrt.store import schemas as s
 from interpretrt.store.deps import DbDep, IdPath, SettingsDep, get_or_404, rows_of_participant
-from interpretrt.store.errors import Conflict, InvalidInput, NotFound
 from interpretrt.store.models import (
     DemonstrationRow,
     EvaluationRow,
@@ -33,6 +31,8 @@ from interpretrt.store.models import (
 from interpretrt.store.payloads import check_png, read_upload, safetensors_metadata
 from interpretrt.store.result_keys import check_claim, insert_once
 from interpretrt.store.views import evaluation_view, policy_view, rollout_view
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.errors import Conflict, InvalidInput, NotFound
 
 router = APIRouter()
 

@@ -7,11 +7,11 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Query
 from sqlalchemy import select, text
 
-from interpretrt.store import schemas as s
 from interpretrt.store.deps import DbDep, require_token
 from interpretrt.store.migrate import current_revision
 from interpretrt.store.models import AuditRow
 from interpretrt.store.views import audit_view
+from interpretrt.store_api import schemas as s
 
 health_router = APIRouter()
 router = APIRouter(dependencies=[Depends(require_token)])

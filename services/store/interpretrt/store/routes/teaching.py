@@ -19,13 +19,13 @@ from starlette.concurrency import run_in_threadpool
 from interpretrt.demonstration import MAX_NPZ_BYTES
 from interpretrt.store import audit
 from interpretrt.store import protocol as rules
-from interpretrt.store import schemas as s
 from interpretrt.store.deps import DbDep, IdPath, SettingsDep, get_or_404, rows_of_participant
-from interpretrt.store.errors import Conflict, InvalidInput, NotFound
 from interpretrt.store.models import DemonstrationRow, InstructionRow, ParticipantRow, utcnow
 from interpretrt.store.payloads import check_png, check_size, read_demonstration, read_upload
 from interpretrt.store.result_keys import insert_once
 from interpretrt.store.views import audit_view, demonstration_view, instruction_view
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.errors import Conflict, InvalidInput, NotFound
 
 router = APIRouter()
 

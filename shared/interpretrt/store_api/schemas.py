@@ -19,8 +19,8 @@ from pydantic import (
 )
 
 from interpretrt.input_rules import check_plain_text, scrub_text
-from interpretrt.store.protocol_schemas import ProtocolSettings
-from interpretrt.store.schema_base import MAX_TEXT_CHARS, Input, Line, Output, Prose
+from interpretrt.store_api.protocol_schemas import ProtocolSettings
+from interpretrt.store_api.schema_base import MAX_TEXT_CHARS, Input, Line, Output, Prose
 
 Condition = Literal["interpret", "baseline"]
 CONDITIONS: tuple[Condition, ...] = ("interpret", "baseline")

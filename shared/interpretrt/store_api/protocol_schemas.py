@@ -15,7 +15,7 @@ from typing import Any, Literal
 
 from pydantic import Field, model_validator
 
-from interpretrt.store.schema_base import MAX_TEXT_CHARS, Input, Line, Output, Prose
+from interpretrt.store_api.schema_base import MAX_TEXT_CHARS, Input, Line, Output, Prose
 
 #: Where a participant stands. A study without a protocol starts its participants at `teaching`.
 Stage = Literal["consent", "background", "practice", "teaching", "questionnaire", "debrief",

@@ -26,9 +26,9 @@ import httpx
 from pydantic import BaseModel, Field, SecretStr, TypeAdapter, ValidationError
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from interpretrt.store import protocol_schemas as p
-from interpretrt.store import schemas as s
-from interpretrt.store.errors import InvalidInput, StoreError, Unavailable, error_for_status
+from interpretrt.store_api import protocol_schemas as p
+from interpretrt.store_api import schemas as s
+from interpretrt.store_api.errors import InvalidInput, StoreError, Unavailable, error_for_status
 
 #: The header that carries the shared internal token.
 TOKEN_HEADER = "X-Interpret-Store-Token"
@@ -526,7 +526,7 @@ def _async_transport(base_url: str, max_connections: int) -> httpx.AsyncBaseTran
     tried again twice (a store restarting), never a request that was sent.
     """
     if httpx.URL(base_url).scheme == "http":
-        from interpretrt.store.transport import StoreTransport
+        from interpretrt.store_api.transport import StoreTransport
 
         return StoreTransport(max_connections=max_connections)
     limits = httpx.Limits(max_connections=max_connections,
