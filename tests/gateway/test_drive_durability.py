@@ -22,7 +22,7 @@ from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
 from interpretrt.demonstration import Demonstration
-from interpretrt.simulator.owners import owner_claim
+from interpretrt.drive_owner import owner_claim
 from interpretrt.store_api import schemas as s
 from tests.gateway.conftest import EXPERIMENTER_KEY, STORE_TOKEN, ParticipantFactory
 from tests.gateway.crash_system import GRACE_S, INTERVAL_S, CrashSystem, wait_for

@@ -6,7 +6,7 @@ The relay passes messages through unchanged, with these exceptions:
 - an `open` without a `track_seed` gets the study's track; an `open` naming a track this
   participant may not drive on (neither the study's track nor a practice track) gets an `error`
   saying which tracks are allowed, and is not forwarded;
-- an `open` gets the gateway's signed `owner` claim (`interpretrt.simulator.owners`), replacing
+- an `open` gets the gateway's signed `owner` claim (`interpretrt.drive_owner`), replacing
   any the client sent, so the simulator can store the drive itself if the gateway dies;
 - a frame the gateway cannot read (not JSON, nested too deeply) goes to the simulator as it is,
   and the simulator answers with its own `error`.

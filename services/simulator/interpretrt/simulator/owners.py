@@ -1,44 +1,20 @@
-"""Whom a live drive belongs to: the `owner` claim a gateway puts into `open`.
-
-The gateway authenticates the participant; the simulator, which has no accounts, only learns the
-participant's id from the claim, and needs it to store the drive itself when the gateway goes
-away mid-drive. A claim is signed with HMAC-SHA256 under the store's internal token (both
-services hold it already), so a client that reaches the simulator directly cannot attribute
-drives to someone else: an unsigned or wrongly signed claim is refused with `bad_owner`.
-
-    {"participant_id": 7, "practice": false, "signature": "<64 hex digits>"}
-
-`practice` marks a drive on a practice track: never a demonstration, so the simulator drops its
-recording instead of storing it.
-"""
+"""The simulator's side of a live drive's `owner` claim: `parse_owner` reads the claim a gateway
+put into `open` and refuses (`bad_owner`) a malformed one or one not signed with this
+installation's store token. The claim's format and signature are `interpretrt.drive_owner`,
+which the gateway signs with."""
 
 from __future__ import annotations
 
-import hashlib
-import hmac
 from dataclasses import dataclass
-from typing import Any
 
+from interpretrt.drive_owner import signature_matches
 from interpretrt.simulator.protocol import ProtocolError
-
-_CONTEXT = b"interpret-drive-owner-v1"
 
 
 @dataclass(frozen=True, slots=True)
 class DriveOwner:
     participant_id: int
     practice: bool = False
-
-
-def _signature(secret: str, participant_id: int, practice: bool) -> str:
-    message = _CONTEXT + f":{participant_id}:{int(practice)}".encode()
-    return hmac.new(secret.encode(), message, hashlib.sha256).hexdigest()
-
-
-def owner_claim(secret: str, participant_id: int, practice: bool) -> dict[str, Any]:
-    """The signed claim a gateway sends in `open` (the JSON object under `owner`)."""
-    return {"participant_id": participant_id, "practice": practice,
-            "signature": _signature(secret, participant_id, practice)}
 
 
 def parse_owner(raw: object, secret: str) -> DriveOwner | None:
@@ -56,8 +32,7 @@ def parse_owner(raw: object, secret: str) -> DriveOwner | None:
     if not isinstance(practice, bool):
         raise ProtocolError("bad_owner", "'owner.practice' must be true or false", "owner")
     signature = raw.get("signature")
-    if not isinstance(signature, str) or not hmac.compare_digest(
-            signature, _signature(secret, participant_id, practice)):
+    if not signature_matches(signature, secret, participant_id, practice):
         raise ProtocolError("bad_owner", "the owner claim is not signed with this simulator's "
                             "store token: only a gateway of this installation attributes drives "
                             "(a client leaves 'owner' out), and the gateway and the simulator "

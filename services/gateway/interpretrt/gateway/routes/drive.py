@@ -33,6 +33,7 @@ from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed
 
 from interpretrt.demonstration import Demonstration
+from interpretrt.drive_owner import owner_claim
 from interpretrt.gateway.auth import is_experimenter_key, participant_for_token
 from interpretrt.gateway.drive_messages import (
     BINARY_FRAME_ERROR,
@@ -45,7 +46,6 @@ from interpretrt.gateway.driving_now import CLOSE_DRIVING_ELSEWHERE
 from interpretrt.gateway.errors import ApiError, store_failure
 from interpretrt.gateway.routes.demonstrations import check_npz, save_demonstration
 from interpretrt.gateway.state import GatewayState
-from interpretrt.simulator.owners import owner_claim
 from interpretrt.store_api import schemas as store
 from interpretrt.store_api.client import StoreClientSettings
 from interpretrt.store_api.errors import StoreError
