@@ -42,7 +42,8 @@ def _sign_in(page: Any) -> None:
     page.locator("#studies-panel").wait_for()
 
 
-def _create(page: Any, name: str, *, teaching_only: bool = False) -> None:
+def _create(page: Any, name: str, *, teaching_only: bool = False,
+            finetune: bool = False) -> None:
     if not page.locator("#new-study").evaluate("details => details.open"):
         page.get_by_text("Create a study").click()
     page.get_by_role("textbox", name="Name").fill(name)
@@ -57,6 +58,10 @@ def _create(page: Any, name: str, *, teaching_only: bool = False) -> None:
         page.locator('input[name="bonus_maximum"]').fill("7")
         page.locator('input[name="bonus_speed_for_maximum"]').fill("60")
         page.get_by_role("textbox", name="Consent text").fill(CONSENT)
+        switch = page.get_by_role("checkbox", name="InterPReT+")
+        assert not switch.is_checked()  # off by default: the paper's conditions
+        if finetune:
+            switch.check()
     page.get_by_role("button", name="Create study").click()
     page.get_by_text(f"Created study “{name}”").wait_for()
 
@@ -117,9 +122,16 @@ def test_protocol_study_live_view_detail_and_exports(browser: Any, web_system: W
         assert (protocol["bonus"]["maximum"], protocol["bonus"]["speed_for_maximum"],
                 protocol["bonus"]["base"]) == (7.0, 60.0, 15.0)  # the rest stays the paper's
         assert study["min_tests"] == 0 and protocol["debrief_text"]
+        assert protocol["finetune"] is False
+        tuned = f"tuned-{uuid.uuid4().hex[:6]}"
+        _create(page, tuned, finetune=True)
+        assert _study(api, tuned)["protocol"]["finetune"] is True
+        page.get_by_role("combobox", name="Study").select_option(str(_study(api, tuned)["id"]))
+        page.locator("#study-meta", has_text="InterPReT+ on").wait_for()
         taught = _teach(api, study["id"])
 
         page.get_by_role("combobox", name="Study").select_option(str(study["id"]))
+        page.locator("#study-meta", has_text="InterPReT+ off").wait_for()
         assert "bonus up to $7" in page.locator("#study-meta").inner_text()
         row = page.locator("#participants tr[data-participant]", has_text="R01")
         row.locator('[data-col="stage"]', has_text="1 trial").wait_for()

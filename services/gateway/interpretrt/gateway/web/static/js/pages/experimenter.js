@@ -129,7 +129,8 @@ function protocolText(s) {
   if (!protocol) return "teaching only";
   const bonus = protocol.bonus;
   return `protocol: ${protocol.practice.required ? "practice" : "no practice"}, ` +
-    `bonus up to ${bonus.currency}${bonus.maximum} on ${bonus.currency}${bonus.base}, ${protocol.evaluation_profile} evaluation`;
+    `bonus up to ${bonus.currency}${bonus.maximum} on ${bonus.currency}${bonus.base}, ${protocol.evaluation_profile} evaluation, ` +
+    (protocol.finetune ? "InterPReT+ on (practice in the simulator after training)" : "InterPReT+ off (the paper's training)");
 }
 
 async function refresh() {
@@ -287,7 +288,7 @@ async function exportFile(name) {
 function protocolOf(form) {
   if (form.get("teaching_only")) return undefined;
   const protocol = { practice: { required: form.get("practice_required") === "on" },
-    evaluation_profile: form.get("evaluation_profile") };
+    evaluation_profile: form.get("evaluation_profile"), finetune: form.get("finetune") === "on" };
   const number = (name) => (form.get(name) === "" || form.get(name) === null ? undefined : Number(form.get(name)));
   if (number("min_demonstration_steps") !== undefined) protocol.min_demonstration_steps = number("min_demonstration_steps");
   const bonus = {};
