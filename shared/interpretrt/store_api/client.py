@@ -121,6 +121,11 @@ def _clean(params: dict[str, Any]) -> dict[str, Any]:
     return {key: value for key, value in params.items() if value is not None}
 
 
+def _page(limit: int | None, after: int | None) -> dict[str, Any]:
+    """A list's page: at most `limit` items after the id `after` (None: from the start, all)."""
+    return _clean({"limit": limit, "after": after})
+
+
 class _Endpoints(ABC):
     """The endpoint methods; `_call(method, path, parse, **request_kwargs)` does the I/O."""
 
@@ -139,8 +144,9 @@ class _Endpoints(ABC):
         body = _validated(s.StudyCreate, {"name": name, **fields})
         return self._call("POST", "/studies", _model(s.Study), json=_dump(body))
 
-    def list_studies(self) -> list[s.Study]:
-        return self._call("GET", "/studies", _models(s.Study))
+    def list_studies(self, *, limit: int | None = None,
+                     after: int | None = None) -> list[s.Study]:
+        return self._call("GET", "/studies", _models(s.Study), params=_page(limit, after))
 
     def get_study(self, study_id: int) -> s.Study:
         return self._call("GET", f"/studies/{study_id}", _model(s.Study))
@@ -151,8 +157,10 @@ class _Endpoints(ABC):
         return self._call("POST", f"/studies/{study_id}/participants", _model(s.Participant),
                           json=body)
 
-    def list_participants(self, study_id: int) -> list[s.Participant]:
-        return self._call("GET", f"/studies/{study_id}/participants", _models(s.Participant))
+    def list_participants(self, study_id: int, *, limit: int | None = None,
+                          after: int | None = None) -> list[s.Participant]:
+        return self._call("GET", f"/studies/{study_id}/participants", _models(s.Participant),
+                          params=_page(limit, after))
 
     def get_participant(self, participant_id: int) -> s.Participant:
         return self._call("GET", f"/participants/{participant_id}", _model(s.Participant))
@@ -231,10 +239,12 @@ class _Endpoints(ABC):
                                 "note": note, **_clean({"drive_key": drive_key})})
 
     def list_demonstrations(self, participant_id: int, used: bool | None = None,
-                            discarded: bool | None = None) -> list[s.Demonstration]:
+                            discarded: bool | None = None, *, limit: int | None = None,
+                            after: int | None = None) -> list[s.Demonstration]:
         return self._call("GET", f"/participants/{participant_id}/demonstrations",
                           _models(s.Demonstration),
-                          params=_clean({"used": used, "discarded": discarded}))
+                          params=_clean({"used": used, "discarded": discarded,
+                                         **_page(limit, after)}))
 
     def discard_demonstration(self, demonstration_id: int) -> s.Demonstration:
         return self._call("POST", f"/demonstrations/{demonstration_id}/discard",
@@ -307,8 +317,10 @@ class _Endpoints(ABC):
         return self._call("POST", f"/policies/{policy_id}/rollouts", _model(s.Rollout),
                           data={"meta": json.dumps(body)}, files=files or None)
 
-    def list_rollouts(self, policy_id: int) -> list[s.Rollout]:
-        return self._call("GET", f"/policies/{policy_id}/rollouts", _models(s.Rollout))
+    def list_rollouts(self, policy_id: int, *, limit: int | None = None,
+                      after: int | None = None) -> list[s.Rollout]:
+        return self._call("GET", f"/policies/{policy_id}/rollouts", _models(s.Rollout),
+                          params=_page(limit, after))
 
     def get_rollout(self, rollout_id: int) -> s.Rollout:
         return self._call("GET", f"/rollouts/{rollout_id}", _model(s.Rollout))
@@ -325,8 +337,10 @@ class _Endpoints(ABC):
         return self._call("POST", f"/policies/{policy_id}/evaluations", _model(s.Evaluation),
                           json=body)
 
-    def list_evaluations(self, policy_id: int) -> list[s.Evaluation]:
-        return self._call("GET", f"/policies/{policy_id}/evaluations", _models(s.Evaluation))
+    def list_evaluations(self, policy_id: int, *, limit: int | None = None,
+                         after: int | None = None) -> list[s.Evaluation]:
+        return self._call("GET", f"/policies/{policy_id}/evaluations", _models(s.Evaluation),
+                          params=_page(limit, after))
 
     def get_evaluation(self, evaluation_id: int) -> s.Evaluation:
         return self._call("GET", f"/evaluations/{evaluation_id}", _model(s.Evaluation))
@@ -481,8 +495,9 @@ class _Endpoints(ABC):
 
     # --- audit --------------------------------------------------------------------------------
 
-    def audit_log(self, limit: int = 100) -> list[s.AuditEntry]:
-        return self._call("GET", "/audit", _models(s.AuditEntry), params={"limit": limit})
+    def audit_log(self, limit: int = 100, *, after: int | None = None) -> list[s.AuditEntry]:
+        """The newest entries first; `after`: the id of the last entry of the previous page."""
+        return self._call("GET", "/audit", _models(s.AuditEntry), params=_page(limit, after))
 
 
 class StoreClient(_Endpoints):

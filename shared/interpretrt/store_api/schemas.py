@@ -44,6 +44,8 @@ MAX_TRACK_SEED = 2**31 - 1
 #: What a job id may hold (the Celery task id, so also the idempotency key of a create).
 JOB_ID_PATTERN = r"^[A-Za-z0-9_-]+$"
 MAX_JOB_ID_CHARS = 64
+#: Most items one page of a list holds (`?limit=`); a list asked for without a limit is whole.
+MAX_PAGE_ITEMS = 1000
 
 #: A row id: what the id columns can hold, so a larger number is a 422, never a database error.
 RowId = Annotated[int, Field(ge=1, le=MAX_ROW_ID)]

@@ -17,7 +17,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Annotated, Any, TypeVar
 
-from fastapi import Depends, Path, Request
+from fastapi import Depends, Path, Query, Request
 from sqlalchemy import Engine, and_, select
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -71,6 +71,31 @@ JobIdPath = Annotated[str, Path(min_length=1, max_length=s.MAX_JOB_ID_CHARS,
                                 pattern=s.JOB_ID_PATTERN)]
 
 
+@dataclass(frozen=True)
+class Page:
+    """One page of a list, by keyset: the items after the id `after`, at most `limit` of them.
+
+    A keyset, not an offset: a row added while a client pages through a list never shifts the
+    pages it has not read yet, and the database reads only the page (the id is the primary key).
+    """
+
+    limit: int | None = None
+    after: int | None = None
+
+    def where(self, id_column: Any, newest_first: bool = False) -> tuple[Any, ...]:
+        if self.after is None:
+            return ()
+        return (id_column < self.after,) if newest_first else (id_column > self.after,)
+
+
+async def get_page(limit: Annotated[int | None, Query(ge=1, le=s.MAX_PAGE_ITEMS)] = None,
+                   after: Annotated[int | None, Query(ge=0, le=s.MAX_ROW_ID)] = None) -> Page:
+    return Page(limit, after)
+
+
+PageDep = Annotated[Page, Depends(get_page)]
+
+
 async def require_token(request: Request) -> None:
     expected: str = request.app.state.settings.token.get_secret_value()
     sent = request.headers.get(TOKEN_HEADER)
@@ -88,13 +113,13 @@ def get_or_404(session: Session, model: type[RowT], row_id: object, what: str) -
 
 
 def rows_of_participant(session: Session, participant_id: int, model: Any, *where: Any,
-                        order_by: tuple[Any, ...]) -> list[Any]:
+                        order_by: tuple[Any, ...], limit: int | None = None) -> list[Any]:
     """The participant's rows of `model` matching `where`, in one statement that also checks
     the participant exists (`NotFound` if not): a listing is one query, not two."""
     rows = session.execute(
         select(ParticipantRow.id, model)
         .outerjoin(model, and_(model.participant_id == ParticipantRow.id, *where))
-        .where(ParticipantRow.id == participant_id).order_by(*order_by)).all()
+        .where(ParticipantRow.id == participant_id).order_by(*order_by).limit(limit)).all()
     if not rows:
         raise NotFound(f"no participant with id {participant_id}", code="participant_not_found")
     return [row[1] for row in rows if row[1] is not None]

@@ -93,10 +93,12 @@ def participant_view(session: Session, row: ParticipantRow) -> s.Participant:
     return _participant(row, figures)
 
 
-def participant_views(session: Session, *where: Any) -> list[s.Participant]:
-    """Every participant matching `where`, by id, with their figures: one statement."""
+def participant_views(session: Session, *where: Any,
+                      limit: int | None = None) -> list[s.Participant]:
+    """Every participant matching `where` (the first `limit`), by id, with their figures: one
+    statement."""
     rows = session.execute(select(ParticipantRow, *PARTICIPANT_FIGURES).where(*where)
-                           .order_by(ParticipantRow.id)).all()
+                           .order_by(ParticipantRow.id).limit(limit)).all()
     return [_participant(row[0], row) for row in rows]
 
 

@@ -16,6 +16,7 @@ from interpretrt.gateway.auth import ParticipantDep
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
 from interpretrt.gateway.limits import check_demonstration_quota
 from interpretrt.gateway.ownership import not_found, owned_by
+from interpretrt.gateway.pagination import PageQueryDep, paged
 from interpretrt.gateway.path_params import RecordId
 from interpretrt.gateway.recording_cache import demonstration_etag, recording
 from interpretrt.gateway.schemas import ItemMove
@@ -81,10 +82,13 @@ async def _own(state: GatewayState, participant_id: int,
 
 
 @router.get("", response_model=list[store.Demonstration])
-async def list_demonstrations(participant: ParticipantDep, request: Request,
+async def list_demonstrations(participant: ParticipantDep, request: Request, response: Response,
+                              page: PageQueryDep,
                               used: bool | None = None) -> list[store.Demonstration]:
-    return await get_state(request).store.list_demonstrations(participant.id, used=used,
-                                                              discarded=False)
+    """Your demonstrations, oldest first, a page at a time (docs/api.md, "Pages")."""
+    demonstrations = await get_state(request).store.list_demonstrations(
+        participant.id, used=used, discarded=False, limit=page.fetch, after=page.after)
+    return paged(demonstrations, page, request, response)
 
 
 @router.post("", response_model=store.Demonstration, status_code=201, openapi_extra=_NPZ_BODY)

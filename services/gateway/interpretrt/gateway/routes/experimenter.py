@@ -7,11 +7,12 @@ reason given; a participant "removing" an instruction or demonstration only mark
 from __future__ import annotations
 
 import anyio
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Request, Response
 
 from interpretrt.gateway.auth import ExperimenterDep
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError, queue_unavailable
 from interpretrt.gateway.job_views import job_view
+from interpretrt.gateway.pagination import PageQueryDep, paged
 from interpretrt.gateway.path_params import RecordId, is_job_id
 from interpretrt.gateway.schemas import (
     DeletionBody,
@@ -40,8 +41,11 @@ async def create_study(body: StudyCreate, request: Request, _: ExperimenterDep) 
 
 
 @router.get("/studies", response_model=list[store.Study])
-async def list_studies(request: Request, _: ExperimenterDep) -> list[store.Study]:
-    return await get_state(request).store.list_studies()
+async def list_studies(request: Request, response: Response, page: PageQueryDep,
+                       _: ExperimenterDep) -> list[store.Study]:
+    """The studies, oldest first, a page at a time (docs/api.md, "Pages")."""
+    studies = await get_state(request).store.list_studies(limit=page.fetch, after=page.after)
+    return paged(studies, page, request, response)
 
 
 @router.get("/studies/{study_id}", response_model=store.Study)
@@ -65,12 +69,15 @@ async def create_participant(study_id: RecordId, body: ParticipantCreate, reques
 
 
 @router.get("/studies/{study_id}/participants", response_model=list[store.Participant])
-async def list_participants(study_id: RecordId, request: Request,
-                            _: ExperimenterDep) -> list[store.Participant]:
+async def list_participants(study_id: RecordId, request: Request, response: Response,
+                            page: PageQueryDep, _: ExperimenterDep) -> list[store.Participant]:
+    """The study's participants in enrolment order, a page at a time."""
     try:
-        return await get_state(request).store.list_participants(study_id)
+        participants = await get_state(request).store.list_participants(
+            study_id, limit=page.fetch, after=page.after)
     except NotFound:
         raise _missing("study", study_id) from None
+    return paged(participants, page, request, response)
 
 
 @router.get("/participants/{participant_id}", response_model=store.Participant)
@@ -153,15 +160,19 @@ async def get_any_job(job_id: str, request: Request, _: ExperimenterDep) -> JobV
 
 
 @router.get("/admin/policies/{policy_id}/evaluations", response_model=list[store.Evaluation])
-async def list_evaluations(policy_id: RecordId, request: Request,
-                           _: ExperimenterDep) -> list[store.Evaluation]:
+async def list_evaluations(policy_id: RecordId, request: Request, response: Response,
+                           page: PageQueryDep, _: ExperimenterDep) -> list[store.Evaluation]:
     try:
-        return await get_state(request).store.list_evaluations(policy_id)
+        evaluations = await get_state(request).store.list_evaluations(
+            policy_id, limit=page.fetch, after=page.after)
     except NotFound:
         raise _missing("policy", policy_id) from None
+    return paged(evaluations, page, request, response)
 
 
 @router.get("/admin/audit", response_model=list[store.AuditEntry])
-async def audit_log(request: Request, _: ExperimenterDep,
-                    limit: int = 100) -> list[store.AuditEntry]:
-    return await get_state(request).store.audit_log(limit=min(max(limit, 1), 1000))
+async def audit_log(request: Request, response: Response, page: PageQueryDep,
+                    _: ExperimenterDep) -> list[store.AuditEntry]:
+    """The newest entries first, a page at a time (each next page older)."""
+    entries = await get_state(request).store.audit_log(page.fetch, after=page.after)
+    return paged(entries, page, request, response)

@@ -25,6 +25,7 @@ from interpretrt.gateway.conditions import require_interpret_condition
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
 from interpretrt.gateway.instruction_status import statuses
 from interpretrt.gateway.ownership import not_found, owned_by
+from interpretrt.gateway.pagination import PageQueryDep, paged
 from interpretrt.gateway.path_params import OptionalRecordId, RecordId
 from interpretrt.gateway.recording_cache import recording, rollout_etag
 from interpretrt.gateway.schemas import (
@@ -171,12 +172,15 @@ async def _record_test(state: GatewayState, participant_id: int, policy_id: int,
 
 
 @router.get("/rollouts", response_model=list[store.Rollout])
-async def list_rollouts(participant: ParticipantDep, request: Request,
+async def list_rollouts(participant: ParticipantDep, request: Request, response: Response,
+                        page: PageQueryDep,
                         policy_id: OptionalRecordId = None) -> list[store.Rollout]:
-    """The drives of one of your policies (default: the current one), oldest first."""
+    """The drives of one of your policies (default: the current one), oldest first, a page at
+    a time."""
     state = get_state(request)
     policy = await _policy(state, participant, policy_id)
-    return await state.store.list_rollouts(policy.id)
+    rollouts = await state.store.list_rollouts(policy.id, limit=page.fetch, after=page.after)
+    return paged(rollouts, page, request, response)
 
 
 @router.get("/rollouts/{rollout_id}/trajectory", response_class=Response,

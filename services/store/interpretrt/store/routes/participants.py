@@ -12,7 +12,7 @@ from sqlalchemy.orm import Session
 
 from interpretrt.store import protocol as rules
 from interpretrt.store.assignment import condition_for
-from interpretrt.store.deps import DbDep, IdPath, get_or_404, rows_of_participant
+from interpretrt.store.deps import DbDep, IdPath, PageDep, get_or_404, rows_of_participant
 from interpretrt.store.join_codes import hash_token, new_join_code, new_token, normalise_join_code
 from interpretrt.store.models import (
     AgentRow,
@@ -67,9 +67,10 @@ def create_study(body: s.StudyCreate, db: DbDep) -> s.Study:
 
 
 @router.get("/studies")
-def list_studies(db: DbDep) -> list[s.Study]:
+def list_studies(db: DbDep, page: PageDep) -> list[s.Study]:
     with db.read() as session:
-        rows = session.scalars(select(StudyRow).order_by(StudyRow.id)).all()
+        rows = session.scalars(select(StudyRow).where(*page.where(StudyRow.id))
+                               .order_by(StudyRow.id).limit(page.limit)).all()
         return [study_view(session, row) for row in rows]
 
 
@@ -128,10 +129,11 @@ def create_participant(study_id: IdPath, body: s.ParticipantCreate, db: DbDep) -
 
 
 @router.get("/studies/{study_id}/participants")
-def list_participants(study_id: IdPath, db: DbDep) -> list[s.Participant]:
+def list_participants(study_id: IdPath, db: DbDep, page: PageDep) -> list[s.Participant]:
     with db.read() as session:
         get_or_404(session, StudyRow, study_id, "study")
-        return participant_views(session, ParticipantRow.study_id == study_id)
+        return participant_views(session, ParticipantRow.study_id == study_id,
+                                 *page.where(ParticipantRow.id), limit=page.limit)
 
 
 @router.get("/participants/{participant_id}")

@@ -18,7 +18,14 @@ from starlette.concurrency import run_in_threadpool
 
 from interpretrt.input_rules import check_json_value, loads_json
 from interpretrt.store import protocol as rules
-from interpretrt.store.deps import DbDep, IdPath, SettingsDep, get_or_404, rows_of_participant
+from interpretrt.store.deps import (
+    DbDep,
+    IdPath,
+    PageDep,
+    SettingsDep,
+    get_or_404,
+    rows_of_participant,
+)
 from interpretrt.store.models import (
     DemonstrationRow,
     EvaluationRow,
@@ -236,11 +243,13 @@ def _check_json(name: str, value: Any) -> None:
 
 
 @router.get("/policies/{policy_id}/rollouts")
-def list_rollouts(policy_id: IdPath, db: DbDep) -> list[s.Rollout]:
+def list_rollouts(policy_id: IdPath, db: DbDep, page: PageDep) -> list[s.Rollout]:
     with db.read() as session:
         get_or_404(session, PolicyRow, policy_id, "policy")
-        rows = session.scalars(select(RolloutRow).where(RolloutRow.policy_id == policy_id)
-                               .order_by(RolloutRow.id))
+        rows = session.scalars(select(RolloutRow)
+                               .where(RolloutRow.policy_id == policy_id,
+                                      *page.where(RolloutRow.id))
+                               .order_by(RolloutRow.id).limit(page.limit))
         return [rollout_view(row) for row in rows]
 
 
@@ -289,11 +298,13 @@ def create_evaluation(policy_id: IdPath, body: s.EvaluationCreate, db: DbDep) ->
 
 
 @router.get("/policies/{policy_id}/evaluations")
-def list_evaluations(policy_id: IdPath, db: DbDep) -> list[s.Evaluation]:
+def list_evaluations(policy_id: IdPath, db: DbDep, page: PageDep) -> list[s.Evaluation]:
     with db.read() as session:
         get_or_404(session, PolicyRow, policy_id, "policy")
-        rows = session.scalars(select(EvaluationRow).where(EvaluationRow.policy_id == policy_id)
-                               .order_by(EvaluationRow.id))
+        rows = session.scalars(select(EvaluationRow)
+                               .where(EvaluationRow.policy_id == policy_id,
+                                      *page.where(EvaluationRow.id))
+                               .order_by(EvaluationRow.id).limit(page.limit))
         return [evaluation_view(row) for row in rows]
 
 

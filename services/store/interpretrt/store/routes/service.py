@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Query
 from sqlalchemy import select, text
 
-from interpretrt.store.deps import DbDep, require_token
+from interpretrt.store.deps import DbDep, Page, require_token
 from interpretrt.store.migrate import current_revision
 from interpretrt.store.models import AuditRow
 from interpretrt.store.views import audit_view
@@ -26,10 +26,12 @@ def health(db: DbDep) -> s.Health:
 
 
 @router.get("/audit")
-def audit_log(db: DbDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+def audit_log(db: DbDep, limit: Annotated[int, Query(ge=1, le=s.MAX_PAGE_ITEMS)] = 100,
+              after: Annotated[int | None, Query(ge=0, le=s.MAX_ROW_ID)] = None,
               target_type: Annotated[str | None, Query(max_length=50, pattern=r"^[a-z_]+$")]
               = None) -> list[s.AuditEntry]:
-    query = select(AuditRow)
+    """The newest entries first; `after` is the id of the last entry of the previous page."""
+    query = select(AuditRow).where(*Page(limit, after).where(AuditRow.id, newest_first=True))
     if target_type is not None:
         query = query.where(AuditRow.target_type == target_type)
     with db.read() as session:

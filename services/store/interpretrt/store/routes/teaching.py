@@ -19,7 +19,14 @@ from starlette.concurrency import run_in_threadpool
 from interpretrt.demonstration import MAX_NPZ_BYTES
 from interpretrt.store import audit
 from interpretrt.store import protocol as rules
-from interpretrt.store.deps import DbDep, IdPath, SettingsDep, get_or_404, rows_of_participant
+from interpretrt.store.deps import (
+    DbDep,
+    IdPath,
+    PageDep,
+    SettingsDep,
+    get_or_404,
+    rows_of_participant,
+)
 from interpretrt.store.models import DemonstrationRow, InstructionRow, ParticipantRow, utcnow
 from interpretrt.store.payloads import check_png, check_size, read_demonstration, read_upload
 from interpretrt.store.result_keys import insert_once
@@ -229,13 +236,15 @@ def _demonstration_of_drive(session: Session, drive_key: str | None) -> Demonstr
 
 
 @router.get("/participants/{participant_id}/demonstrations")
-def list_demonstrations(participant_id: IdPath, db: DbDep, used: bool | None = None,
+def list_demonstrations(participant_id: IdPath, db: DbDep, page: PageDep,
+                        used: bool | None = None,
                         discarded: bool | None = None) -> list[s.Demonstration]:
     where = (() if used is None else (DemonstrationRow.used == used,)) \
         + (() if discarded is None else (DemonstrationRow.discarded == discarded,))
     with db.read() as session:
         rows = rows_of_participant(session, participant_id, DemonstrationRow, *where,
-                                   order_by=(DemonstrationRow.id,))
+                                   *page.where(DemonstrationRow.id),
+                                   order_by=(DemonstrationRow.id,), limit=page.limit)
         return [demonstration_view(row) for row in rows]
 
 

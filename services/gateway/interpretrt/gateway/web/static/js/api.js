@@ -174,7 +174,25 @@ export async function request(path, options = {}) {
   if (!response.ok) throw await refused(response);
   if (options.as === "bytes") return new Uint8Array(await response.arrayBuffer());
   if (options.as === "none" || response.status === 204) return null;
-  return response.json();
+  return wholeList(await response.json(), response, headers);
+}
+
+// A list the gateway sends in pages (`Link: <...>; rel="next"`, docs/api.md) is read to its end:
+// the pages always show whole lists, however long a study runs.
+async function wholeList(items, response, headers) {
+  let next = nextPage(response);
+  while (next && Array.isArray(items)) {
+    const more = await fetchAnswered(next, { method: "GET", headers });
+    if (!more.ok) throw await refused(more);
+    items = items.concat(await more.json());
+    next = nextPage(more);
+  }
+  return items;
+}
+
+function nextPage(response) {
+  const match = (response.headers.get("Link") || "").match(/<([^>]+)>\s*;\s*rel="next"/);
+  return match ? match[1] : null;
 }
 
 function prepared(options) {
