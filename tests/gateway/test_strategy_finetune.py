@@ -1,5 +1,6 @@
-"""The strategy page says what fine-tuning in the simulator changed (InterPReT+), in the words the
-trainer stored: through the real gateway and store, for a policy really fine-tuned here."""
+"""The strategy page and the history say what fine-tuning in the simulator changed (InterPReT+), in
+the words the trainer stored: through the real gateway and store, for a policy really fine-tuned
+here."""
 
 from __future__ import annotations
 
@@ -36,9 +37,15 @@ def _finetuned_artifact() -> tuple[bytes, dict]:
     return result.artifact, result.to_dict()
 
 
+@pytest.fixture(scope="module")
+def finetuned() -> tuple[bytes, dict]:
+    return _finetuned_artifact()
+
+
 def test_the_strategy_shows_what_fine_tuning_changed(system: System,
-                                                     participants: ParticipantFactory) -> None:
-    artifact, tuned = _finetuned_artifact()
+                                                     participants: ParticipantFactory,
+                                                     finetuned: tuple[bytes, dict]) -> None:
+    artifact, tuned = finetuned
     client = participants("interpret")
     store = StoreClient(system.env["INTERPRET_STORE_URL"], STORE_TOKEN)
     try:
@@ -64,3 +71,40 @@ def test_the_strategy_shows_what_fine_tuning_changed(system: System,
     if after is not None:
         assert any(f"aims for {round(after['after'] * 100)} on straights" in point["text"]
                    for point in body["points"])
+
+
+def test_the_history_carries_each_trials_fine_tuning_sentences(
+        system: System, participants: ParticipantFactory,
+        finetuned: tuple[bytes, dict]) -> None:
+    from interpretrt.policy.training import prior_artifact
+    from interpretrt.restructurer.offline import OfflineRestructurer
+
+    artifact, tuned = finetuned
+    plain = prior_artifact(OfflineRestructurer().restructure(INSTRUCTIONS).code)
+    client, baseline = participants("interpret"), participants("baseline")
+    store = StoreClient(system.env["INTERPRET_STORE_URL"], STORE_TOKEN)
+    try:
+        me = client.participant_id  # type: ignore[attr-defined]
+        for weights, eas in ((plain, 40.0), (artifact, 47.0), (plain, 30.0)):
+            policy = store.create_policy(me, {"kind": "structured", "code": "", "summary": ""},
+                                         weights)
+            store.add_history(me, policy.id, nominal_eas=eas)
+        # a baseline participant's agents are never fine-tuned: their artefacts are not read
+        # (even one that carries the sentences)
+        other = baseline.participant_id  # type: ignore[attr-defined]
+        policy = store.create_policy(other, {"kind": "structured", "code": "", "summary": ""},
+                                     artifact)
+        store.add_history(other, policy.id, nominal_eas=20.0)
+    finally:
+        store.close()
+    response = client.get("/history")
+    assert response.status_code == 200, response.text
+    entries = response.json()
+    assert [e["nominal_eas"] for e in entries] == [40.0, 47.0, 30.0]
+    assert entries[0]["finetune"] == [] and entries[2]["finetune"] == []  # trained only
+    assert entries[1]["finetune"] == tuned["messages"]
+    assert entries[1]["finetune"][0].startswith("After learning from your drives it practised")
+    again = client.get("/history").json()  # from the gateway's memory the second time
+    assert [e["finetune"] for e in again] == [e["finetune"] for e in entries]
+    (theirs,) = baseline.get("/history").json()
+    assert theirs["finetune"] == []

@@ -23,6 +23,7 @@ from starlette.background import BackgroundTask
 from interpretrt.gateway.auth import ParticipantDep
 from interpretrt.gateway.conditions import require_interpret_condition
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError
+from interpretrt.gateway.history_view import HistoryView, history_view
 from interpretrt.gateway.instruction_status import statuses
 from interpretrt.gateway.ownership import not_found, owned_by
 from interpretrt.gateway.pagination import PageQueryDep, paged
@@ -221,10 +222,14 @@ async def _simulate(state: GatewayState, weights: bytes, start: dict[str, Any],
     return response.json()  # type: ignore[no-any-return]
 
 
-@router.get("/history", response_model=list[store.HistoryEntry])
-async def history(participant: ParticipantDep, request: Request) -> list[store.HistoryEntry]:
-    """One entry per train-and-test: the policy and its score on the nominal test drive."""
-    return await get_state(request).store.history(participant.id)
+@router.get("/history", response_model=list[HistoryView])
+async def history(participant: ParticipantDep, request: Request) -> list[HistoryView]:
+    """One entry per train-and-test: the policy, its score on the nominal test drive, and what
+    practising in the simulator changed (InterPReT+; empty otherwise)."""
+    state = get_state(request)
+    entries = await state.store.history(participant.id)
+    return await history_view(entries, participant.condition, state.finetune_notes,
+                              state.store.policy_weights)
 
 
 @router.post("/submit", response_model=SubmitResponse)

@@ -2,7 +2,9 @@
 // train-and-test and every drive on "Watch the agent", numbered as the store counts them toward
 // the tests needed to hand in (rollouts of purpose train_and_test or test, oldest first), each
 // under the trial whose agent drove; the chart (history-chart.js) and, in words, whether the
-// newest trial went up or down since the one before.
+// newest trial went up or down since the one before. A trial whose agent practised in the
+// simulator after training (InterPReT+) says so under its drive, and what it changed in the
+// list below the chart (the trainer's sentences, the ones the strategy page shows).
 
 import { request } from "./api.js";
 import { el, fmt } from "./chrome.js";
@@ -23,6 +25,21 @@ export async function loadHistory(me) {
     .map((rollout, index) => ({ test: index + 1, trial: trialOf.get(rollout.policy_id) ?? null,
       watched: rollout.purpose === "test", rollout }));
   return { trials, tests };
+}
+
+const PRACTISED = "practised in the simulator";
+
+// Per fine-tuned trial, the trainer's sentences; hidden when no trial was fine-tuned.
+function showPractice(trials) {
+  const box = document.getElementById("history-finetune");
+  if (!box) return;
+  const tuned = trials.map((t, i) => ({ trial: i + 1, sentences: t.finetune || [] }))
+    .filter((t) => t.sentences.length > 0);
+  box.hidden = tuned.length === 0;
+  document.getElementById("history-finetune-body").replaceChildren(...tuned.map(({ trial, sentences }) =>
+    el("div", { class: "practice-trial", dataset: { trial: String(trial) } },
+      el("strong", { text: `Trial ${trial}` }),
+      el("ul", {}, ...sentences.map((text) => el("li", { text }))))));
 }
 
 const side = (v, left, right) => (v > 0 ? left : right);
@@ -68,7 +85,9 @@ function testItem(entry, trials, me) {
   const policyTrial = trial === null ? "your newest agent" : `trial ${trial}`;
   const how = watched ? `watched from ${describeStart(rollout.start)}` : "after training";
   const change = !watched && trial !== null ? changeSince(trials, trial - 1) : "";
-  const label = `Test ${entry.test}: ${policyTrial}, ${how}, average speed ${fmt(rollout.eas)}` + (change ? `, ${change}` : "");
+  const practised = !watched && trial !== null && (trials[trial - 1].finetune || []).length > 0;
+  const label = `Test ${entry.test}: ${policyTrial}, ${how}` + (practised ? ` and ${PRACTISED}` : "") +
+    `, average speed ${fmt(rollout.eas)}` + (change ? `, ${change}` : "");
   const thumb = rollout.has_trajectory
     ? el("canvas", { width: "150", height: "100", class: "thumb", role: "img", "aria-label": `Map of test ${entry.test}`,
       dataset: { rollout: String(rollout.id) } })
@@ -76,6 +95,7 @@ function testItem(entry, trials, me) {
   const body = el("div", { class: "thumb-wrap" }, thumb,
     el("span", { class: "caption" }, el("strong", { text: `Test ${entry.test}` }), ` · ${trial === null ? "newest agent" : `Trial ${trial}`}`),
     el("span", { class: "caption how", text: how }),
+    practised ? el("span", { class: "caption practised", text: PRACTISED }) : null,
     el("span", { class: "caption" }, `avg speed ${fmt(rollout.eas)}`,
       change ? el("span", { class: `change ${change.startsWith("up") ? "up" : change.startsWith("down") ? "down" : "same"}`, text: ` · ${change}` }) : null));
   const handedIn = !watched && rollout.policy_id === me.submitted_policy_id;
@@ -102,6 +122,7 @@ export function showHistory(me, { trials, tests }) {
     ? `${tests.length} test${tests.length === 1 ? "" : "s"}: ${trials.length} after training, ${watched} watched`
     : "";
   document.getElementById("history-change").textContent = summary(trials);
+  showPractice(trials);
   const trialOfPolicy = (id) => {
     const index = trials.findIndex((t) => t.policy_id === id);
     return index < 0 ? null : index + 1;
