@@ -99,7 +99,8 @@ def test_a_bad_policy_batch_is_refused() -> None:
 @pytest.mark.slow
 def test_an_artefact_is_evaluated_in_the_sandbox() -> None:
     from interpretrt.carracing.suite import evaluate_artifact
-    from interpretrt.policy.artifact import load_artifact, model_from_artifact
+    from interpretrt.policy.artifact import load_artifact
+    from interpretrt.policy.loading import model_from_artifact
     from interpretrt.policy.runtime import as_batch_policy
 
     mlp_artifact = small_mlp_artifact()

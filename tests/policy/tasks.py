@@ -117,7 +117,7 @@ def call_structure(code: str, tiles: Any, indicators: Any) -> dict[str, Any]:
 
 
 def act_with_artifact(artifact: bytes, tiles: Any, indicators: Any) -> Any:
-    from interpretrt.policy.runtime import load_batch_policy
+    from interpretrt.policy.loading import load_batch_policy
 
     return load_batch_policy(artifact)(tiles, indicators)
 

@@ -8,15 +8,11 @@ import struct
 import pytest
 import torch
 
-from interpretrt.policy.artifact import (
-    PolicyArtifact,
-    load_artifact,
-    model_from_artifact,
-    save_artifact,
-)
+from interpretrt.policy.artifact import PolicyArtifact, load_artifact, save_artifact
 from interpretrt.policy.errors import ArtifactError
+from interpretrt.policy.loading import load_batch_policy, model_from_artifact
 from interpretrt.policy.models import MLPPolicy
-from interpretrt.policy.runtime import as_batch_policy, load_batch_policy
+from interpretrt.policy.runtime import as_batch_policy
 from tests.policy.data import synthetic_arrays
 
 

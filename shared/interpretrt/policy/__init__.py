@@ -37,7 +37,7 @@ _LAZY: dict[str, str] = {
     "TrainResult": "training",
     "train": "training",
     "BatchPolicy": "runtime",
-    "load_batch_policy": "runtime",
+    "load_batch_policy": "loading",
     "load_structure": "runtime",
     "PolicyModel": "runtime",
     "MLPPolicy": "models",

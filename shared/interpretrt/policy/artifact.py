@@ -7,7 +7,8 @@ Metadata keys (all strings, JSON where structured): `format` (`interpret-policy/
 `learned_params` (JSON name -> list), and model options (`mlp_inputs`, `hidden`, `n_features`).
 
 Loading reads the header with our own small parser (8-byte length, JSON) so a malformed file
-gives an `ArtifactError` saying what is wrong; tensors come from `safetensors.torch.load`.
+gives an `ArtifactError` saying what is wrong; tensors come from `safetensors.torch.load`. This
+module is the file format only; `loading` rebuilds the policy module a file describes.
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ from typing import Any
 import torch
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
-from torch import nn
 
 from interpretrt.policy.errors import ArtifactError
 
@@ -118,41 +118,3 @@ def load_artifact(source: bytes | str | Path) -> PolicyArtifact:
         learned_params=parsed["learned_params"] or {},
         options=options,
     )
-
-
-def model_from_artifact(artifact: PolicyArtifact, validate: bool = True) -> nn.Module:
-    """Rebuild the trained (B, 8, 7), (B, 7) -> (B, 3) module; structure kinds need a sandbox."""
-    from interpretrt.policy.models import HIDDEN, FeatureMLPPolicy, MLPPolicy
-    from interpretrt.policy.runtime import PolicyModel, load_structure
-    from interpretrt.policy.validation import FEATURES_CLASS, POLICY_CLASS
-
-    model: nn.Module
-    if artifact.kind == "mlp":
-        model = MLPPolicy(inputs=artifact.options.get("mlp_inputs", "paper58"),
-                          hidden=int(artifact.options.get("hidden", HIDDEN)))
-    elif artifact.kind == "structured":
-        core = load_structure(artifact.code, artifact.class_name or POLICY_CLASS, validate)
-        model = PolicyModel(core, mode=artifact.call_mode)
-    else:
-        features = load_structure(artifact.code, artifact.class_name or FEATURES_CLASS, validate)
-        model = FeatureMLPPolicy(features, int(artifact.options["n_features"]),
-                                 feature_mode=artifact.call_mode,
-                                 hidden=int(artifact.options.get("hidden", HIDDEN)))
-    _load_weights(model, artifact.weights)
-    return model
-
-
-def _load_weights(model: nn.Module, weights: dict[str, torch.Tensor]) -> None:
-    expected = dict(model.state_dict())
-    missing = sorted(set(expected) - set(weights))
-    extra = sorted(set(weights) - set(expected))
-    if missing or extra:
-        raise ArtifactError(
-            f"The policy file's weights do not fit its code (missing: {missing or 'none'}; "
-            f"unexpected: {extra or 'none'})."
-        )
-    for name, tensor in weights.items():
-        if tensor.shape != expected[name].shape:
-            raise ArtifactError(f"The weight {name!r} has shape {tuple(tensor.shape)}; the code "
-                                f"builds {tuple(expected[name].shape)}.")
-    model.load_state_dict(weights)

@@ -143,7 +143,7 @@ def drive_artifact(artifact: bytes, track_seed: int, start: dict[str, Any], nois
     (with `stream`, each state as a progress message while driving)."""
     from interpretrt.carracing.rollout import PolicyOutputError, ReportingSlot, rollout
     from interpretrt.carracing.start import StartConfig
-    from interpretrt.policy.runtime import load_batch_policy
+    from interpretrt.policy.loading import load_batch_policy
 
     slot = ReportingSlot(report_progress) if stream else None
     try:
@@ -167,7 +167,7 @@ def drive_runs(artifact: bytes, runs: list[Any], batch: int) -> list[dict[str, A
     """Sandbox body of an evaluation chunk: every run in lock step, one metrics dict each."""
     from interpretrt.carracing.rollout import PolicyOutputError
     from interpretrt.carracing.suite import run_lockstep
-    from interpretrt.policy.runtime import load_batch_policy
+    from interpretrt.policy.loading import load_batch_policy
 
     try:
         results = run_lockstep(load_batch_policy(artifact), runs, batch=batch)

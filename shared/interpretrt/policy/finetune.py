@@ -320,7 +320,8 @@ def _drive_candidates(artifact: bytes, candidates: list[dict[str, float]], runs:
 
     from interpretrt.carracing.rollout import PolicyOutputError
     from interpretrt.carracing.suite import run_lockstep
-    from interpretrt.policy.artifact import load_artifact, model_from_artifact
+    from interpretrt.policy.artifact import load_artifact
+    from interpretrt.policy.loading import model_from_artifact
     from interpretrt.policy.runtime import as_batch_policy
 
     model = model_from_artifact(load_artifact(artifact))
@@ -343,7 +344,8 @@ def _drive_candidates(artifact: bytes, candidates: list[dict[str, float]], runs:
 
 def _trainable(artifact: bytes) -> list[str]:
     """Sandbox body: the names of the structure's parameters that training may move."""
-    from interpretrt.policy.artifact import load_artifact, model_from_artifact
+    from interpretrt.policy.artifact import load_artifact
+    from interpretrt.policy.loading import model_from_artifact
 
     model = model_from_artifact(load_artifact(artifact))
     return [name.removeprefix("core.") for name, p in model.named_parameters()

@@ -124,7 +124,7 @@ def _probe_child(artifact: bytes) -> np.ndarray:
     """Sandbox body: the artefact's actions on the probe states."""
     from interpretrt.carracing.observation import synthetic_observation
     from interpretrt.policy.checks import PROBE_STATES
-    from interpretrt.policy.runtime import load_batch_policy
+    from interpretrt.policy.loading import load_batch_policy
 
     states = [synthetic_observation(**kwargs) for _, _, kwargs in PROBE_STATES]
     policy = load_batch_policy(artifact)

@@ -6,8 +6,9 @@
 * `PolicyModel` wraps any module so that it maps `(B, 8, 7), (B, 7) -> (B, 3)`: code written for
   batches is called directly, code written for one sample is run under `torch.func.vmap` (or, if
   vmap cannot trace it, one sample at a time, which is slow but correct).
-* `load_batch_policy(artifact)` turns a saved artefact into a `BatchPolicy` (numpy in and out, no
-  grad, actions clipped to the action box).
+* `as_batch_policy(module)` turns a module into a `BatchPolicy` (numpy in and out, no grad,
+  actions clipped to the action box); `loading.load_batch_policy(artifact)` does so for a saved
+  artefact.
 """
 
 from __future__ import annotations
@@ -199,10 +200,3 @@ def as_batch_policy(model: nn.Module) -> BatchPolicy:
         return actions[0] if single else actions
 
     return policy
-
-
-def load_batch_policy(artifact: bytes) -> BatchPolicy:
-    """A `BatchPolicy` from artefact bytes; structure kinds only inside a sandbox process."""
-    from interpretrt.policy.artifact import load_artifact, model_from_artifact
-
-    return as_batch_policy(model_from_artifact(load_artifact(artifact)))

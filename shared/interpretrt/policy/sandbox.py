@@ -408,7 +408,9 @@ def _child_main(conn: Connection, limits: SandboxLimits, fn: Callable[..., Any],
     global _IN_SANDBOX, _PROGRESS_CONN
     try:
         # A no-op when the fork server preloaded it; if someone else started the server without
-        # our preload, this imports what the work needs before the file system goes away.
+        # our preload, this imports what the work needs before the file system goes away. Lazy
+        # because importing warmup runs a training step: only a child may (the one import
+        # tests/test_import_rules.py sets aside in its cycle check).
         import interpretrt.policy.warmup  # noqa: F401
 
         _silence_stdio()

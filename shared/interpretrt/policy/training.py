@@ -53,7 +53,15 @@ from interpretrt.policy.artifact import PolicyArtifact, save_artifact
 from interpretrt.policy.compiled_step import STEP_NOTE, StepNotCompiled, compile_step
 from interpretrt.policy.errors import SandboxProtocolError, TrainingError, reportable
 from interpretrt.policy.intent import Anchor, holdout_split
+from interpretrt.policy.models import FeatureMLPPolicy, MLPPolicy
 from interpretrt.policy.optim import LeanAdam
+from interpretrt.policy.runtime import (
+    PolicyModel,
+    call_module,
+    detect_call_mode,
+    load_structure,
+    probe_inputs,
+)
 from interpretrt.policy.sandbox import SandboxLimits, report_progress, run_sandboxed
 from interpretrt.policy.validation import FEATURES_CLASS, POLICY_CLASS, validate_code
 
@@ -429,9 +437,6 @@ def _keep_if_best(model: nn.Module, eval_set: tuple[torch.Tensor, ...], step: in
 def build_model(kind: str, config: BCConfig, code: str | None = None,
                 validate: bool = True) -> tuple[nn.Module, str, dict[str, str]]:
     """(model, call mode, artefact options) for a kind; structure kinds only in a sandbox."""
-    from interpretrt.policy.models import FeatureMLPPolicy, MLPPolicy
-    from interpretrt.policy.runtime import PolicyModel, detect_call_mode, load_structure
-
     if kind == "mlp":
         model = MLPPolicy(inputs=config.mlp_inputs, hidden=config.hidden,
                           seed=config.init_seed)
@@ -444,8 +449,6 @@ def build_model(kind: str, config: BCConfig, code: str | None = None,
         return policy, policy.mode, {}
     features = load_structure(code, FEATURES_CLASS, validate=validate)
     mode = detect_call_mode(features, width=None)
-    from interpretrt.policy.runtime import call_module, probe_inputs
-
     with torch.no_grad():
         n_features = int(call_module(features, mode, *probe_inputs()).shape[1])
     model = FeatureMLPPolicy(features, n_features, feature_mode=mode, hidden=config.hidden,
@@ -598,6 +601,17 @@ def _options(kind: str, config: BCConfig, raw: _Trained) -> dict[str, str]:
     if raw.n_features is None or not 1 <= raw.n_features <= 4096:
         raise SandboxProtocolError("The training process sent back no valid feature width.")
     return {"n_features": str(raw.n_features), "hidden": str(config.hidden)}
+
+
+def train_in_process(kind: str, arrays: tuple[np.ndarray, np.ndarray, np.ndarray],
+                     config: BCConfig, code: str | None = None) -> bytes:
+    """`train`'s child path run in this process, through the same wire round trip and checks:
+    the artefact bytes. For a caller that is a sandbox child already or the fork server
+    (`warmup`); a structure kind refuses to load its code anywhere else."""
+    _, body = wire.decode(wire.encode("result", _run(kind, code, arrays, config.to_dict(), None)))
+    raw = wire.parse(_Trained, body)
+    artifact, _, _ = _package(kind, code, config, None, _options(kind, config, raw), raw)
+    return artifact
 
 
 def budget_limits(config: BCConfig) -> SandboxLimits:

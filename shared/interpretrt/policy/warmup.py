@@ -31,6 +31,7 @@ def _import_environment() -> None:
 
     for name in (
         "interpretrt.policy.artifact",
+        "interpretrt.policy.loading",
         "interpretrt.policy.models",
         "interpretrt.policy.runtime",
         "interpretrt.policy.training",
@@ -55,18 +56,13 @@ def _exercise_policy_paths() -> None:
     import numpy as np
     import numpy.ctypeslib  # noqa: F401 - numpy imports it lazily on some array paths
 
-    from interpretrt.policy import wire
-    from interpretrt.policy.artifact import load_artifact, model_from_artifact
-    from interpretrt.policy.runtime import as_batch_policy
-    from interpretrt.policy.training import BCConfig, _options, _package, _run, _Trained
+    from interpretrt.policy.loading import load_batch_policy
+    from interpretrt.policy.training import BCConfig, train_in_process
 
     arrays = (np.zeros((4, 8, 7), np.float32), np.zeros((4, 7), np.float32),
               np.zeros((4, 3), np.float32))
-    config = BCConfig(n_batches=2, batch_size=4)
-    _, body = wire.decode(wire.encode("result", _run("mlp", None, arrays, config.to_dict(), None)))
-    trained = wire.parse(_Trained, body)
-    artifact, _, _ = _package("mlp", None, config, None, _options("mlp", config, trained), trained)
-    policy = as_batch_policy(model_from_artifact(load_artifact(artifact)))
+    policy = load_batch_policy(train_in_process("mlp", arrays, BCConfig(n_batches=2,
+                                                                        batch_size=4)))
     policy(arrays[0], arrays[1])
 
 
