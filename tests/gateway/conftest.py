@@ -15,7 +15,7 @@ import httpx
 import pytest
 
 from interpretrt.launcher.ports import free_ports
-from tests.gateway.processes import ServiceProcess
+from tests.support.services import Service
 
 EXPERIMENTER_KEY = "test-experimenter-key-0123456789"
 STORE_TOKEN = "test-store-token-0123456789"
@@ -51,28 +51,27 @@ class System:
         self.gateway_url = f"http://127.0.0.1:{self.gateway_port}"
         self.simulator_url = f"http://127.0.0.1:{self.simulator_port}"
 
-    def store(self) -> ServiceProcess:
+    def store(self) -> Service:
         env = {**self.env, "INTERPRET_STORE_PORT": str(self.store_port),
                "INTERPRET_DATABASE_URL": self.database_url}
-        return ServiceProcess("store", ["-m", "interpretrt.store"], env, self.store_port,
-                              self.tmp)
+        return Service("store", ["-m", "interpretrt.store"], env, self.tmp, port=self.store_port)
 
-    def gateway(self) -> ServiceProcess:
+    def gateway(self) -> Service:
         env = {**self.env, "INTERPRET_GATEWAY_PORT": str(self.gateway_port),
                "INTERPRET_GATEWAY_EXPERIMENTER_KEY": EXPERIMENTER_KEY,
                "INTERPRET_GATEWAY_SIMULATOR_URL": self.simulator_url,
                "INTERPRET_GATEWAY_MAX_BODY_BYTES": str(MAX_BODY_BYTES),
                "INTERPRET_GATEWAY_LOG_LEVEL": "warning", **self.gateway_env}
-        return ServiceProcess("gateway", ["-m", "interpretrt.gateway"], env, self.gateway_port,
-                              self.tmp)
+        return Service("gateway", ["-m", "interpretrt.gateway"], env, self.tmp,
+                       port=self.gateway_port)
 
-    def simulator(self) -> ServiceProcess:
+    def simulator(self) -> Service:
         env = {**self.env, "INTERPRET_SIMULATOR_PORT": str(self.simulator_port),
                "INTERPRET_SIMULATOR_DEMONSTRATIONS_DIR": str(self.tmp / "sim-demos"),
                "INTERPRET_SIMULATOR_EVALUATION_PROCESSES": "1",
                "INTERPRET_SIMULATOR_LOG_LEVEL": "warning"}
-        return ServiceProcess("simulator", ["-m", "interpretrt.simulator"], env,
-                              self.simulator_port, self.tmp)
+        return Service("simulator", ["-m", "interpretrt.simulator"], env, self.tmp,
+                       port=self.simulator_port)
 
 
 @pytest.fixture(scope="session")
@@ -90,12 +89,12 @@ def simulator(system: System) -> Iterator[str]:
 
 
 @pytest.fixture(scope="session")
-def workers(system: System) -> Iterator[ServiceProcess]:
+def workers(system: System) -> Iterator[Service]:
     """One Celery worker on every queue (solo pool: one process, one job at a time)."""
     argv = ["-m", "celery", "-A", "interpretrt.jobs.app:celery_app", "worker",
             "-Q", "restructure,train,evaluate", "-n", f"gateway-tests-{uuid.uuid4().hex[:6]}@%h",
             "--pool", "solo", "--loglevel", "WARNING", "--without-gossip", "--without-mingle"]
-    with ServiceProcess("worker", argv, system.env, 0, system.tmp, health_path="") as process:
+    with Service("worker", argv, system.env, system.tmp, health_path="") as process:
         yield process
 
 

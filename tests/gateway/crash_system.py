@@ -10,14 +10,12 @@ from typing import Any
 
 from interpretrt.store_api.client import StoreClient
 from tests.gateway.conftest import STORE_TOKEN, System
-from tests.gateway.processes import ServiceProcess
+from tests.support.services import Service
 
 #: The sweep's grace and interval on the simulator under test: short, so the sweep test is quick.
 GRACE_S, INTERVAL_S = 2.0, 0.5
 #: How long to wait for something that takes well under a second on an idle machine.
 WAIT_S = 60.0
-#: How long a service may take to come up on a machine busy with other tests.
-START_S = 240.0
 
 
 class CrashSystem:
@@ -27,12 +25,11 @@ class CrashSystem:
         self.system = System(tmp)
         self.store_process = self.system.store()
         self.simulator_process = self.system.simulator()
-        self.store_process.timeout_s = self.simulator_process.timeout_s = START_S
         self.simulator_process.env.update({
             "INTERPRET_SIMULATOR_DELIVERY_GRACE_S": str(GRACE_S),
             "INTERPRET_SIMULATOR_DELIVERY_INTERVAL_S": str(INTERVAL_S),
             "INTERPRET_SIMULATOR_LOG_LEVEL": "info"})
-        self.gateway_process: ServiceProcess | None = None
+        self.gateway_process: Service | None = None
         self.folder = tmp / "sim-demos"
         self.store = StoreClient(self.system.env["INTERPRET_STORE_URL"], STORE_TOKEN)
 
@@ -43,7 +40,6 @@ class CrashSystem:
 
     def start_gateway(self) -> None:
         self.gateway_process = self.system.gateway()
-        self.gateway_process.timeout_s = START_S
         self.gateway_process.start()
 
     def kill_gateway(self) -> None:
@@ -64,7 +60,7 @@ class CrashSystem:
         return sorted(p.name for p in self.folder.glob("*")) if self.folder.exists() else []
 
 
-def kill(service: ServiceProcess) -> None:
+def kill(service: Service) -> None:
     """SIGKILL that one process (no shutdown code runs) and reap it."""
     assert service.process is not None
     service.process.kill()

@@ -9,11 +9,11 @@ from rich.console import Console
 
 from interpretrt.demo.runner import DemoOptions, run_demo
 from tests.gateway.conftest import EXPERIMENTER_KEY, System
-from tests.gateway.processes import ServiceProcess
+from tests.support.services import Service
 
 
 @pytest.mark.slow
-def test_one_round_of_the_demo(system: System, workers: ServiceProcess, simulator: str) -> None:
+def test_one_round_of_the_demo(system: System, workers: Service, simulator: str) -> None:
     out = io.StringIO()
     console = Console(file=out, width=140, force_terminal=False)
     options = DemoOptions(url=system.gateway_url, experimenter_key=EXPERIMENTER_KEY, rounds=1,

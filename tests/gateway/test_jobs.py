@@ -18,14 +18,14 @@ from interpretrt.launcher.ports import free_port
 from interpretrt.store_api.client import StoreClient
 from tests.gateway.conftest import STORE_TOKEN, ParticipantFactory, System
 from tests.gateway.payloads import valid_npz
-from tests.gateway.processes import ServiceProcess
 from tests.gateway.sse import read_events
+from tests.support.services import Service
 
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def trained(participants: ParticipantFactory, workers: ServiceProcess,
+def trained(participants: ParticipantFactory, workers: Service,
             simulator: str) -> tuple[httpx.Client, dict[str, object], list[tuple[str, dict]]]:
     """An InterPReT participant with one finished train-and-test, and the events it streamed."""
     client = participants("interpret")

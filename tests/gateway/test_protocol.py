@@ -19,7 +19,7 @@ from websockets.sync.client import connect
 
 from tests.gateway.conftest import EXPERIMENTER_KEY, ParticipantFactory, System
 from tests.gateway.payloads import valid_npz
-from tests.gateway.processes import ServiceProcess
+from tests.support.services import Service
 
 pytestmark = pytest.mark.slow
 
@@ -72,7 +72,7 @@ def _wait(client: httpx.Client, path: str, done: Any, what: str, timeout: float 
 
 
 def test_a_participant_goes_from_consent_to_done(system: System, simulator: str,
-                                                 workers: ServiceProcess,
+                                                 workers: Service,
                                                  protocol_participants: ParticipantFactory
                                                  ) -> None:
     client = protocol_participants("interpret")

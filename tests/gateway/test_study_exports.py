@@ -27,7 +27,7 @@ from interpretrt.demonstration import Demonstration
 from interpretrt.store_api.client import StoreClient
 from tests.gateway.conftest import STORE_TOKEN, ParticipantFactory, System
 from tests.gateway.payloads import valid_npz
-from tests.gateway.processes import ServiceProcess
+from tests.support.services import Service
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(900)]
 
@@ -78,7 +78,7 @@ def _questionnaire(client: httpx.Client, seen: int, unseen: int) -> None:
 
 
 @pytest.fixture(scope="module")
-def study(system: System, experimenter: httpx.Client, workers: ServiceProcess) -> Iterator[dict]:
+def study(system: System, experimenter: httpx.Client, workers: Service) -> Iterator[dict]:
     """A: two trials, submits the first, finishes. B (baseline): one trial, submits, answers,
     then withdraws. C: taught, never trained. D: enrolled only, with a formula for a label."""
     created = _ok(experimenter.post("/studies", json={

@@ -22,9 +22,9 @@ import pytest
 from interpretrt.launcher.stack import gateway_installed
 from tests.hostile.corpus import CANARY, Host, Sample, leaks, masked, params
 from tests.jobs.rest_client import Experimenter, Participant
-from tests.jobs.system_under_test import synthetic_demonstration
 from tests.jobs.test_rest_stack import _local_stack
 from tests.restructurer.chat_server import ChatServer, Reply
+from tests.support.factories import synthetic_demonstration
 
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(not gateway_installed(), reason="the gateway is not installed")]

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from interpretrt.launcher.ports import free_ports
-from tests.jobs.system_under_test import wait_for
+from tests.support.services import wait_for
 
 MARKER = "INTERPRET_TEST_LAUNCHER_RUN"
 

@@ -6,7 +6,7 @@ import time
 
 from interpretrt.jobs.context import JobContext
 from interpretrt.store_api import schemas as s
-from tests.jobs.system_under_test import synthetic_demonstration
+from tests.support.factories import synthetic_demonstration
 
 INSTRUCTIONS = ("slow down before turns", "stay in the middle of the road")
 

@@ -15,7 +15,7 @@ import pytest
 
 from interpretrt.launcher.ports import free_ports
 from interpretrt.launcher.stack import gateway_installed
-from tests.jobs.system_under_test import wait_for
+from tests.support.services import wait_for
 
 pytestmark = pytest.mark.slow
 

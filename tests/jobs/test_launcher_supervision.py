@@ -20,7 +20,7 @@ from kombu.exceptions import OperationalError
 from interpretrt.jobs.app import make_celery
 from interpretrt.jobs.settings import JobsSettings
 from tests.jobs.launcher_process import MARKER, alive, group_members, interpret_up, marked
-from tests.jobs.system_under_test import wait_for
+from tests.support.services import wait_for
 
 pytestmark = pytest.mark.slow
 

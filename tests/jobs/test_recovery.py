@@ -29,7 +29,8 @@ from interpretrt.jobs.store_client import JobStoreClient
 from interpretrt.store_api.errors import NotFound
 from tests.jobs.claim_pause import RECEIVED
 from tests.jobs.participants import enrol, wait_finished
-from tests.jobs.system_under_test import Proc, System, wait_for
+from tests.jobs.system_under_test import System
+from tests.support.services import Service, wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -99,7 +100,7 @@ def _training(context: JobContext, train_id: str) -> bool:
     return child.state == "running" and child.progress > 0.02
 
 
-def _holder(workers: System, context: JobContext, train_id: str) -> tuple[str, Proc]:
+def _holder(workers: System, context: JobContext, train_id: str) -> tuple[str, Service]:
     holder = context.store.get_job(train_id).worker
     assert holder is not None
     pid = int(holder.rsplit(":", 1)[1])

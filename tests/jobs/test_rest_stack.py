@@ -22,7 +22,9 @@ from interpretrt.launcher.ports import free_ports
 from interpretrt.launcher.stack import gateway_installed
 from tests.jobs.participants import INSTRUCTIONS
 from tests.jobs.rest_client import Experimenter, Participant
-from tests.jobs.system_under_test import FAST_JOBS, synthetic_demonstration, wait_for
+from tests.jobs.system_under_test import FAST_JOBS
+from tests.support.factories import synthetic_demonstration
+from tests.support.services import wait_for
 
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(not gateway_installed(), reason="the gateway is not installed")]

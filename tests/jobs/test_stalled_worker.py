@@ -15,7 +15,8 @@ from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.reconciler import run_loop
 from interpretrt.store_api.errors import NotFound
 from tests.jobs.participants import enrol, wait_finished
-from tests.jobs.system_under_test import System, wait_for
+from tests.jobs.system_under_test import System
+from tests.support.services import wait_for
 
 pytestmark = pytest.mark.slow
 

@@ -20,7 +20,8 @@ from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.events import job_channel
 from interpretrt.jobs.reconciler import reconcile_once, run_loop
 from tests.jobs.participants import enrol, wait_finished
-from tests.jobs.system_under_test import System, wait_for
+from tests.jobs.system_under_test import System
+from tests.support.services import wait_for
 
 pytestmark = pytest.mark.slow
 

@@ -22,7 +22,7 @@ def demonstration(steps: int = 50, *, seed: int = 0, track_seed: int = 0,
                          source=source)
 
 
-def learnable_demonstration(seed: int, steps: int = 120) -> Demonstration:
+def synthetic_demonstration(seed: int, steps: int = 120) -> Demonstration:
     """A demonstration whose steering follows the first tile (a rule training can fit), for
     the job-plumbing tests that train on it."""
     rng = np.random.default_rng(seed)

@@ -108,7 +108,7 @@ class Service:
                                f"{self.health_path} answered; its log ends:\n{self.log_tail()}")
         try:
             return httpx.get(self.url + self.health_path, timeout=2.0).status_code == 200
-        except httpx.TransportError:
+        except httpx.HTTPError:
             return False
 
     def wait_healthy(self) -> None:
