@@ -28,6 +28,15 @@ from typing import Any
 
 import numpy as np
 
+from interpretrt.carracing.spaces import (
+    ACTION_HIGH,
+    ACTION_LOW,
+    ACTION_NAMES,
+    N_ACTIONS,
+    N_INDICATORS,
+    N_TILE_FEATURES,
+    N_TILES_AHEAD,
+)
 from interpretrt.carracing.start import StartConfig
 from interpretrt.input_rules import (
     check_json_value,
@@ -45,13 +54,6 @@ MAX_DEMONSTRATION_STEPS = 4000
 MAX_NPZ_BYTES = 8 * 1024 * 1024
 #: Largest total uncompressed size of the archive's members (guards against zip bombs).
 MAX_UNCOMPRESSED_BYTES = 16 * 1024 * 1024
-N_TILES = 8
-N_TILE_FEATURES = 7
-N_INDICATORS = 7
-N_ACTIONS = 3
-_ACTION_NAMES = ("steer", "gas", "brake")
-_ACTION_LOW = np.array([-1.0, 0.0, 0.0], dtype=np.float32)
-_ACTION_HIGH = np.array([1.0, 1.0, 1.0], dtype=np.float32)
 _ARRAYS = ("tiles", "indicators", "actions")
 _MAX_SOURCE_LENGTH = 100
 #: Largest track seed (the simulator's range, and what a 32-bit column holds).
@@ -361,9 +363,9 @@ def _check_arrays(tiles: np.ndarray, indicators: np.ndarray, actions: np.ndarray
             f"demonstration has {steps} steps; send at most {MAX_DEMONSTRATION_STEPS} "
             "(split a longer drive into several demonstrations)"
         )
-    if tiles.shape != (steps, N_TILES, N_TILE_FEATURES):
+    if tiles.shape != (steps, N_TILES_AHEAD, N_TILE_FEATURES):
         raise DemonstrationError(
-            f"tiles must have shape ({steps}, {N_TILES}, {N_TILE_FEATURES}) to match the "
+            f"tiles must have shape ({steps}, {N_TILES_AHEAD}, {N_TILE_FEATURES}) to match the "
             f"{steps} actions, got {tiles.shape}"
         )
     if indicators.shape != (steps, N_INDICATORS):
@@ -385,9 +387,9 @@ def _check_arrays(tiles: np.ndarray, indicators: np.ndarray, actions: np.ndarray
                 f"array '{name}' has values outside [-1, 1]; send the environment's "
                 "observations unchanged (they are clipped into [-1, 1])"
             )
-    for index, component in enumerate(_ACTION_NAMES):
+    for index, component in enumerate(ACTION_NAMES):
         column = actions[:, index]
-        low, high = float(_ACTION_LOW[index]), float(_ACTION_HIGH[index])
+        low, high = float(ACTION_LOW[index]), float(ACTION_HIGH[index])
         outside = (column < low) | (column > high)
         if outside.any():
             step = int(np.argmax(outside))

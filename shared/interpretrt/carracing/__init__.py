@@ -37,7 +37,7 @@ _EXPORTS = {
     "ObservationSlot": "observation",
     "TILE_SPACING": "observation",
     "TRACK_HALF_WIDTH": "observation",
-    "N_TILES_AHEAD": "observation",
+    "N_TILES_AHEAD": "spaces",
     "synthetic_observation": "observation",
     "StartConfig": "start",
     "NOMINAL_START": "start",

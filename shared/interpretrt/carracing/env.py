@@ -29,6 +29,7 @@ from interpretrt.carracing.observation import (
     ObservationBuilder,
     indicators_from_state,
 )
+from interpretrt.carracing.spaces import ACTION_HIGH, ACTION_LOW
 from interpretrt.carracing.start import NOMINAL_START, StartConfig
 from interpretrt.carracing.track import TRACK_HALF_WIDTH, TrackGeometry, wrap_angle
 
@@ -136,11 +137,7 @@ class StructuredCarRacing(CarRacing):
                 "indicators": spaces.Box(-1.0, 1.0, (N_INDICATORS,), np.float32),
             }
         )
-        self.action_space = spaces.Box(
-            np.array([-1.0, 0.0, 0.0], dtype=np.float32),
-            np.array([1.0, 1.0, 1.0], dtype=np.float32),
-            dtype=np.float32,
-        )
+        self.action_space = spaces.Box(ACTION_LOW.copy(), ACTION_HIGH.copy(), dtype=np.float32)
         self.geometry: TrackGeometry | None = None
         self.start_config: StartConfig = NOMINAL_START
         self.start_tile = 0

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from interpretrt.carracing.spaces import N_INDICATORS, N_TILE_FEATURES, N_TILES_AHEAD
 from interpretrt.carracing.track import (
     TILE_SPACING,
     TRACK_DETAIL_STEP_WORLD,
@@ -47,9 +48,6 @@ __all__ = [
     "synthetic_observation",
 ]
 
-N_TILES_AHEAD = 8
-N_TILE_FEATURES = 7
-N_INDICATORS = 7
 #: Normalisation constants (value / scale, then clipped into [-1, 1]).
 SPEED_SCALE = 100.0  # speed readout, world units per second
 ANGULAR_VELOCITY_SCALE = 5.0  # rad/s

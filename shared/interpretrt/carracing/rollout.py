@@ -23,6 +23,7 @@ import interpretrt.carracing  # noqa: F401  (registers the environment id)
 from interpretrt.carracing.env import FRAMES_PER_DECISION, INFO_METRICS
 from interpretrt.carracing.metric import DECISION_HZ
 from interpretrt.carracing.noise import ActionNoise
+from interpretrt.carracing.spaces import ACTION_HIGH, ACTION_LOW
 from interpretrt.carracing.start import NOMINAL_START, StartConfig
 from interpretrt.carracing.suite_conditions import MAX_STEPS
 
@@ -32,8 +33,6 @@ STEP_SECONDS = 1.0 / DECISION_HZ
 FRAMES_PER_STEP = FRAMES_PER_DECISION  # physics frames of 1/50 s per decision
 TRAJECTORY_FORMAT_VERSION = 1
 READOUTS = ("speed", "average_speed", "distance_to_centre", "angle")
-_ACTION_LOW = np.array([-1.0, 0.0, 0.0], dtype=np.float32)
-_ACTION_HIGH = np.array([1.0, 1.0, 1.0], dtype=np.float32)
 
 
 class PolicyOutputError(RuntimeError):
@@ -60,7 +59,7 @@ def check_actions(actions: object, batch: int) -> np.ndarray:
     if not np.isfinite(array).all():
         row = int(np.argwhere(~np.isfinite(array))[0][0])
         raise PolicyOutputError(f"the policy returned a non-finite action (batch row {row})")
-    return np.clip(array, _ACTION_LOW, _ACTION_HIGH)
+    return np.clip(array, ACTION_LOW, ACTION_HIGH)
 
 
 @dataclass

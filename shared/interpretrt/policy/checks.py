@@ -27,6 +27,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict
 from safetensors.torch import load as load_tensors
 
+from interpretrt.carracing.spaces import ACTION_HIGH, ACTION_LOW
 from interpretrt.policy import wire
 from interpretrt.policy.errors import CodeRejected, SandboxError, StructureFailed
 from interpretrt.policy.sandbox import SandboxLimits, run_sandboxed
@@ -319,7 +320,7 @@ def _probe_actions(model: Any) -> np.ndarray | None:
 
 def _probes(actions: np.ndarray) -> list[dict[str, Any]]:
     # Clipped as the runtime clips; a NaN stays NaN and is judged wrong.
-    clipped = np.where(np.isfinite(actions), np.clip(actions, [-1, 0, 0], [1, 1, 1]), actions)
+    clipped = np.where(np.isfinite(actions), np.clip(actions, ACTION_LOW, ACTION_HIGH), actions)
     probes = {}
     for (name, description, _), action in zip(PROBE_STATES, clipped, strict=True):
         steer, gas, brake = (float(value) for value in action)

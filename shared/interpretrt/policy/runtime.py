@@ -22,6 +22,14 @@ import numpy as np
 import torch
 from torch import nn
 
+from interpretrt.carracing.spaces import (
+    ACTION_HIGH,
+    ACTION_LOW,
+    N_ACTIONS,
+    N_INDICATORS,
+    N_TILE_FEATURES,
+    N_TILES_AHEAD,
+)
 from interpretrt.policy.errors import SandboxError, reportable
 from interpretrt.policy.sandbox import STRUCTURE_FILENAME, in_sandbox
 from interpretrt.policy.validation import (
@@ -32,9 +40,6 @@ from interpretrt.policy.validation import (
 )
 
 BatchPolicy = Callable[[np.ndarray, np.ndarray], np.ndarray]
-N_TILES, TILE_FEATURES, N_INDICATORS, N_ACTIONS = 8, 7, 7, 3
-ACTION_LOW = np.array([-1.0, 0.0, 0.0], dtype=np.float32)
-ACTION_HIGH = np.array([1.0, 1.0, 1.0], dtype=np.float32)
 CALL_MODES = ("batched", "vmap", "loop")
 
 
@@ -98,9 +103,9 @@ def load_structure(code: str, class_name: str = POLICY_CLASS, validate: bool = T
 def probe_inputs(batch: int = 5, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
     """Plausible random inputs in the documented ranges, for deciding how to call a module."""
     generator = torch.Generator().manual_seed(seed)
-    tiles = (torch.rand(batch, N_TILES, TILE_FEATURES, generator=generator) - 0.5) * 0.6
-    tiles[:, :, 1] = torch.linspace(0.05, 0.6, N_TILES)
-    tiles[:, :, 6] = (torch.rand(batch, N_TILES, generator=generator) > 0.7).float()
+    tiles = (torch.rand(batch, N_TILES_AHEAD, N_TILE_FEATURES, generator=generator) - 0.5) * 0.6
+    tiles[:, :, 1] = torch.linspace(0.05, 0.6, N_TILES_AHEAD)
+    tiles[:, :, 6] = (torch.rand(batch, N_TILES_AHEAD, generator=generator) > 0.7).float()
     indicators = (torch.rand(batch, N_INDICATORS, generator=generator) - 0.5) * 0.4
     indicators[:, 0] = torch.rand(batch, generator=generator) * 0.8
     return tiles, indicators

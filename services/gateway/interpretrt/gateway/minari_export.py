@@ -24,6 +24,16 @@ import numpy as np
 import pyarrow as pa
 
 from interpretrt.carracing import ENV_ID
+from interpretrt.carracing.spaces import (
+    ACTION_HIGH,
+    ACTION_LOW,
+    N_ACTIONS,
+    N_INDICATORS,
+    N_TILE_FEATURES,
+    N_TILES_AHEAD,
+    OBSERVATION_HIGH,
+    OBSERVATION_LOW,
+)
 from interpretrt.demonstration import Demonstration
 from interpretrt.gateway.demonstration_replay import Replay, replay
 from interpretrt.gateway.state import GatewayState
@@ -51,8 +61,9 @@ def _box(shape: list[int], low: float | list[float], high: float | list[float]) 
 
 #: Spaces in Minari's JSON serialisation (`minari.serialization.serialize_space`).
 OBSERVATION_SPACE = {"type": "Dict", "subspaces": {
-    "tiles": _box([8, 7], -1.0, 1.0), "indicators": _box([7], -1.0, 1.0)}}
-ACTION_SPACE = _box([3], [-1.0, 0.0, 0.0], [1.0, 1.0, 1.0])
+    "tiles": _box([N_TILES_AHEAD, N_TILE_FEATURES], OBSERVATION_LOW, OBSERVATION_HIGH),
+    "indicators": _box([N_INDICATORS], OBSERVATION_LOW, OBSERVATION_HIGH)}}
+ACTION_SPACE = _box([N_ACTIONS], ACTION_LOW.tolist(), ACTION_HIGH.tolist())
 
 
 def env_spec_json() -> str:

@@ -16,15 +16,13 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from interpretrt.carracing.spaces import ACTION_HIGH, ACTION_LOW, ACTION_NAMES
 from interpretrt.carracing.start import NOMINAL_START, StartConfig
 from interpretrt.carracing.suite_conditions import check_track_seed
 from interpretrt.input_rules import loads_json, short_repr
 
 PROTOCOL_VERSION = 1
 CLIENT_TYPES = ("open", "action", "reset", "stop")
-_ACTION_LOW = (-1.0, 0.0, 0.0)
-_ACTION_HIGH = (1.0, 1.0, 1.0)
-_ACTION_NAMES = ("steer", "gas", "brake")
 
 
 class ProtocolError(ValueError):
@@ -120,7 +118,8 @@ def parse_action(message: dict[str, Any]) -> tuple[float, float, float]:
             "action",
         )
     values = []
-    for name, value, low, high in zip(_ACTION_NAMES, raw, _ACTION_LOW, _ACTION_HIGH, strict=True):
+    for name, value, low, high in zip(ACTION_NAMES, raw, ACTION_LOW.tolist(), ACTION_HIGH.tolist(),
+                                      strict=True):
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ProtocolError("bad_action", f"{name} must be a number, got {_short(value)}",
                                 "action")
