@@ -290,7 +290,7 @@ def test_the_finetune_effect_is_gain_over_trained_and_margin_over_the_mlp() -> N
 def test_cli_json_with_finetune_adds_the_finetuned_model() -> None:
     done = _cli("--json", "--profile", "micro", "--sizes", "0,1,2", "--n-batches", "20",
                 "--demo-max-steps", "120", "--processes", "1", "--train-seed", "4",
-                "--finetune", "--finetune-budget-s", "10", timeout=300)
+                "--finetune", "--finetune-budget-s", "10", "--finetune-guard", "4", timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     report = json.loads(done.stdout)
     for row in report["models"].values():
@@ -309,5 +309,8 @@ def test_cli_json_with_finetune_adds_the_finetuned_model() -> None:
     assert tuned["edge_deadlocks"] == report["intent"]["edge_deadlocks"]["finetuned"]
     held = tuned["held_out"]
     assert held["edge_starts_among_finetune_starts"] == 0 and 1 <= held["finetune_starts"] <= 2
+    # the noise guard drives with noise, never on one of the evaluation's noise streams
+    assert held["noise"] is True and held["noise_streams_shared_with_the_evaluation"] == 0
     assert tuned["search"]["evaluations"] >= 1 and tuned["search"]["messages"]
-    assert report["config"]["finetune"] is True and "finetune_s" in report["timings"]
+    assert report["config"]["finetune"] is True and report["config"]["finetune_guard"] == 4
+    assert "finetune_s" in report["timings"]

@@ -9,6 +9,7 @@ import pytest
 from interpretrt.policy.artifact import load_artifact, save_artifact
 from interpretrt.policy.finetune import (
     FACTOR,
+    GUARD_CANDIDATES,
     Box,
     FinetuneConfig,
     build_box,
@@ -16,6 +17,7 @@ from interpretrt.policy.finetune import (
     drive_candidates,
     finetune,
     finetune_runs,
+    guard_runs,
     score,
     used_value,
 )
@@ -129,3 +131,48 @@ def test_settings_out_of_range_are_refused() -> None:
     with pytest.raises(ValueError, match="out of range"):
         FinetuneConfig(budget_s=0)
     assert isinstance(Box((), (), (), ()).values([]), dict)
+
+
+def test_the_noise_guard_drives_the_search_starts_on_noise_streams_of_its_own() -> None:
+    from interpretrt.carracing.start import StartConfig
+    from interpretrt.carracing.suite_conditions import suite_runs
+
+    starts = [StartConfig(speed=40.0), StartConfig(fraction=0.3, speed=20.0),
+              StartConfig(fraction=0.6, speed=0.0), StartConfig(fraction=0.8, speed=10.0)]
+    config = FinetuneConfig(guard_drives=8)
+    runs = finetune_runs(3, starts, config)
+    guard = guard_runs(runs, config)
+    assert [r.noise for r in guard] == ["low"] * 4 + ["high"] * 4
+    assert [r.start for r in guard] == [r.start for r in runs] * 2
+    assert {r.track_seed for r in guard} == {3} and {r.max_steps for r in guard} == {200}
+    evaluated = {(r.noise, r.noise_seed) for r in suite_runs(3, "paper") if r.noise}
+    assert len({r.noise_seed for r in guard}) == 8
+    assert not {(r.noise, r.noise_seed) for r in guard} & evaluated
+    assert guard_runs(runs, FinetuneConfig()) == []  # off by default: the trainer's
+    with pytest.raises(ValueError, match="out of range"):
+        FinetuneConfig(guard_drives=65)
+
+
+@pytest.mark.slow
+def test_the_noise_guard_keeps_only_a_candidate_no_worse_under_noise(
+        warm_sandbox: float) -> None:
+    from interpretrt.carracing.start import StartConfig
+
+    detuned = _detuned({"v_straight": 0.6, "v_corner": 0.7})  # surely something is faster
+    starts = [StartConfig(speed=40.0), StartConfig(fraction=0.5, speed=0.0)]
+    config = FinetuneConfig(budget_s=60.0, max_evaluations=17, popsize=8, seed=0,
+                            guard_drives=4)
+    result = finetune(detuned, 0, starts, config)
+    assert result.guard_before is not None and result.guard_seconds > 0
+    noisy = guard_runs(finetune_runs(0, starts, config), config)
+    (trained,) = drive_candidates(detuned, [{}], noisy)
+    assert score(trained) == pytest.approx(result.guard_before, abs=1e-6)
+    if result.improved:
+        # the kept values drive the guard's noisy drives no worse than the trained ones
+        (kept,) = drive_candidates(result.artifact, [{}], noisy)
+        assert score(kept) == pytest.approx(result.guard_after, abs=1e-6)
+        assert result.guard_after >= result.guard_before
+        assert result.guard_rejected < GUARD_CANDIDATES
+    else:
+        assert result.artifact == detuned and result.guard_rejected >= 1
+        assert "shaky" in result.messages()[0]

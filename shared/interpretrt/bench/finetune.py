@@ -53,12 +53,12 @@ def _train(kind: str, demos: list[Any], config: LearnConfig, code: str | None) -
 
 
 def search_config(budget_s: float = 40.0, max_evaluations: int = 200, seed: int = 0,
-                  processes: int = 1) -> Any:
+                  processes: int = 1, guard_drives: int = 0) -> Any:
     """The search's settings (`policy.finetune.FinetuneConfig`; the trainer's by default)."""
     from interpretrt.policy.finetune import FinetuneConfig
 
     return FinetuneConfig(budget_s=budget_s, max_evaluations=max_evaluations, seed=seed,
-                          processes=processes)
+                          processes=processes, guard_drives=guard_drives)
 
 
 def finetune_trained(trained: bytes, demos: list[Any], learn: LearnConfig, search: Any,
@@ -66,18 +66,25 @@ def finetune_trained(trained: bytes, demos: list[Any], learn: LearnConfig, searc
     """Fine-tune a trained structure's artefact as the trainer does: short noise-free drives on
     the training track from the demonstrations' starts. Returns the `FinetuneResult` and what
     it held out (`held_out`: the edge starts it drove, which must be none)."""
-    from interpretrt.carracing.suite_conditions import edge_starts
-    from interpretrt.policy.finetune import finetune, finetune_runs
+    from interpretrt.carracing.suite_conditions import edge_starts, suite_runs
+    from interpretrt.policy.finetune import finetune, finetune_runs, guard_runs
 
     starts = [demo.start for demo in demos]
     tuned = finetune(trained, learn.train_seed, starts, search)
     if log is not None:
         log(f"fine-tuning: {tuned.evaluations} candidates in {tuned.seconds:.1f} s, score "
             f"{tuned.score_before:.1f} -> {tuned.score_after:.1f}")
-    held_in = {repr(run.start) for run in finetune_runs(learn.train_seed, starts, search)}
+    runs = finetune_runs(learn.train_seed, starts, search)
+    held_in = {repr(run.start) for run in runs}
     edges = {repr(start) for start in edge_starts(learn.train_seed, _edge_count(learn))}
+    # the noise guard drives with noise, but never one of the evaluation's noise streams
+    noisy = {(run.noise, run.noise_seed) for run in guard_runs(runs, search)}
+    evaluated = {(run.noise, run.noise_seed)
+                 for run in suite_runs(learn.train_seed, _profile(learn)) if run.noise}
     return tuned, {"edge_starts_among_finetune_starts": len(held_in & edges),
-                   "finetune_starts": len(held_in), "noise": False, "unseen_tracks": False}
+                   "finetune_starts": len(held_in), "noise": bool(noisy),
+                   "noise_streams_shared_with_the_evaluation": len(noisy & evaluated),
+                   "unseen_tracks": False}
 
 
 def finetune_effect(models: dict[str, dict[str, float]], trained: str = "structured",
@@ -136,7 +143,11 @@ def run_finetune_bench(config: FinetuneBenchConfig, log: Log | None = None) -> d
     }
 
 
-def _edge_count(learn: LearnConfig) -> int:
+def _profile(learn: LearnConfig) -> Any:
     from interpretrt.bench.learn import resolve_profile
 
-    return int(resolve_profile(learn.profile).edge_starts)
+    return resolve_profile(learn.profile)
+
+
+def _edge_count(learn: LearnConfig) -> int:
+    return int(_profile(learn).edge_starts)

@@ -150,6 +150,8 @@ class LearnConfig:
     """The fine-tuning's wall-clock budget (the trainer's default)."""
     finetune_max_evaluations: int = 200
     """Candidates the fine-tuning may drive (the trainer's default)."""
+    finetune_guard: int = 0
+    """Noisy drives of the fine-tuning's noise guard (`FinetuneConfig.guard_drives`); 0: none."""
 
     def __post_init__(self) -> None:
         if not self.sizes or any(int(s) < 0 for s in self.sizes) or max(self.sizes) < 1:
@@ -171,7 +173,8 @@ class LearnConfig:
         """The fine-tuning's settings: the trainer's, with this run's budget (one child)."""
         from interpretrt.bench.finetune import search_config
 
-        return search_config(self.finetune_budget_s, self.finetune_max_evaluations)
+        return search_config(self.finetune_budget_s, self.finetune_max_evaluations,
+                             guard_drives=self.finetune_guard)
 
     def batch_candidates(self) -> tuple[int, ...]:
         """The training lengths tried: just `n_batches`, or three with `stop_on_eas`."""
@@ -205,6 +208,7 @@ class LearnConfig:
                 "recipe": self.recipe, "anchor_base": self.anchor_base,
                 "finetune": self.finetune, "finetune_budget_s": self.finetune_budget_s,
                 "finetune_max_evaluations": self.finetune_max_evaluations,
+                "finetune_guard": self.finetune_guard,
                 "demo_max_steps": self.demo_max_steps, "processes": self.processes}
 
 

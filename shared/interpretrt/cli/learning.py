@@ -64,6 +64,10 @@ def bench_learn_command(
                                                 "'finetuned'.")] = False,
     finetune_budget_s: Annotated[float, typer.Option(help="The fine-tuning's wall-clock budget "
                                                           "(the trainer's: 40).")] = 40.0,
+    finetune_guard: Annotated[int, typer.Option(help="Noisy drives on the training track (own "
+                                                     "noise seeds) a fine-tuned candidate must "
+                                                     "not do worse on than the trained values; "
+                                                     "0: no guard (the trainer's).")] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Train a structure and the MLP on scripted layperson demonstrations and compare their EAS."""
@@ -81,6 +85,7 @@ def bench_learn_command(
             stop_on_eas=stop_on_eas, variant=variant, demo_max_steps=demo_max_steps,
             processes=processes, demonstrator=demonstrator, recipe=recipe,
             anchor_base=anchor_base, finetune=finetune, finetune_budget_s=finetune_budget_s,
+            finetune_guard=finetune_guard,
         )
     except ValueError as exc:
         err.print(f"[red]Bad option: {exc}[/red]")

@@ -36,6 +36,14 @@ loads the artefact and drives each candidate of a generation in turn, all starts
 The parent runs CMA-ES and writes the new artefact from the artefact it holds, with the numbers it
 chose, so a structure cannot decide what gets stored.
 
+**The noise guard** (`FinetuneConfig.guard_drives`, off by default). The score is noise-free, so
+the search finds cars that corner closer to the limit and lose speed under action noise. With the
+guard, the best few candidates (`GUARD_CANDIDATES`) and the trained values are driven again on
+the same track and starts with action noise (low, then high), from noise seeds of the guard's
+own (`GUARD_SEED_BASE` + i: never the evaluation's, which count from 0); the fastest candidate
+that is not worse than the trained values there is kept, and none if all are. It runs after the
+search, outside `budget_s`; its seconds are in `guard_seconds`.
+
 **Budget.** `FinetuneConfig.budget_s` (wall clock, default 40 s: what a participant waits on top
 of training) and `max_evaluations`; the search stops at whichever comes first and keeps the best
 so far. docs/benchmarks.md ("Fine-tuning past the demonstrations") has the timings.
@@ -72,6 +80,10 @@ MIN_GAIN = 0.5
 REPORT_SHARE = 0.05
 #: The sentences name at most this many changes (the largest); the rest are counted.
 NAMED_CHANGES = 4
+#: The noise guard's seeds start here: far from the evaluation suite's (0, 1, 2, ...).
+GUARD_SEED_BASE = 7_919_000
+#: The noise guard drives at most this many of the fastest candidates (besides the trained values).
+GUARD_CANDIDATES = 3
 _SECTION = "finetune"
 
 
@@ -95,11 +107,14 @@ class FinetuneConfig:
     seed: int = 0
     processes: int = 1
     """Sandbox children driving a generation's candidates at once (one per core to spare)."""
+    guard_drives: int = 0
+    """Noisy drives of the noise guard (the module's text); 0: no guard."""
 
     def __post_init__(self) -> None:
         if not (self.budget_s > 0 and self.max_evaluations >= 2 and self.popsize >= 2
                 and 0 < self.sigma0 <= 1 and 1 <= self.drive_steps <= 5000
-                and self.max_starts >= 1 and self.processes >= 1):
+                and self.max_starts >= 1 and self.processes >= 1
+                and 0 <= self.guard_drives <= 64):
             raise ValueError(f"fine-tuning settings out of range: {self}")
 
 
@@ -134,6 +149,13 @@ class FinetuneResult:
     changes: list[Change] = field(default_factory=list)
     message: str = ""
     seconds_per_evaluation: float = 0.0
+    guard_before: float | None = None
+    """The noise guard's score of the trained values (None without the guard)."""
+    guard_after: float | None = None
+    """The noise guard's score of the kept candidate (None if none was kept)."""
+    guard_rejected: int = 0
+    """Candidates faster without noise that the guard turned down."""
+    guard_seconds: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
@@ -434,6 +456,40 @@ def finetune_runs(track_seed: int, starts: Sequence[Any], config: FinetuneConfig
             for i, start in enumerate(chosen)]
 
 
+def guard_runs(runs: Sequence[Any], config: FinetuneConfig) -> list[Any]:
+    """The noise guard's drives: the search's starts again, low noise then high, each drive
+    with a noise seed of its own from `GUARD_SEED_BASE`."""
+    from dataclasses import replace
+
+    out = []
+    for i in range(config.guard_drives):
+        run = runs[i % len(runs)]
+        level = ("low", "high")[(i // len(runs)) % 2]
+        out.append(replace(run, condition="finetune_guard", noise=level,
+                           noise_seed=GUARD_SEED_BASE + i, index=i))
+    return out
+
+
+def _guarded(artifact: bytes, box: Box, found: list[tuple[float, Any]], runs: Sequence[Any],
+             config: FinetuneConfig, result: FinetuneResult) -> tuple[float, Any] | None:
+    """The fastest of the best candidates (`found`: noise-free score, z) that is not worse than
+    the trained values on the guard's noisy drives; None if all are."""
+    started = time.perf_counter()
+    top = sorted(found, key=lambda item: -item[0])[:GUARD_CANDIDATES]
+    noisy = guard_runs(runs, config)
+    scores = [score(d) for d in drive_candidates(
+        artifact, [{}] + [box.values(z) for _, z in top], noisy, config.processes)]
+    result.guard_before = scores[0]
+    kept = None
+    for (clean, z), guarded in zip(top, scores[1:], strict=True):
+        if guarded >= scores[0]:
+            kept, result.guard_after = (clean, z), guarded
+            break
+        result.guard_rejected += 1
+    result.guard_seconds = time.perf_counter() - started
+    return kept
+
+
 def finetune(artifact: bytes, track_seed: int, starts: Sequence[Any],
              config: FinetuneConfig | None = None,
              progress: Callable[[float, str], None] | None = None) -> FinetuneResult:
@@ -468,6 +524,7 @@ def finetune(artifact: bytes, track_seed: int, starts: Sequence[Any],
                "verbose": -9, "CMA_diagonal": len(box.names) > 16}
     search = cma.CMAEvolutionStrategy([0.0] * len(box.names), config.sigma0, options)
     best_z, best = np.zeros(len(box.names)), base
+    found: list[tuple[float, Any]] = []  # every candidate that beat the trained values enough
     searching = time.perf_counter()
     while (result.evaluations + config.popsize <= config.max_evaluations
            and not search.stop()):
@@ -481,6 +538,8 @@ def finetune(artifact: bytes, track_seed: int, starts: Sequence[Any],
         search.tell(zs, [-s if math.isfinite(s) else 1e9 for s in scores])
         result.evaluations += len(zs)
         result.generations += 1
+        found += [(s, np.asarray(z, dtype=float)) for s, z in zip(scores, zs, strict=True)
+                  if s >= base + MIN_GAIN]
         top = int(np.argmax(scores))
         if scores[top] > best:
             best, best_z = scores[top], np.asarray(zs[top], dtype=float)
@@ -489,8 +548,18 @@ def finetune(artifact: bytes, track_seed: int, starts: Sequence[Any],
                        result.evaluations / config.max_evaluations)
             progress(min(1.0, used), f"practising on your track: {result.evaluations} short "
                                      f"drives, average speed {base:.0f} -> {max(best, base):.0f}")
+    result.seconds_per_evaluation = (time.perf_counter() - started) / max(1, result.evaluations)
+    if best >= base + MIN_GAIN and config.guard_drives:
+        kept = _guarded(artifact, box, found, runs, config, result)
+        if kept is None:
+            result.seconds = time.perf_counter() - started
+            result.message = (f"It practised on your track in the simulator "
+                              f"({result.evaluations} short drives) and found faster numbers, "
+                              "but they drove worse when the controls were a little shaky, so "
+                              "its numbers stay as it learned them from you.")
+            return result
+        best, best_z = kept
     result.seconds = time.perf_counter() - started
-    result.seconds_per_evaluation = result.seconds / max(1, result.evaluations)
     if best < base + MIN_GAIN:
         result.message = (f"It practised on your track in the simulator ({result.evaluations} "
                           "short drives) and found nothing faster that keeps to your "
