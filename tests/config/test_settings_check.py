@@ -14,6 +14,7 @@ from interpretrt.launcher import health
 from interpretrt.launcher.children import Child, ChildSpec
 from interpretrt.launcher.settings_catalog import installed_parts
 from interpretrt.settings_check import unknown_variables, warn_unknown_variables
+from tests.support.services import Service
 
 SECRET = "s3cret-token-that-must-not-leak"
 INTERPRET = [str(Path(sys.executable).with_name("interpret"))]
@@ -160,26 +161,11 @@ def test_secrets_never_show_in_a_settings_objects_text() -> None:
 
 
 def test_the_gateway_command_serves_on_the_host_and_port_it_is_given(tmp_path: Path) -> None:
-    import time
-
-    import httpx
-
     from interpretrt.launcher.ports import free_port
 
     port = free_port("127.0.0.1")
-    process = subprocess.Popen([*INTERPRET, "gateway", "--host", "127.0.0.1", "--port",
-                                str(port)], cwd=tmp_path, env=_clean_env(),
-                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        deadline = time.monotonic() + 120  # a loaded 2-core machine starts it slowly
-        while time.monotonic() < deadline:
-            assert process.poll() is None, process.stderr.read() if process.stderr else ""
-            try:
-                if httpx.get(f"http://127.0.0.1:{port}/health", timeout=1).is_success:
-                    return
-            except httpx.HTTPError:
-                time.sleep(0.3)
-        raise AssertionError(f"the gateway did not answer on port {port}")
-    finally:
-        process.terminate()
-        process.wait(15)
+    gateway = Service("gateway", [*INTERPRET, "gateway", "--host", "127.0.0.1", "--port",
+                                  str(port)], {}, tmp_path, port=port, clean_env=True,
+                      cwd=tmp_path)
+    with gateway:  # answers /health on that port, or fails naming it with the log's tail
+        assert gateway.healthy()

@@ -56,12 +56,14 @@ class Service:
     `argv` is run with this Python when it starts with "-m", as given otherwise. `port` is where
     it listens (a free one when None); `health_path` "" means no health route (a Celery worker):
     `start` then returns once the process runs. `clean_env` starts from this process's
-    environment without its `INTERPRET_*` variables, so a developer's settings never leak in.
+    environment without its `INTERPRET_*` variables, so a developer's settings never leak in;
+    `cwd` is the folder it runs in (a `.env` file there is read by its settings).
     """
 
     def __init__(self, name: str, argv: list[str], env: Mapping[str, str], tmp: Path, *,
                  port: int | None = None, health_path: str = "/health",
-                 timeout_s: float = HEALTH_TIMEOUT_S, clean_env: bool = False) -> None:
+                 timeout_s: float = HEALTH_TIMEOUT_S, clean_env: bool = False,
+                 cwd: Path | None = None) -> None:
         self.name = name
         self.argv = [sys.executable, *argv] if argv[:1] == ["-m"] else list(argv)
         base = {key: value for key, value in os.environ.items()
@@ -73,6 +75,7 @@ class Service:
         self.log_path = tmp / f"{name}.log"
         self.health_path = health_path
         self.timeout_s = timeout_s
+        self.cwd = cwd
         self.process: subprocess.Popen[bytes] | None = None
 
     def __enter__(self) -> Service:
@@ -86,7 +89,7 @@ class Service:
     def start(self) -> Service:
         self.tmp.mkdir(parents=True, exist_ok=True)
         with self.log_path.open("ab") as log:
-            self.process = subprocess.Popen(self.argv, env=self.env, stdout=log,
+            self.process = subprocess.Popen(self.argv, env=self.env, cwd=self.cwd, stdout=log,
                                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                             start_new_session=True)
         if self.health_path:
