@@ -6,15 +6,15 @@ Metadata keys (all strings, JSON where structured): `format` (`interpret-policy/
 `config` (the training config, JSON), `loss_curve` (JSON list), `initial_params` and
 `learned_params` (JSON name -> list), and model options (`mlp_inputs`, `hidden`, `n_features`).
 
-Loading reads the header with our own small parser (8-byte length, JSON) so a malformed file
-gives an `ArtifactError` saying what is wrong; tensors come from `safetensors.torch.load`. This
-module is the file format only; `loading` rebuilds the policy module a file describes.
+Loading reads the header with our own small parser (`artifact_header`: 8-byte length, JSON) so a
+malformed file gives an `ArtifactError` saying what is wrong; tensors come from
+`safetensors.torch.load`. This module is the file format only; `loading` rebuilds the policy
+module a file describes.
 """
 
 from __future__ import annotations
 
 import json
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,12 +23,10 @@ import torch
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 
+from interpretrt.policy.artifact_header import FORMAT, JSON_KEYS, read_metadata
 from interpretrt.policy.errors import ArtifactError
 
-FORMAT = "interpret-policy/1"
 KINDS = ("structured", "mlp", "feature_mlp")
-_JSON_KEYS = ("sections", "config", "loss_curve", "initial_params", "learned_params")
-MAX_HEADER_BYTES = 16 * 1024 * 1024
 
 
 @dataclass
@@ -63,7 +61,7 @@ def save_artifact(artifact: PolicyArtifact, path: str | Path | None = None) -> b
         "code": artifact.code,
         "class_name": artifact.class_name,
         "call_mode": artifact.call_mode,
-        **{key: json.dumps(getattr(artifact, key), sort_keys=True) for key in _JSON_KEYS},
+        **{key: json.dumps(getattr(artifact, key), sort_keys=True) for key in JSON_KEYS},
         **{f"option.{key}": str(value) for key, value in artifact.options.items()},
     }
     # safetensors refuses shared or non-contiguous storage; give it private, contiguous copies.
@@ -75,32 +73,13 @@ def save_artifact(artifact: PolicyArtifact, path: str | Path | None = None) -> b
     return data
 
 
-def read_metadata(data: bytes) -> dict[str, str]:
-    """The header's `__metadata__`, checked to be one of our policy files."""
-    if len(data) < 8:
-        raise ArtifactError("The policy file is too short to be a safetensors file.")
-    (length,) = struct.unpack("<Q", data[:8])
-    if length > MAX_HEADER_BYTES or 8 + length > len(data):
-        raise ArtifactError("The policy file's header is truncated or too large; send the "
-                            "whole .safetensors file.")
-    try:
-        header = json.loads(data[8 : 8 + length])
-    except (UnicodeDecodeError, json.JSONDecodeError):
-        raise ArtifactError("The policy file's header is not valid JSON.") from None
-    metadata = header.get("__metadata__") if isinstance(header, dict) else None
-    if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
-        raise ArtifactError(f"This safetensors file is not an InterPReT policy (no "
-                            f"format {FORMAT!r} in its metadata).")
-    return metadata
-
-
 def load_artifact(source: bytes | str | Path) -> PolicyArtifact:
     """Read artefact bytes (or a path to them)."""
     data = Path(source).read_bytes() if isinstance(source, str | Path) else bytes(source)
     metadata = read_metadata(data)
     try:
         weights = load_tensors(data)
-        parsed = {key: json.loads(metadata.get(key, "null") or "null") for key in _JSON_KEYS}
+        parsed = {key: json.loads(metadata.get(key, "null") or "null") for key in JSON_KEYS}
     except Exception as exc:  # noqa: BLE001 - any decoding failure is one user-facing error
         raise ArtifactError(f"The policy file could not be read: {exc}.") from None
     options = {key[len("option."):]: value for key, value in metadata.items()

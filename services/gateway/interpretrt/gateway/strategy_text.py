@@ -9,16 +9,13 @@ imports torch nor runs anything from the artefact.
 
 from __future__ import annotations
 
-import json
-import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from interpretrt.gateway.strategy_plain import PlainStrategy, plain_strategy, without_code
+from interpretrt.policy.artifact_header import artifact_header
 from interpretrt.policy.summary import summarize
-
-_MAX_HEADER_BYTES = 16 * 1024 * 1024
 
 
 @dataclass(frozen=True)
@@ -27,23 +24,6 @@ class StrategyText:
     warnings: list[str]
     #: The same in plain language, part by part (None for an agent with no readable strategy).
     plain: PlainStrategy | None = None
-
-
-def artifact_header(data: bytes) -> dict[str, Any]:
-    """The artefact's metadata with its JSON fields decoded; ValueError if it is not one."""
-    if len(data) < 8:
-        raise ValueError("the policy artefact is too short to be a safetensors file")
-    (length,) = struct.unpack("<Q", data[:8])
-    if length > _MAX_HEADER_BYTES or 8 + length > len(data):
-        raise ValueError("the policy artefact's header is truncated")
-    header = json.loads(data[8:8 + length])
-    metadata = header.get("__metadata__") if isinstance(header, dict) else None
-    if not isinstance(metadata, dict):
-        raise ValueError("the policy artefact has no metadata")
-    decoded: dict[str, Any] = dict(metadata)
-    for key in ("sections", "initial_params", "learned_params"):
-        decoded[key] = json.loads(metadata.get(key) or "null") or {}
-    return decoded
 
 
 def strategy_of(artifact: bytes, notes: Sequence[str] = (),
