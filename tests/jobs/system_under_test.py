@@ -33,6 +33,9 @@ FAST_JOBS = {
     "INTERPRET_JOBS_RECONCILE_INTERVAL_S": "1",
     "INTERPRET_JOBS_TRAIN_BATCHES": "20",
     "INTERPRET_JOBS_ROLLOUT_MAX_STEPS": "40",
+    # Workers here are started by the dozen and many are killed before their first job: the
+    # first job that needs the sandbox starts it instead (tests/jobs/test_warm_up.py).
+    "INTERPRET_JOBS_WARM_UP_ON_START": "false",
 }
 
 

@@ -61,3 +61,12 @@ def consumed_queues(worker: object) -> set[str]:
     """The queues a starting worker (a `worker_ready` signal's sender) consumes from."""
     amqp = getattr(getattr(worker, "app", None), "amqp", None)
     return set(getattr(getattr(amqp, "queues", None), "consume_from", None) or ())
+
+
+def queues_to_warm(worker: object) -> set[str]:
+    """The queues whose work a starting worker should warm up for: those it consumes from, or
+    none when the settings' `warm_up_on_start` is off."""
+    settings = getattr(getattr(worker, "app", None), "conf", {}).get("interpret_settings")
+    if settings is not None and not settings.warm_up_on_start:
+        return set()
+    return consumed_queues(worker)

@@ -69,6 +69,11 @@ class JobsSettings(BaseSettings):
     #: Wall-clock seconds the fine-tuning of InterPReT+ (a study protocol's `finetune`) may add
     #: to a structure's training: what a participant waits on top of it.
     finetune_budget_s: float = Field(40.0, gt=0.0, le=600.0)
+    #: A starting worker warms what its jobs need before it reports ready (the sandbox's fork
+    #: server; on the restructure queue also the sentence encoder), so the first participant's
+    #: job does not wait 10-15 s for it; false: the first job that needs them loads them. The
+    #: tests turn it off, since most of their workers run a job or two, or are killed before one.
+    warm_up_on_start: bool = True
 
     @model_validator(mode="after")
     def _visibility_must_outlast_lease(self) -> JobsSettings:

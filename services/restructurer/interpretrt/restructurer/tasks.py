@@ -14,7 +14,7 @@ from typing import Any
 from celery.signals import worker_ready
 
 from interpretrt.jobs import queues
-from interpretrt.jobs.app import celery_app, consumed_queues
+from interpretrt.jobs.app import celery_app, queues_to_warm
 from interpretrt.jobs.context import worker_context
 from interpretrt.jobs.stages import StageFailed, StageRun, run_stage
 
@@ -67,7 +67,7 @@ def warm_up_restructure_worker(sender: Any = None, **_: Any) -> None:
     Cold, they cost the first participant 10-15 s; warm, an offline restructure takes well
     under a second. Workers of the other queues skip this.
     """
-    if queues.RESTRUCTURE not in consumed_queues(sender):
+    if queues.RESTRUCTURE not in queues_to_warm(sender):
         return
     from interpretrt.policy.sandbox import warm_up
     from interpretrt.restructurer import embedding

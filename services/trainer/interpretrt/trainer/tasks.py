@@ -13,7 +13,7 @@ from typing import Any
 from celery.signals import worker_ready
 
 from interpretrt.jobs import queues
-from interpretrt.jobs.app import celery_app, consumed_queues
+from interpretrt.jobs.app import celery_app, queues_to_warm
 from interpretrt.jobs.context import worker_context
 from interpretrt.jobs.stages import StageRun, run_stage
 from interpretrt.trainer.evaluation_stage import evaluate_stage
@@ -48,7 +48,7 @@ def warm_up_training_worker(sender: Any = None, **_: Any) -> None:
     that also consumes the restructure queue was warmed by the restructurer's handler already,
     and this one then costs one trivial child.
     """
-    if not consumed_queues(sender) & {queues.TRAIN, queues.EVALUATE}:
+    if not queues_to_warm(sender) & {queues.TRAIN, queues.EVALUATE}:
         return
     from interpretrt.policy.sandbox import warm_up
 
