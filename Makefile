@@ -45,3 +45,9 @@ bench: setup
 
 clean:
 	rm -rf $(VENV) .pytest_cache
+
+# The compose stack built, started and tested on this machine, with an engine of its own when
+# none answers (deploy/compose-test.sh: images, volumes and the engine's state stay in var/).
+.PHONY: test-deploy
+test-deploy: setup
+	deploy/compose-test.sh

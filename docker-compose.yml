@@ -1,6 +1,8 @@
 # InterPReT as containers: `cp deploy/.env.example .env`, set the secrets, `docker compose up`.
 # Public: the gateway on ${INTERPRET_GATEWAY_PUBLISH_PORT:-8000}; Flower (queues) on 5555.
 # Everything else talks on the compose network only. See docs/deployment.md.
+# The Python services' images are the targets of deploy/Dockerfile (build argument BASE_IMAGE, by
+# default python:3.11-slim; LOCAL_WHEELS, a folder of wheels such as torch's CPU build).
 
 x-worker-env: &worker-env
   INTERPRET_JOBS_REDIS_URL: redis://redis:6379/0
@@ -99,7 +101,8 @@ services:
   store:
     build:
       context: .
-      dockerfile: services/store/Dockerfile
+      dockerfile: deploy/Dockerfile
+      target: store
     image: interpretrt-store
     <<: *hardening
     user: "10001:10001"
@@ -124,7 +127,8 @@ services:
   simulator:
     build:
       context: .
-      dockerfile: services/simulator/Dockerfile
+      dockerfile: deploy/Dockerfile
+      target: simulator
     image: interpretrt-simulator
     <<: *hardening
     user: "10003:10003"
@@ -152,7 +156,8 @@ services:
   gateway:
     build:
       context: .
-      dockerfile: services/gateway/Dockerfile
+      dockerfile: deploy/Dockerfile
+      target: gateway
     image: interpretrt-gateway
     <<: *hardening
     user: "10002:10002"
@@ -186,7 +191,8 @@ services:
   restructurer:
     build:
       context: .
-      dockerfile: services/restructurer/Dockerfile
+      dockerfile: deploy/Dockerfile
+      target: restructurer
     image: interpretrt-restructurer
     <<: *hardening
     user: "10004:10004"
@@ -215,7 +221,8 @@ services:
   trainer:
     build:
       context: .
-      dockerfile: services/trainer/Dockerfile
+      dockerfile: deploy/Dockerfile
+      target: trainer
     image: interpretrt-trainer
     <<: *hardening
     user: "10005:10005"
@@ -240,7 +247,8 @@ services:
     image: interpretrt-trainer
     build:
       context: .
-      dockerfile: services/trainer/Dockerfile
+      dockerfile: deploy/Dockerfile
+      target: trainer
     <<: *hardening
     user: "10005:10005"
     environment:
@@ -262,7 +270,8 @@ services:
     image: interpretrt-trainer
     build:
       context: .
-      dockerfile: services/trainer/Dockerfile
+      dockerfile: deploy/Dockerfile
+      target: trainer
     <<: *hardening
     user: "10005:10005"
     command: ["python", "-m", "interpretrt.jobs.reconciler"]

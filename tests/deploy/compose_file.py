@@ -13,17 +13,25 @@ ROOT = Path(__file__).resolve().parents[2]
 COMPOSE = ROOT / "docker-compose.yml"
 ENV_EXAMPLE = ROOT / "deploy" / ".env.example"
 CONFIGURATION_DOC = ROOT / "docs" / "configuration.md"
-#: Services built from this repository and the Dockerfile each uses.
-BUILT = {"store": "services/store/Dockerfile", "simulator": "services/simulator/Dockerfile",
-         "gateway": "services/gateway/Dockerfile",
-         "restructurer": "services/restructurer/Dockerfile",
-         "trainer": "services/trainer/Dockerfile", "evaluator": "services/trainer/Dockerfile",
-         "reconciler": "services/trainer/Dockerfile"}
+TEST_OVERRIDE = ROOT / "deploy" / "compose.test.yml"
+#: The one Dockerfile of the Python services, one target (stage) per image.
+DOCKERFILE = "deploy/Dockerfile"
+INSTALL_SCRIPT = ROOT / "deploy" / "install-python.sh"
+#: Services built from this repository and the Dockerfile target each uses.
+BUILT = {"store": "store", "simulator": "simulator", "gateway": "gateway",
+         "restructurer": "restructurer", "trainer": "trainer", "evaluator": "trainer",
+         "reconciler": "trainer"}
+#: Images that must not carry torch (their services never import it).
+WITHOUT_TORCH = ("store", "gateway")
 WORKERS = {"restructurer": "restructure", "trainer": "train", "evaluator": "evaluate"}
 
 
 def compose() -> dict[str, Any]:
     return yaml.safe_load(COMPOSE.read_text())
+
+
+def compose_test_override() -> dict[str, Any]:
+    return yaml.safe_load(TEST_OVERRIDE.read_text())
 
 
 def interpolated_variables(text: str) -> set[str]:
@@ -93,11 +101,11 @@ def numeric_user(spec: str) -> tuple[int, int] | None:
     return (int(match[1]), int(match[2])) if match else None
 
 
-def dockerfile_instructions(dockerfile: str) -> list[tuple[str, str]]:
-    """A Dockerfile's instructions as (KEYWORD, arguments), continuations joined, comments out."""
+def parse_instructions(text: str) -> list[tuple[str, str]]:
+    """Instructions as (KEYWORD, arguments), continuations joined, comments out."""
     instructions: list[tuple[str, str]] = []
     pending = ""
-    for line in (ROOT / dockerfile).read_text().splitlines():
+    for line in text.splitlines():
         stripped = line.strip()
         if stripped.startswith("#") or (not stripped and not pending):
             continue
@@ -113,10 +121,39 @@ def dockerfile_instructions(dockerfile: str) -> list[tuple[str, str]]:
     return instructions
 
 
-def dockerfile_env(dockerfile: str) -> dict[str, str]:
-    """The `ENV name=value ...` settings of a Dockerfile (the last one wins)."""
+def dockerfile_stages() -> dict[str, tuple[str, list[tuple[str, str]]]]:
+    """deploy/Dockerfile's stages: name -> (what it starts FROM, its own instructions)."""
+    stages: dict[str, tuple[str, list[tuple[str, str]]]] = {}
+    current: list[tuple[str, str]] | None = None
+    for keyword, arguments in parse_instructions((ROOT / DOCKERFILE).read_text()):
+        if keyword == "FROM":
+            words = arguments.split()
+            assert len(words) == 3 and words[1].upper() == "AS", f"unnamed stage: FROM {arguments}"
+            current = []
+            stages[words[2]] = (words[0], current)
+        elif current is not None:
+            current.append((keyword, arguments))
+    return stages
+
+
+def stage_chain(target: str) -> list[str]:
+    """The stages a target is built on, the first one (FROM an image) first."""
+    stages, chain = dockerfile_stages(), [target]
+    while stages[chain[0]][0] in stages:
+        chain.insert(0, stages[chain[0]][0])
+    return chain
+
+
+def dockerfile_instructions(target: str) -> list[tuple[str, str]]:
+    """Everything the image of a target is made of: its stage and those it is built on."""
+    stages = dockerfile_stages()
+    return [instruction for name in stage_chain(target) for instruction in stages[name][1]]
+
+
+def dockerfile_env(target: str) -> dict[str, str]:
+    """The `ENV name=value ...` settings of a target's image (the last one wins)."""
     env: dict[str, str] = {}
-    for keyword, arguments in dockerfile_instructions(dockerfile):
+    for keyword, arguments in dockerfile_instructions(target):
         if keyword == "ENV":
             for pair in shlex.split(arguments):
                 name, _, value = pair.partition("=")
@@ -124,8 +161,8 @@ def dockerfile_env(dockerfile: str) -> dict[str, str]:
     return env
 
 
-def dockerfile_user(dockerfile: str) -> str | None:
-    """The user the image's processes run as: its last `USER` (None without one)."""
-    users = [arguments for keyword, arguments in dockerfile_instructions(dockerfile)
+def dockerfile_user(target: str) -> str | None:
+    """The user a target's processes run as: its last `USER` (None without one)."""
+    users = [arguments for keyword, arguments in dockerfile_instructions(target)
              if keyword == "USER"]
     return users[-1] if users else None

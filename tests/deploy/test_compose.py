@@ -14,21 +14,28 @@ import pytest
 from tests.deploy.compose_file import (
     BUILT,
     COMPOSE,
+    DOCKERFILE,
     IMAGE_USERS,
+    INSTALL_SCRIPT,
     PYTHON_SERVICES,
     ROOT,
     SANDBOX_HOSTS,
+    WITHOUT_TORCH,
     WORKERS,
     WRITTEN_PATHS,
     compose,
+    compose_test_override,
     dockerfile_env,
     dockerfile_instructions,
+    dockerfile_stages,
     dockerfile_user,
     env_example,
     environment,
     interpolated_variables,
     is_under,
     numeric_user,
+    parse_instructions,
+    stage_chain,
     tmpfs_targets,
     writable_volume_targets,
 )
@@ -52,12 +59,13 @@ def test_every_part_of_the_system_is_a_service() -> None:
         assert "image" in service or "build" in service, f"{name} has neither image nor build"
 
 
-def test_built_services_use_their_dockerfiles() -> None:
+def test_built_services_use_their_targets_of_the_one_dockerfile() -> None:
     services = compose()["services"]
-    for name, dockerfile in BUILT.items():
+    stages = dockerfile_stages()
+    for name, target in BUILT.items():
         build = services[name]["build"]
-        assert build["context"] == "." and build["dockerfile"] == dockerfile, name
-        assert (ROOT / dockerfile).is_file(), f"{dockerfile} is missing"
+        assert build["context"] == "." and build["dockerfile"] == DOCKERFILE, name
+        assert build["target"] == target and target in stages, f"{name}: no stage {target}"
 
 
 def test_every_service_has_a_healthcheck_and_waits_for_healthy_dependencies() -> None:
@@ -109,26 +117,73 @@ def test_every_variable_the_compose_file_reads_is_in_the_env_example() -> None:
         assert documented[secret] == "", f"{secret} must be left for the lab to set"
 
 
-@pytest.mark.parametrize("dockerfile", sorted(set(BUILT.values())))
-def test_dockerfiles_pin_python_and_keep_torch_on_the_cpu_build(dockerfile: str) -> None:
-    text = (ROOT / dockerfile).read_text()
-    assert text.count("FROM python:3.11-slim") == 1
-    assert "HEALTHCHECK" in text
-    for line in text.splitlines():
-        if line.lstrip().startswith("RUN") and "pip install" in line:
-            assert "-c constraints.txt" in line, f"{dockerfile}: {line.strip()}"
-            if "torch" in line:
-                assert "torch==2.13.0" in line, f"{dockerfile}: an unpinned torch"
+def test_the_base_image_is_a_build_argument_defaulting_to_the_official_slim_python() -> None:
+    instructions = _instructions_of_the_dockerfile()
+    assert ("ARG", "BASE_IMAGE=python:3.11-slim") in instructions
+    images = {start for start, _ in dockerfile_stages().values()} - set(dockerfile_stages())
+    assert images == {"${BASE_IMAGE}"}, f"every stage starts from BASE_IMAGE, not {images}"
 
 
-@pytest.mark.parametrize("dockerfile", ["services/gateway/Dockerfile",
-                                        "services/restructurer/Dockerfile",
-                                        "services/trainer/Dockerfile"])
-def test_our_images_install_the_project_editable_with_cpu_torch(dockerfile: str) -> None:
-    text = (ROOT / dockerfile).read_text()
-    assert "pip install -c constraints.txt -e ." in text
-    assert ("torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu" in text)
-    assert text.index("download.pytorch.org") < text.index("pip install -c constraints.txt -e .")
+@pytest.mark.parametrize("target", sorted(set(BUILT.values())))
+def test_final_images_hold_no_build_stage(target: str) -> None:
+    # Compilers (BUILD_PACKAGES) and the wheels live in the build stages; an image copies only
+    # the virtual environment out of them, and the sources from the context.
+    chain = stage_chain(target)
+    assert not {"build", "build-light", "build-full"} & set(chain), f"{target} is built on {chain}"
+    for keyword, arguments in dockerfile_instructions(target):
+        if keyword == "COPY" and arguments.startswith("--from="):
+            assert arguments.split()[1:] == ["/opt/venv", "/opt/venv"], arguments
+        elif keyword == "COPY":
+            assert "WHEELS" not in arguments and "/wheels" not in arguments, arguments
+
+
+@pytest.mark.parametrize("service", sorted(BUILT))
+def test_only_the_store_and_the_gateway_go_without_torch(service: str) -> None:
+    copied = " ".join(arguments for keyword, arguments in dockerfile_instructions(BUILT[service])
+                      if keyword == "COPY")
+    expected = "--from=build-light" if service in WITHOUT_TORCH else "--from=build-full"
+    assert expected in copied and copied.count("--from=") == copied.count(expected), copied
+    runs = {name: " ".join(arguments for keyword, arguments in body if keyword == "RUN")
+            for name, (_, body) in dockerfile_stages().items()}
+    assert "install-python.sh deps light" in runs["build-light"]
+    assert "install-python.sh deps full" in runs["build-full"]
+    for stage in ("light", "full"):
+        # The sources and the project after the dependencies: edits to the code leave the
+        # environment's layers alone.
+        assert "install-python.sh project" in runs[stage], stage
+        assert "install-python.sh deps" not in runs[stage], stage
+
+
+def test_torch_is_installed_in_one_place_pinned_and_from_the_cpu_build() -> None:
+    script = INSTALL_SCRIPT.read_text()
+    pin = next(line for line in (ROOT / "constraints.txt").read_text().splitlines()
+               if line.startswith("torch=="))
+    assert f"TORCH={pin}\n" in script, "the install script's pin differs from constraints.txt"
+    assert 'PIP="/opt/venv/bin/pip install -c constraints.txt' in script
+    installs = [line for line in script.splitlines() if "pip install" in line or "$PIP" in line]
+    assert all("/opt/venv/bin/pip install -c constraints.txt" in line or "$PIP" in line
+               for line in installs), installs
+    for line in installs:
+        if "torch" in line.lower():
+            assert '"$TORCH"' in line, f"an unpinned torch: {line.strip()}"
+    assert 'torch-2.13.0+cpu-' in script, "a local wheel is used only when it is the CPU build"
+    assert '"$TORCH" --index-url https://download.pytorch.org/whl/cpu' in script
+    assert script.index('"$TORCH"') < script.index("$PIP -r requirements.txt"), (
+        "torch goes in before anything that could ask for another build of it")
+    # The project's own pin is what the script installs.
+    assert f'"{pin}",' in (ROOT / "pyproject.toml").read_text()
+    for keyword, arguments in _instructions_of_the_dockerfile():
+        assert not (keyword == "RUN" and "pip" in arguments), f"install in the script: {arguments}"
+
+
+def _instructions_of_the_dockerfile() -> list[tuple[str, str]]:
+    return [instruction for _, body in dockerfile_stages().values() for instruction in body] + [
+        ("ARG", arguments) for keyword, arguments in _top_level() if keyword == "ARG"]
+
+
+def _top_level() -> list[tuple[str, str]]:
+    text = (ROOT / DOCKERFILE).read_text()
+    return parse_instructions(text[:text.index("\nFROM ")])
 
 
 # --- what the containers may do (docs/deployment.md, "What the containers may do") -----------
@@ -192,9 +247,9 @@ def test_what_a_service_writes_lies_on_a_tmpfs_or_a_volume(name: str) -> None:
 def test_built_services_run_as_their_images_user() -> None:
     # The uid a Dockerfile creates owns its volume's directory, which a new volume copies.
     services = compose()["services"]
-    for name, dockerfile in BUILT.items():
+    for name, target in BUILT.items():
         assert numeric_user(services[name]["user"]) == numeric_user(
-            dockerfile_user(dockerfile) or ""), f"{name}: user differs from {dockerfile}'s USER"
+            dockerfile_user(target) or ""), f"{name}: user differs from target {target}'s USER"
 
 
 #: What may follow an image's final USER: settings, none of which writes to the image.
@@ -257,3 +312,37 @@ def test_images_give_their_user_nothing_to_write_but_volumes_and_tmp(dockerfile:
                     f"{dockerfile} hands {path} to its user outside a VOLUME")
         assert not (keyword == "RUN" and "chmod" in arguments and "777" in arguments), (
             f"{dockerfile}: a world-writable path in the image: {arguments}")
+
+
+# --- the test override (deploy/compose.test.yml): all traffic on the host's loopback ---------
+
+
+def test_the_test_override_puts_every_started_service_on_the_hosts_loopback() -> None:
+    base, override = compose()["services"], compose_test_override()["services"]
+    assert set(override) == set(base), "the override names every service"
+    ports: dict[str, int] = {}
+    for name, service in override.items():
+        assert service.get("network_mode") == "host", f"{name}: no container network"
+        env = environment(service)
+        for setting, value in env.items():
+            if setting.endswith("_HOST"):
+                assert value == "127.0.0.1", f"{name}: {setting}={value} listens beyond loopback"
+            if setting.endswith("_PORT"):
+                ports[setting] = int(value)
+            if "://" in value:
+                assert "@127.0.0.1:" in value or "://127.0.0.1:" in value, f"{name}: {value}"
+    # Distinct, and none of a local stack's defaults (interpret up uses 8000, 8001, 8010, 6379).
+    assert len(set(ports.values())) == len(ports), ports
+    assert not set(ports.values()) & {8000, 8001, 8010, 6379, 5432}, ports
+    # A service left out must be out for good, not started on a container network.
+    for name, service in override.items():
+        if service.get("profiles"):
+            assert name == "flower", f"{name} is not started by the compose tests"
+
+
+def test_the_test_override_builds_the_same_targets_from_the_local_base_image() -> None:
+    base, override = compose()["services"], compose_test_override()["services"]
+    for name in BUILT:
+        build = override[name]["build"]
+        assert build["target"] == base[name]["build"]["target"], name
+        assert build["network"] == "host" and "BASE_IMAGE" in build["args"], name

@@ -1,0 +1,35 @@
+"""Helpers for the tests against a running compose stack (fixtures in conftest.py)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from tests.jobs.participants import INSTRUCTIONS
+from tests.jobs.rest_client import Experimenter, Participant
+from tests.jobs.system_under_test import synthetic_demonstration
+
+#: The services deploy/compose.test.yml starts (Flower has no local image).
+STARTED = ("redis", "postgres", "store", "simulator", "gateway", "restructurer", "trainer",
+           "evaluator", "reconciler")
+
+
+def containers(client: Any, project: str, service: str) -> list[Any]:
+    """The running containers of one compose service (of `project` when one is named)."""
+    labels = [f"com.docker.compose.service={service}"]
+    if project:
+        labels.append(f"com.docker.compose.project={project}")
+    found = client.containers.list(filters={"label": labels})
+    assert found, f"no running container of compose service {service!r}"
+    return found
+
+
+def enrolled_participant(experimenter: Experimenter, study_id: int, number: int,
+                         npz: bytes | None = None) -> Participant:
+    """A participant of the interpret arm with one demonstration and the usual instructions."""
+    enrolled = experimenter.enrol(study_id, "interpret")
+    participant = Participant(experimenter.base_url, enrolled["join_code"])
+    participant.upload_demonstration(
+        npz if npz is not None else synthetic_demonstration(number, steps=400).to_npz())
+    for text in INSTRUCTIONS:
+        participant.instruct(text)
+    return participant
