@@ -1,11 +1,12 @@
 """The web interface end to end in a real headless Chromium against the real system.
 
-One story, in order (the tests share the system, the browser and what earlier tests made): the
-experimenter creates a study with an InterPReT and a baseline participant; the InterPReT
+The experimenter creates a study with an InterPReT and a baseline participant; an InterPReT
 participant joins, adds an instruction, drives a demonstration with the keyboard, trains and
-tests, sees the history entry, reads the strategy and watches the agent; the baseline participant
-sees no instruction panel and no strategy; the experimenter sees both. Every page is
-screenshotted into artifacts/screenshots/.
+tests, sees the history entry, reads the strategy and watches the agent; a baseline participant
+sees no instruction panel and no strategy; the experimenter sees both. The tests share the
+system and the browser only: each one's participants are made by its fixtures (through the REST
+API, `tests.web.teaching`), so they pass in any order. Every page is screenshotted into
+artifacts/screenshots/.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any
 
 import pytest
 
+from tests.web import teaching
 from tests.web.axe import assert_accessible
 from tests.web.conftest import skip_reason
 from tests.web.system import EXPERIMENTER_KEY, WebSystem
@@ -27,8 +29,9 @@ LAPTOP = {"width": 1280, "height": 800}
 #: A 13" laptop at its default scaling (1440×900 CSS pixels, 2× device pixels).
 LAPTOP_13 = {"width": 1440, "height": 900}
 TRAIN_TIMEOUT_MS = 240_000
+SLOW_DOWN = "slow down before sharp turns"
+MOON = "fly to the moon"  # no instruction the agent can use: marked so after training
 
-story: dict[str, Any] = {}
 #: Pages opened by the running test: screenshotted as `FAILED-<test>-<n>.png` if it fails.
 open_pages: list[Any] = []
 
@@ -46,6 +49,46 @@ def _screenshot_on_failure(request: pytest.FixtureRequest, screenshots: Path) ->
         if not page.is_closed():
             page.context.close()
     open_pages.clear()
+
+
+@pytest.fixture(scope="module")
+def study_id(web_system: WebSystem) -> int:
+    return teaching.new_study(web_system, teaching.unique("web pages"))
+
+
+@pytest.fixture
+def join_code(web_system: WebSystem, study_id: int) -> Any:
+    """Enrols a new participant of the given condition; returns its join code."""
+    return lambda condition: teaching.enrol(web_system, study_id, teaching.unique(condition),
+                                            condition)
+
+
+@pytest.fixture(scope="module")
+def taught_code(web_system: WebSystem, study_id: int) -> str:
+    """An InterPReT participant trained and tested once on both instructions."""
+    code = teaching.enrol(web_system, study_id, "taught", "interpret")
+    teaching.teach(web_system, code, [SLOW_DOWN, MOON])
+    return code
+
+
+@pytest.fixture(scope="module")
+def ready_code(web_system: WebSystem, study_id: int) -> str:
+    """An InterPReT participant with the four tests a submission needs, not submitted yet."""
+    code = teaching.enrol(web_system, study_id, "ready", "interpret")
+    teaching.teach(web_system, code, [SLOW_DOWN], tests=4)
+    return code
+
+
+@pytest.fixture(scope="module")
+def finished_study(web_system: WebSystem) -> tuple[int, str]:
+    """A study of its own (id, name): P01 (InterPReT) tested four times and submitted, P02
+    (baseline)."""
+    name = teaching.unique("web finished")
+    study = teaching.new_study(web_system, name)
+    teaching.teach(web_system, teaching.enrol(web_system, study, "P01", "interpret"),
+                   [SLOW_DOWN], tests=4, submit=True)
+    teaching.enrol(web_system, study, "P02", "baseline")
+    return study, name
 
 
 def _page(browser: Any, system: WebSystem, viewport: dict[str, int] = LAPTOP) -> Any:
@@ -108,39 +151,41 @@ def test_experimenter_creates_a_study_with_both_conditions(browser: Any, web_sys
         page.get_by_text(f"Enrolled {label}").wait_for()
     rows = page.locator("#participants tbody tr")
     rows.nth(1).wait_for()
+    codes = {}
     for i in range(2):
         cells = rows.nth(i).locator("th, td").all_inner_texts()
-        story[cells[0]] = cells[1]
-    assert set(story) == {"P01", "P02"}
-    assert all(re.fullmatch(r"[A-Z0-9-]{6,12}", code) for code in story.values()), story
+        codes[cells[0]] = cells[1]
+    assert set(codes) == {"P01", "P02"}
+    assert all(re.fullmatch(r"[A-Z0-9-]{6,12}", code) for code in codes.values()), codes
     _check_page_basics(page)
     _shot(page, screenshots, "experimenter-new-study")
     page.emulate_media(media="print")  # "Print join codes" prints one card per participant
     cards = page.locator("#cards .card")
     assert cards.count() == 2 and cards.first.is_visible()
-    assert story["P01"] in cards.all_inner_texts()[0]
+    assert codes["P01"] in cards.all_inner_texts()[0]
     _shot(page, screenshots, "experimenter-join-cards-print")
     page.context.close()
 
 
 def test_participant_instructs_demonstrates_trains_and_reviews(browser: Any,
                                                                web_system: WebSystem,
-                                                               screenshots: Path) -> None:
+                                                               screenshots: Path,
+                                                               join_code: Any) -> None:
     page = _page(browser, web_system)
-    _join(page, story["P01"])
+    _join(page, join_code("interpret"))
     page.get_by_role("button", name="Start an attempt").wait_for()
     _check_page_basics(page)
     _shot(page, screenshots, "practice")
 
     page.goto("/home")
     page.locator("#instruction-panel").wait_for()
-    page.get_by_label("New instruction").fill("slow down before sharp turns")
+    page.get_by_label("New instruction").fill(SLOW_DOWN)
     page.get_by_role("button", name="Add", exact=True).click()
     used = page.locator('[data-list="instruction-used"] li')
     used.first.wait_for()
     assert "slow down before sharp turns" in used.first.inner_text()
     # one the agent cannot use: after training it is marked with the reason and a hint
-    page.get_by_label("New instruction").fill("fly to the moon")
+    page.get_by_label("New instruction").fill(MOON)
     page.get_by_role("button", name="Add", exact=True).click()
     used.nth(1).wait_for()
     assert page.get_by_role("button", name="Submit the agent").is_disabled()
@@ -241,9 +286,10 @@ def test_participant_instructs_demonstrates_trains_and_reviews(browser: Any,
 
 
 def test_items_move_between_boxes_by_button_and_by_drag(browser: Any, web_system: WebSystem,
-                                                        screenshots: Path) -> None:
+                                                        screenshots: Path,
+                                                        taught_code: str) -> None:
     page = _page(browser, web_system)
-    _join(page, story["P01"])
+    _join(page, taught_code)
     page.goto("/home")
     used = page.locator('[data-list="instruction-used"] li')
     unused = page.locator('[data-list="instruction-unused"] li')
@@ -297,10 +343,10 @@ navigator.getGamepads = () => [window.__pad];
 
 
 def test_baseline_participant_drives_with_a_gamepad(browser: Any, web_system: WebSystem,
-                                                     screenshots: Path) -> None:
+                                                     screenshots: Path, join_code: Any) -> None:
     page = _page(browser, web_system)
     page.add_init_script(FAKE_GAMEPAD)
-    _join(page, story["P02"])
+    _join(page, join_code("baseline"))
     # A practice attempt first: it must never become a demonstration.
     page.get_by_role("button", name="Start an attempt").click()
     page.get_by_text("Go! Cover 90%").wait_for(timeout=90_000)
@@ -331,9 +377,10 @@ def test_baseline_participant_drives_with_a_gamepad(browser: Any, web_system: We
 
 def test_baseline_participant_sees_no_instructions_or_strategy(browser: Any,
                                                                web_system: WebSystem,
-                                                               screenshots: Path) -> None:
+                                                               screenshots: Path,
+                                                               join_code: Any) -> None:
     page = _page(browser, web_system)
-    _join(page, story["P02"])
+    _join(page, join_code("baseline"))
     page.goto("/home")
     page.locator("#demo-panel").wait_for()
     page.wait_for_function("document.body.dataset.condition === 'baseline'")
@@ -347,9 +394,10 @@ def test_baseline_participant_sees_no_instructions_or_strategy(browser: Any,
 
 
 def test_pages_fit_a_13_inch_laptop_and_take_the_keyboard(browser: Any, web_system: WebSystem,
-                                                          screenshots: Path) -> None:
+                                                          screenshots: Path,
+                                                          ready_code: str) -> None:
     page = _page(browser, web_system, LAPTOP_13)
-    _join(page, story["P01"])
+    _join(page, ready_code)
     for path in ("/home", "/drive", "/strategy"):
         page.goto(path)
         page.wait_for_load_state("networkidle")
@@ -377,11 +425,16 @@ def test_pages_fit_a_13_inch_laptop_and_take_the_keyboard(browser: Any, web_syst
 
 
 def test_experimenter_sees_both_participants(browser: Any, web_system: WebSystem,
-                                             screenshots: Path) -> None:
+                                             screenshots: Path,
+                                             finished_study: tuple[int, str]) -> None:
     page = _page(browser, web_system, LAPTOP_13)
     page.goto("/experimenter")
     page.get_by_role("textbox", name="Experimenter key").fill(EXPERIMENTER_KEY)
     page.get_by_role("button", name="Sign in").click()
+    page.locator("#studies-panel").wait_for()
+    study, name = finished_study
+    page.get_by_role("combobox", name="Study").select_option(str(study))
+    page.locator("#study-meta", has_text=name).wait_for()
     rows = page.locator("#participants tbody tr")
     rows.nth(1).wait_for()
     text = {rows.nth(i).locator("th").inner_text(): rows.nth(i).inner_text() for i in range(2)}
