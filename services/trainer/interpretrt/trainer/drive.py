@@ -1,16 +1,16 @@
 """The nominal test drive of a trained policy, and its trajectory as the store keeps it.
 
 The drive itself runs in a sandbox child (`interpretrt.policy.drives`), which sends back numbers
-only; this module turns the checked result into the npz the store keeps. It never imports the job
-system's Celery and Redis clients into the sandbox child.
+only; this module turns the checked result into the npz the store keeps
+(`interpretrt.carracing.trajectory_file`). It never imports the job system's Celery and Redis
+clients into the sandbox child.
 """
 
 from __future__ import annotations
 
-import io
 from typing import Any
 
-import numpy as np
+from interpretrt.carracing.trajectory_file import pack_trajectory
 
 
 def nominal_drive(artifact: bytes, track_seed: int, max_steps: int) -> tuple[dict[str, Any],
@@ -20,9 +20,6 @@ def nominal_drive(artifact: bytes, track_seed: int, max_steps: int) -> tuple[dic
     from interpretrt.policy.drives import drive_in_sandbox
 
     trajectory = drive_in_sandbox(artifact, track_seed, NOMINAL_START, max_steps=max_steps)
-    arrays = {"x": trajectory.x, "y": trajectory.y, "angle": trajectory.angle,
-              "speed": trajectory.speed, "actions": trajectory.actions,
-              **{f"readout_{name}": values for name, values in trajectory.readouts.items()}}
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, **{key: np.asarray(value) for key, value in arrays.items()})
-    return dict(trajectory.metrics), buffer.getvalue()
+    npz = pack_trajectory(trajectory.x, trajectory.y, trajectory.angle, trajectory.speed,
+                          trajectory.actions, trajectory.readouts)
+    return dict(trajectory.metrics), npz
