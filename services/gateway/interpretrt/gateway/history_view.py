@@ -15,7 +15,7 @@ from collections.abc import Awaitable, Callable
 
 from pydantic import Field
 
-from interpretrt.gateway.strategy_text import artifact_header
+from interpretrt.policy.artifact_header import artifact_header
 from interpretrt.store_api import schemas as store
 
 log = logging.getLogger(__name__)
