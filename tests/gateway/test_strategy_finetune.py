@@ -108,3 +108,30 @@ def test_the_history_carries_each_trials_fine_tuning_sentences(
     assert [e["finetune"] for e in again] == [e["finetune"] for e in entries]
     (theirs,) = baseline.get("/history").json()
     assert theirs["finetune"] == []
+
+
+def test_the_history_says_what_the_learned_values_check_found(
+        system: System, participants: ParticipantFactory) -> None:
+    from interpretrt.policy.artifact import load_artifact, save_artifact
+    from interpretrt.policy.training import prior_artifact
+    from interpretrt.restructurer.offline import OfflineRestructurer
+
+    plain = prior_artifact(OfflineRestructurer().restructure(INSTRUCTIONS).code)
+    flagged = load_artifact(plain)
+    found = ["After this training the car no longer starts from standing: the demonstrations "
+             "rarely show starting from rest."]
+    flagged.sections = {**flagged.sections,
+                        "learned_check": {"ok": False, "messages": found}}
+    client = participants("interpret")
+    store = StoreClient(system.env["INTERPRET_STORE_URL"], STORE_TOKEN)
+    try:
+        me = client.participant_id  # type: ignore[attr-defined]
+        for weights, eas in ((plain, 40.0), (save_artifact(flagged), 3.0)):
+            policy = store.create_policy(me, {"kind": "structured", "code": "", "summary": ""},
+                                         weights)
+            store.add_history(me, policy.id, nominal_eas=eas)
+    finally:
+        store.close()
+    entries = client.get("/history").json()
+    assert [e["learned_check"] for e in entries] == [[], found]
+    assert [e["finetune"] for e in entries] == [[], []]

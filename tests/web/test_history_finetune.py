@@ -1,10 +1,13 @@
 """The home page's history says which trials practised in the simulator after training
-(InterPReT+) and what that changed, in a real headless Chromium against the real system.
+(InterPReT+) and what that changed, and which trials the trainer's learned-values check found
+broken and why, in a real headless Chromium against the real system.
 
-Two trials are written to the real store as the train-and-test chain writes them (a policy, its
+Three trials are written to the real store as the train-and-test chain writes them (a policy, its
 test drive after training, a history entry): the first trained only, the second with the
-trainer's fine-tuning sentences in its artefact. The page must mark only the second and list its
-sentences under the chart, folded away, without breaking the page's accessibility.
+trainer's fine-tuning sentences in its artefact, the third with the learned-values check's
+findings. The page must mark only the second as practised and list its sentences under the
+chart, folded away; mark only the third as broken and say why in a note that is not folded; and
+keep the page accessible.
 """
 
 from __future__ import annotations
@@ -31,10 +34,13 @@ SENTENCES = [
     "within 1.5 times what it learned from you.",
     "Practising on your track, it learned to take bends faster: corner speed 45 \u2192 64.",
 ]
+FOUND = ["After this training the car no longer starts from standing: the demonstrations "
+         "rarely show starting from rest."]
 
 
-def _artifacts() -> tuple[bytes, bytes]:
-    """A structure's artefact as trained, and the same with the fine-tuning's sentences."""
+def _artifacts() -> tuple[bytes, bytes, bytes]:
+    """A structure's artefact as trained, the same with the fine-tuning's sentences, and the
+    same with the learned-values check's findings."""
     from interpretrt.policy.artifact import load_artifact, save_artifact
     from interpretrt.policy.training import prior_artifact
     from interpretrt.restructurer.offline import OfflineRestructurer
@@ -45,7 +51,10 @@ def _artifacts() -> tuple[bytes, bytes]:
     tuned = load_artifact(plain)
     tuned.sections = {**tuned.sections, "finetune": {
         "messages": SENTENCES, "changes": [], "score_before": 58.0, "score_after": 63.0}}
-    return plain, save_artifact(tuned)
+    flagged = load_artifact(plain)
+    flagged.sections = {**flagged.sections,
+                        "learned_check": {"ok": False, "messages": FOUND}}
+    return plain, save_artifact(tuned), save_artifact(flagged)
 
 
 def _participant(web_system: WebSystem) -> dict[str, Any]:
@@ -63,7 +72,7 @@ def _participant(web_system: WebSystem) -> dict[str, Any]:
                         settings.store_token.get_secret_value())
     try:
         me = enrolled.json()["id"]
-        for weights, eas in zip(_artifacts(), (41.0, 47.5), strict=True):
+        for weights, eas in zip(_artifacts(), (41.0, 47.5, 12.0), strict=True):
             policy = store.create_policy(me, {"kind": "structured", "code": "", "summary": ""},
                                          weights)
             rollout = store.create_rollout(policy.id, {"purpose": "train_and_test",
@@ -74,7 +83,7 @@ def _participant(web_system: WebSystem) -> dict[str, Any]:
     return joined.json()
 
 
-def test_the_history_marks_the_trial_that_practised_and_says_what_changed(
+def test_the_history_marks_practised_and_broken_trials_and_says_why(
         browser: Any, web_system: WebSystem) -> None:
     joined = _participant(web_system)
     context = browser.new_context(viewport={"width": 1280, "height": 800},
@@ -87,7 +96,7 @@ def test_the_history_marks_the_trial_that_practised_and_says_what_changed(
     page.set_default_timeout(60_000)
     try:
         page.goto("/home")
-        page.locator("#history > li").nth(1).wait_for()
+        page.locator("#history > li").nth(2).wait_for()
         labels = page.locator("#history > li").evaluate_all(
             "items => items.map((li) => li.getAttribute('aria-label'))")
         assert "practised in the simulator" not in labels[0], labels
@@ -99,9 +108,17 @@ def test_the_history_marks_the_trial_that_practised_and_says_what_changed(
         box = page.locator("#history-finetune")
         assert box.is_visible() and not box.evaluate("details => details.open")  # calm: folded
         box.get_by_text("What practising in the simulator changed").click()
-        trials = box.locator(".practice-trial")
+        trials = box.locator(".notes-trial")
         assert trials.count() == 1 and trials.first.get_attribute("data-trial") == "2"
         assert trials.first.locator("li").all_inner_texts() == SENTENCES
+        # the check's findings: only the third trial, said in a note that is not folded away
+        assert [items.nth(i).locator(".caption.flagged").count() for i in range(3)] == [0, 0, 1]
+        assert "training broke something" in labels[2] and "broke" not in labels[1], labels
+        checks = page.locator("#history-checks")
+        assert checks.is_visible()
+        (found,) = checks.locator(".notes-trial").all()
+        assert found.get_attribute("data-trial") == "3"
+        assert found.locator("li").all_inner_texts() == FOUND
         assert_accessible(page)
         assert not errors, errors
     finally:

@@ -14,7 +14,7 @@ import redis.asyncio as aioredis
 from fastapi import Request
 
 from interpretrt.gateway.driving_now import DrivingNow
-from interpretrt.gateway.history_view import FinetuneNotes
+from interpretrt.gateway.history_view import TrialNotes
 from interpretrt.gateway.limits import InFlight, UploadLocks
 from interpretrt.gateway.settings import GatewaySettings
 from interpretrt.gateway.strategy_text import StrategyText
@@ -35,8 +35,8 @@ class GatewayState:
     tokens: TokenCache = field(default_factory=lambda: TokenCache(0.0))
     #: Strategy summaries by policy id (a stored policy never changes, so neither does its text).
     strategies: dict[int, StrategyText] = field(default_factory=dict)
-    #: The fine-tuning sentences of each policy in a history (`history_view`), for the same reason.
-    finetune_notes: FinetuneNotes = field(default_factory=FinetuneNotes)
+    #: What the trainer wrote in each policy of a history (`history_view`), for the same reason.
+    trial_notes: TrialNotes = field(default_factory=TrialNotes)
     #: Per-participant limits (`interpretrt.gateway.limits`).
     test_drives: InFlight = field(default_factory=lambda: InFlight(1, "", "", ""))
     live_drives: InFlight = field(default_factory=lambda: InFlight(1, "", "", ""))

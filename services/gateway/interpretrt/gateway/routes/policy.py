@@ -224,11 +224,12 @@ async def _simulate(state: GatewayState, weights: bytes, start: dict[str, Any],
 
 @router.get("/history", response_model=list[HistoryView])
 async def history(participant: ParticipantDep, request: Request) -> list[HistoryView]:
-    """One entry per train-and-test: the policy, its score on the nominal test drive, and what
-    practising in the simulator changed (InterPReT+; empty otherwise)."""
+    """One entry per train-and-test: the policy, its score on the nominal test drive, what
+    practising in the simulator changed (InterPReT+; empty otherwise) and what the trainer's
+    check found the training broke (empty when it passed)."""
     state = get_state(request)
     entries = await state.store.history(participant.id)
-    return await history_view(entries, participant.condition, state.finetune_notes,
+    return await history_view(entries, participant.condition, state.trial_notes,
                               state.store.policy_weights)
 
 

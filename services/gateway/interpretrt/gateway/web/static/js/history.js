@@ -4,7 +4,9 @@
 // under the trial whose agent drove; the chart (history-chart.js) and, in words, whether the
 // newest trial went up or down since the one before. A trial whose agent practised in the
 // simulator after training (InterPReT+) says so under its drive, and what it changed in the
-// list below the chart (the trainer's sentences, the ones the strategy page shows).
+// list below the chart (the trainer's sentences, the ones the strategy page shows). A trial
+// whose training broke something the untrained structure could do (the trainer's learned-values
+// check: it stalls from standing, spins, leaves the road) says so too, and why, in a note below.
 
 import { request } from "./api.js";
 import { el, fmt } from "./chrome.js";
@@ -28,16 +30,18 @@ export async function loadHistory(me) {
 }
 
 const PRACTISED = "practised in the simulator";
+const FLAGGED = "training broke something";
 
-// Per fine-tuned trial, the trainer's sentences; hidden when no trial was fine-tuned.
-function showPractice(trials) {
-  const box = document.getElementById("history-finetune");
+// Per trial that has them, the trainer's sentences of one kind (`key` of the /history entry)
+// in the box `id`; the box is hidden when no trial has any.
+function showNotes(trials, key, id) {
+  const box = document.getElementById(id);
   if (!box) return;
-  const tuned = trials.map((t, i) => ({ trial: i + 1, sentences: t.finetune || [] }))
+  const noted = trials.map((t, i) => ({ trial: i + 1, sentences: t[key] || [] }))
     .filter((t) => t.sentences.length > 0);
-  box.hidden = tuned.length === 0;
-  document.getElementById("history-finetune-body").replaceChildren(...tuned.map(({ trial, sentences }) =>
-    el("div", { class: "practice-trial", dataset: { trial: String(trial) } },
+  box.hidden = noted.length === 0;
+  document.getElementById(`${id}-body`).replaceChildren(...noted.map(({ trial, sentences }) =>
+    el("div", { class: "notes-trial", dataset: { trial: String(trial) } },
       el("strong", { text: `Trial ${trial}` }),
       el("ul", {}, ...sentences.map((text) => el("li", { text }))))));
 }
@@ -85,9 +89,12 @@ function testItem(entry, trials, me) {
   const policyTrial = trial === null ? "your newest agent" : `trial ${trial}`;
   const how = watched ? `watched from ${describeStart(rollout.start)}` : "after training";
   const change = !watched && trial !== null ? changeSince(trials, trial - 1) : "";
-  const practised = !watched && trial !== null && (trials[trial - 1].finetune || []).length > 0;
+  const noted = (key) => !watched && trial !== null && (trials[trial - 1][key] || []).length > 0;
+  const practised = noted("finetune");
+  const flagged = noted("learned_check");
   const label = `Test ${entry.test}: ${policyTrial}, ${how}` + (practised ? ` and ${PRACTISED}` : "") +
-    `, average speed ${fmt(rollout.eas)}` + (change ? `, ${change}` : "");
+    `, average speed ${fmt(rollout.eas)}` + (change ? `, ${change}` : "") +
+    (flagged ? ` (${FLAGGED}: see the note below)` : "");
   const thumb = rollout.has_trajectory
     ? el("canvas", { width: "150", height: "100", class: "thumb", role: "img", "aria-label": `Map of test ${entry.test}`,
       dataset: { rollout: String(rollout.id) } })
@@ -96,6 +103,7 @@ function testItem(entry, trials, me) {
     el("span", { class: "caption" }, el("strong", { text: `Test ${entry.test}` }), ` · ${trial === null ? "newest agent" : `Trial ${trial}`}`),
     el("span", { class: "caption how", text: how }),
     practised ? el("span", { class: "caption practised", text: PRACTISED }) : null,
+    flagged ? el("span", { class: "caption flagged", text: FLAGGED }) : null,
     el("span", { class: "caption" }, `avg speed ${fmt(rollout.eas)}`,
       change ? el("span", { class: `change ${change.startsWith("up") ? "up" : change.startsWith("down") ? "down" : "same"}`, text: ` · ${change}` }) : null));
   const handedIn = !watched && rollout.policy_id === me.submitted_policy_id;
@@ -122,7 +130,8 @@ export function showHistory(me, { trials, tests }) {
     ? `${tests.length} test${tests.length === 1 ? "" : "s"}: ${trials.length} after training, ${watched} watched`
     : "";
   document.getElementById("history-change").textContent = summary(trials);
-  showPractice(trials);
+  showNotes(trials, "finetune", "history-finetune");
+  showNotes(trials, "learned_check", "history-checks");
   const trialOfPolicy = (id) => {
     const index = trials.findIndex((t) => t.policy_id === id);
     return index < 0 ? null : index + 1;
