@@ -11,10 +11,10 @@ from dataclasses import dataclass, field
 import httpx
 import pytest
 
+from interpretrt.launcher.ports import free_port
 from interpretrt.store_api.client import AsyncStoreClient
 from interpretrt.store_api.errors import Unavailable
 from interpretrt.store_api.transport import StoreTransport
-from tests.store.servers import free_port
 
 #: (request number on this connection, method, body) -> raw response bytes, or None to hang up.
 Answer = Callable[[int, str, bytes], Awaitable[bytes | None]]
