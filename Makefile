@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 FIND_LINKS := $(if $(wildcard /opt/wheels),--find-links /opt/wheels,)
 PIP_INSTALL := $(PY) -m pip install --quiet $(FIND_LINKS) -c constraints.txt
 
-.PHONY: setup run up test browser lint bench clean
+.PHONY: setup run up test test-fast browser lint bench clean
 
 setup: $(VENV)/.installed
 
@@ -23,6 +23,11 @@ up: setup
 
 test: setup browser
 	$(VENV)/bin/pytest -q
+
+# The inner loop: everything not marked slow (no browser, no long training or recovery runs),
+# on two pytest-xdist workers; a file's tests stay on one worker (--dist loadfile).
+test-fast: setup
+	$(VENV)/bin/pytest -q -m "not slow" -n 2
 
 # The browser tests drive Debian's chromium. When it is missing, root installs it with apt (as
 # .ci/run does); anyone else is told how, and the run stops instead of skipping those tests.

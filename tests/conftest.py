@@ -2,8 +2,8 @@
 
 The system tests run real processes whose logs live in a temporary folder that is gone when
 CI reports; "the error is in its log" is then all a reader gets. Any fixture value with a `tmp`
-folder (the gateway tests' and the jobs tests' `System`) has its `*.log` files' last lines
-added to the failure's report.
+folder (a `tests.support.services.Service`, which keeps its log there, and the gateway and jobs
+tests' `System`) has its `*.log` files' last lines added to the failure's report.
 """
 
 from __future__ import annotations
