@@ -1,13 +1,14 @@
-"""The train-and-test chain: its plan, and moving a chain on to its next stage.
+"""The train-and-test chain: its plan, and moving a chain on to its next step.
 
 A train-and-test is a parent job (kind `train_and_test`, the one the gateway shows) and one child
-job per stage, with ids `<parent>-<stage>`. Each child is claimed, run and completed by the
-worker of its queue; the parent holds the plan (`payload["stages"]`), the overall progress and
-the stage timings. `advance(...)` is idempotent: it looks at the children in plan order and
+job per step, with ids `<parent>-<step>` (the words and the steps' table: `queues`). Each child
+is claimed, run and completed by the worker of its queue; the parent holds the plan
+(`payload["steps"]`), the overall progress and the steps' timings. `advance(...)` is the one
+place a chain moves on, and it is idempotent: it looks at the children in plan order and
 creates-and-sends the first one that has not succeeded, completes the parent when all have, and
-fails it when one failed for good. Workers call it after every stage; the reconciler calls it for
-chains that look stuck, with the facts of its pass (`sweep.Sweep`), and then it also sends the
-current child again when that child was lost.
+fails it when one failed for good. It is called when the chain is created (dispatch), after
+every step (stages) and for chains that look stuck (the reconciler, with the facts of its pass,
+`sweep.Sweep`: then it also sends the current child again when that child was lost).
 """
 
 from __future__ import annotations
@@ -24,13 +25,6 @@ from interpretrt.store_api.errors import Conflict, NotFound
 
 log = logging.getLogger(__name__)
 
-#: The share of the parent's progress bar each stage fills, in plan order.
-STAGE_WEIGHTS = {"restructure": 0.10, "train": 0.75, "rollout": 0.13, "history": 0.02}
-#: The stages a child job of each kind runs (the evaluate child does the rollout and history).
-CHILD_KIND = {"restructure": "restructure", "train": "train", "test": "rollout"}
-TEST_STAGES = ("rollout", "history")
-
-
 def child_id(parent_id: str, step: str) -> str:
     """The id of the child job running `step` (`restructure`, `train` or `test`)."""
     return f"{parent_id}-{step}"
@@ -38,24 +32,22 @@ def child_id(parent_id: str, step: str) -> str:
 
 def plan_steps(needs_restructure: bool) -> list[str]:
     """The child steps of a chain: restructure (when needed), train, test."""
-    return (["restructure"] if needs_restructure else []) + ["train", "test"]
+    return [step.name for step in queues.STEPS
+            if needs_restructure or step.name != queues.STEP["restructure"].name]
 
 
 def progress_stages(steps: list[str]) -> list[str]:
     """The stage names the parent reports, in order (the test step reports two)."""
-    names: list[str] = []
-    for step in steps:
-        names.extend(TEST_STAGES if step == "test" else (step,))
-    return names
+    return [name for step in steps for name, _ in queues.STEP[step].stages]
 
 
 def stage_span(steps: list[str], stage: str) -> tuple[float, float]:
     """The part [start, end] of the parent's progress that `stage` fills."""
     names = progress_stages(steps)
-    total = sum(STAGE_WEIGHTS[name] for name in names)
+    total = sum(queues.STAGE_WEIGHTS[name] for name in names)
     start = 0.0
     for name in names:
-        width = STAGE_WEIGHTS[name] / total
+        width = queues.STAGE_WEIGHTS[name] / total
         if name == stage:
             return start, min(1.0, start + width)
         start += width
@@ -93,7 +85,7 @@ def _get(context: JobContext, job_id: str) -> s.Job | None:
 
 def _create_child(context: JobContext, parent: s.Job, step: str) -> s.Job:
     return context.store.create_job(
-        CHILD_KIND[step], id=child_id(parent.id, step), participant_id=parent.participant_id,
+        queues.STEP[step].kind, id=child_id(parent.id, step), participant_id=parent.participant_id,
         parent_id=parent.id, payload=parent.payload, lease_seconds=context.settings.lease_s,
         max_attempts=context.settings.max_attempts)
 

@@ -30,7 +30,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
-from interpretrt.jobs import chain
+from interpretrt.jobs import chain, queues
 from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.store_client import JobStoreClient
 from interpretrt.store_api import schemas as s
@@ -46,9 +46,6 @@ STORE_REPORT_INTERVAL_S = 2.0
 EVENT_INTERVAL_S = 0.1
 #: The store's refusal of a write whose claim a newer attempt took over.
 CLAIM_LOST = "claim_lost"
-#: The stage name a child of each kind reports first.
-KIND_STAGE = {"restructure": "restructure", "train": "train", "rollout": "rollout",
-              "evaluate": "evaluate"}
 
 
 class StageFailed(Exception):
@@ -274,7 +271,7 @@ def run_stage(context: JobContext, job_id: str, stage_fn: StageFn) -> dict[str, 
     if claimed is None:
         return None
     job, parent = claimed
-    run = StageRun(context, job, parent, KIND_STAGE[job.kind])
+    run = StageRun(context, job, parent, queues.KIND_STAGE[job.kind])
     started = time.monotonic()
     try:
         with heartbeats(run, beat_interval_s(context, job)):

@@ -55,7 +55,7 @@ def _field(structure: Any, name: str) -> Any:
 
 
 @celery_app.task(name=queues.TASK_RESTRUCTURE)
-def restructure(job_id: str) -> dict[str, Any] | None:
+def restructure_task(job_id: str) -> dict[str, Any] | None:
     """Restructure the agent of a train-and-test (or of a standalone restructure job)."""
     return run_stage(worker_context(celery_app), job_id, restructure_stage)
 

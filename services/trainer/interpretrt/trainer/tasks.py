@@ -24,7 +24,7 @@ log = logging.getLogger(__name__)
 
 
 @celery_app.task(name=queues.TASK_TRAIN)
-def train(job_id: str) -> dict[str, Any] | None:
+def train_task(job_id: str) -> dict[str, Any] | None:
     """Train the policy of a train-and-test (or of a standalone train job)."""
     return run_stage(worker_context(celery_app), job_id, train_stage)
 
@@ -34,7 +34,7 @@ def _evaluate_or_test(run: StageRun) -> dict[str, Any]:
 
 
 @celery_app.task(name=queues.TASK_EVALUATE)
-def evaluate(job_id: str) -> dict[str, Any] | None:
+def evaluate_task(job_id: str) -> dict[str, Any] | None:
     """Test-drive a freshly trained policy, or run the evaluation suite on a stored one."""
     return run_stage(worker_context(celery_app), job_id, _evaluate_or_test)
 
