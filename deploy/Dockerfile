@@ -32,7 +32,7 @@ RUN if [ -n "$BUILD_PACKAGES" ]; then \
         && rm -rf /var/lib/apt/lists/*; fi
 ARG LOCAL_WHEELS=deploy/wheels
 COPY ${LOCAL_WHEELS}/ /wheels/
-COPY pyproject.toml constraints.txt README.md deploy/install-python.sh ./
+COPY pyproject.toml constraints.txt deploy/install-python.sh ./
 
 FROM build AS build-light
 RUN sh install-python.sh deps light

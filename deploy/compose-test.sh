@@ -68,6 +68,23 @@ for target in store gateway simulator restructurer trainer; do
 done
 
 stamp "up"
+# On the host's network a container publishes nothing, and compose refuses a service that still
+# lists ports: the merged file, less the gateway's and Flower's `ports:`, is what runs.
+$COMPOSE config >var/deploy/compose.run.yml
+.venv/bin/python - var/deploy/compose.run.yml <<'PY'
+import sys
+
+import yaml
+
+path = sys.argv[1]
+with open(path) as file:
+    config = yaml.safe_load(file)
+for service in config["services"].values():
+    service.pop("ports", None)
+with open(path, "w") as file:
+    yaml.safe_dump(config, file, sort_keys=False)
+PY
+COMPOSE="docker-compose --compatibility -p $PROJECT -f var/deploy/compose.run.yml"
 $COMPOSE up -d --no-build
 stamp "tests"
 INTERPRET_TEST_BASE_URL=http://127.0.0.1:28000 \

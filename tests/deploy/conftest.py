@@ -9,9 +9,11 @@ starts one, engine included, and stops it after. Without one they skip and say s
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Iterator
 from typing import Any
 
+import httpx
 import pytest
 
 from tests.jobs.rest_client import Experimenter
@@ -38,8 +40,18 @@ def experimenter(docker_client: Any) -> Experimenter:
     if not base_url:
         pytest.skip("INTERPRET_TEST_BASE_URL is not set: name the compose stack's gateway "
                     "(make test-deploy does) to run the compose tests")
-    return Experimenter(base_url.rstrip("/"),
-                        os.environ.get("INTERPRET_TEST_EXPERIMENTER_KEY", ""))
+    base_url = base_url.rstrip("/")
+    # `up -d` returns once the containers are created; the gateway may still be starting.
+    deadline = time.monotonic() + 180
+    while True:
+        try:
+            if httpx.get(f"{base_url}/health", timeout=5).status_code == 200:
+                break
+        except httpx.TransportError:
+            pass
+        assert time.monotonic() < deadline, f"no gateway answers at {base_url} after 180 s"
+        time.sleep(1)
+    return Experimenter(base_url, os.environ.get("INTERPRET_TEST_EXPERIMENTER_KEY", ""))
 
 
 @pytest.fixture(scope="session")
