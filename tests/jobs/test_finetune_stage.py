@@ -76,6 +76,9 @@ def test_a_finetune_protocol_tunes_the_structure_and_says_what_changed(
     sections = load_artifact(artifact).sections
     assert "learned_check" in sections  # the check judged the fine-tuned structure
     if result["improved"]:
+        # the trainer's noise guard drove what it kept with shaky controls too: no worse there
+        assert result["guard_before"] is not None, result
+        assert result["guard_after"] >= result["guard_before"], result
         assert any("\u2192" in text for text in messages[1:])
         assert sections["finetune"]["messages"] == messages
         # ... and the strategy page says it, in the same words

@@ -69,6 +69,11 @@ class JobsSettings(BaseSettings):
     #: Wall-clock seconds the fine-tuning of InterPReT+ (a study protocol's `finetune`) may add
     #: to a structure's training: what a participant waits on top of it.
     finetune_budget_s: float = Field(40.0, gt=0.0, le=600.0)
+    #: Noisy drives of the fine-tuning's noise guard (policy/finetune.py): a faster candidate is
+    #: kept only if it is not worse than the trained values with shaky controls either, so
+    #: InterPReT+ never hands back an agent more fragile than the one the person taught (#13).
+    #: It adds 12-16 s after the search on this kind of machine (docs/benchmarks.md); 0: no guard.
+    finetune_guard_drives: int = Field(8, ge=0, le=64)
     #: A starting worker warms what its jobs need before it reports ready (the sandbox's fork
     #: server; on the restructure queue also the sentence encoder), so the first participant's
     #: job does not wait 10-15 s for it; false: the first job that needs them loads them. The

@@ -36,13 +36,13 @@ loads the artefact and drives each candidate of a generation in turn, all starts
 The parent runs CMA-ES and writes the new artefact from the artefact it holds, with the numbers it
 chose, so a structure cannot decide what gets stored.
 
-**The noise guard** (`FinetuneConfig.guard_drives`, off by default). The score is noise-free, so
-the search finds cars that corner closer to the limit and lose speed under action noise. With the
-guard, the best few candidates (`GUARD_CANDIDATES`) and the trained values are driven again on
-the same track and starts with action noise (low, then high), from noise seeds of the guard's
-own (`GUARD_SEED_BASE` + i: never the evaluation's, which count from 0); the fastest candidate
-that is not worse than the trained values there is kept, and none if all are. It runs after the
-search, outside `budget_s`; its seconds are in `guard_seconds`.
+**The noise guard** (`FinetuneConfig.guard_drives`: 0 by default here, 8 in the trainer). The score
+is noise-free, so the search finds cars that corner closer to the limit and lose speed under action
+noise. With the guard, the best few candidates (`GUARD_CANDIDATES`) and the trained values are
+driven again on the same track and starts with action noise (low, then high), from noise seeds of
+the guard's own (`GUARD_SEED_BASE` + i: never the evaluation's, which count from 0); the fastest
+candidate that is not worse than the trained values there is kept, and none if all are. It runs
+after the search, outside `budget_s`; its seconds are in `guard_seconds`.
 
 **Budget.** `FinetuneConfig.budget_s` (wall clock, default 40 s: what a participant waits on top
 of training) and `max_evaluations`; the search stops at whichever comes first and keeps the best

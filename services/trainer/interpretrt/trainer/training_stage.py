@@ -169,7 +169,8 @@ def _finetuned(run: StageRun, artifact: bytes, demos: list[Demonstration]
 
     track = _track(demos)
     # the worker's own budget (INTERPRET_JOBS_FINETUNE_BUDGET_S): a job cannot ask for more
-    config = FinetuneConfig(budget_s=float(run.context.settings.finetune_budget_s))
+    config = FinetuneConfig(budget_s=float(run.context.settings.finetune_budget_s),
+                            guard_drives=int(run.context.settings.finetune_guard_drives))
     span = BATCHES_SHARE - BATCHES_SHARE_FINETUNE
     run.report(BATCHES_SHARE_FINETUNE, message="practising on your track in the simulator",
                force=True)
