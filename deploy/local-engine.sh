@@ -38,6 +38,10 @@ stop)
     for _ in $(seq 30); do kill -0 "$pid" 2>/dev/null || break; sleep 1; done
     kill -0 "$pid" 2>/dev/null && kill -KILL "$pid"
     rm -f "$PIDFILE"
+    # dockerd leaves its bind mount of the host's network namespace behind.
+    if mountpoint -q "$STATE/exec/netns/default" 2>/dev/null; then
+        umount "$STATE/exec/netns/default"
+    fi
     echo "engine stopped" ;;
 env)
     echo "export DOCKER_HOST=unix://$SOCK" ;;
