@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import TypeVar
 from urllib.parse import quote
 
 import httpx
@@ -18,10 +18,11 @@ import httpx
 from interpretrt.jobs.settings import JobsSettings
 from interpretrt.jobs.store_retry import Backoff, never_repeated, replay_reason, transient, unsent
 from interpretrt.store_api import schemas as s
-from interpretrt.store_api.client import StoreClient
+from interpretrt.store_api.client import Request, StoreClient
 from interpretrt.store_api.errors import Unavailable
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 
 
 def _job(response: httpx.Response) -> s.Job:
@@ -51,17 +52,18 @@ class JobStoreClient(StoreClient):
         """Claim the job; with `heartbeat_s` the claim is lost after that many seconds without a
         progress report, even within its lease (the store's heartbeat window)."""
         params = {"heartbeat_s": heartbeat_s} if heartbeat_s is not None else None
-        return self._call("POST", f"/jobs/{quote(job_id, safe='')}/claim", _job,  # type: ignore[no-any-return]
-                          json={"worker": worker}, params=params)
+        return self._send(Request("POST", f"/jobs/{quote(job_id, safe='')}/claim", _job,
+                                  {"json": {"worker": worker}, "params": params}))
 
-    def _call(self, method: str, path: str, parse: Any, **kwargs: Any) -> Any:
+    def _send(self, request: Request[T]) -> T:
+        method, path = request.method, request.path
         if self.backoff is None or never_repeated(method, path):
-            return super()._call(method, path, parse, **kwargs)
-        reason = replay_reason(method, path, kwargs)
+            return super()._send(request)
+        reason = replay_reason(method, path, request.kwargs)
         waits = self.backoff.waits()
         while True:
             try:
-                return super()._call(method, path, parse, **kwargs)
+                return super()._send(request)
             except Unavailable as exc:
                 if not (unsent(exc) or (reason is not None and transient(exc))):
                     raise

@@ -48,14 +48,12 @@ def main() -> None:
     warn_unknown_variables()
     wait_for_database(settings.database_url)
     upgrade(settings.database_url)
-    options = {"host": settings.host, "port": settings.port, "log_level": settings.log_level,
-               "access_log": settings.access_log}
-    if settings.workers > 1:
-        # Each worker process builds its own app (and engine) from the same environment.
-        uvicorn.run("interpretrt.store.app:create_app", factory=True, workers=settings.workers,
-                    **options)
-    else:
-        uvicorn.run(create_app(settings), **options)
+    # Several workers: each process builds its own app (and engine) from the same environment.
+    several = settings.workers > 1
+    uvicorn.run("interpretrt.store.app:create_app" if several else create_app(settings),
+                factory=several, workers=settings.workers if several else None,
+                host=settings.host, port=settings.port, log_level=settings.log_level,
+                access_log=settings.access_log)
 
 
 if __name__ == "__main__":
