@@ -19,6 +19,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 from pydantic import ValidationError
+from pydantic_settings import BaseSettings
 
 PREFIX = "INTERPRET_"
 #: Read by something other than a settings class (the worker images' start command).
@@ -83,7 +84,7 @@ def describe_refusal(exc: ValidationError) -> str | None:
     return "\n".join(lines)
 
 
-def _settings_class(title: str) -> type | None:
+def _settings_class(title: str) -> type[BaseSettings] | None:
     from interpretrt.launcher.settings_catalog import installed_parts
 
     for _, _, cls in installed_parts():

@@ -39,12 +39,23 @@ def split_by_condition(people: pd.DataFrame, column: str) -> tuple[np.ndarray, n
     """(baseline values, InterPReT values) of one column, empty cells left out."""
     def values(condition: str) -> np.ndarray:
         chosen = people.loc[people["condition"] == condition, column]
-        return pd.to_numeric(chosen, errors="coerce").dropna().to_numpy(dtype="float64")
+        numbers: np.ndarray = pd.to_numeric(chosen, errors="coerce").dropna().to_numpy(
+            dtype="float64")
+        return numbers
     return values("baseline"), values("interpret")
 
 
 def group_stats(baseline: np.ndarray, interpret: np.ndarray) -> dict[str, GroupStats]:
     return {"interpret": GroupStats.of(interpret), "baseline": GroupStats.of(baseline)}
+
+
+def _mean_difference(groups: dict[str, GroupStats]) -> float:
+    """InterPReT's mean minus the baseline's, once a test ran on both conditions."""
+    interpret, baseline = groups["interpret"].mean, groups["baseline"].mean
+    if interpret is None or baseline is None:
+        # An infinite value survives the empty-cell filter and leaves its group without a mean.
+        raise ValueError("a condition has no finite mean (an infinite value in its column?)")
+    return interpret - baseline
 
 
 def _enough(baseline: np.ndarray, interpret: np.ndarray) -> bool:
@@ -99,7 +110,7 @@ def welch_comparison(people: pd.DataFrame, column: str, *, key: str, title: str,
         return not_enough_data(key, title, claim, test, "t", groups,
                                why="the t-test is undefined (no variance in either condition)")
     low, high = flipped.confidence_interval(0.95)
-    estimate = float(groups["interpret"].mean - groups["baseline"].mean)
+    estimate = _mean_difference(groups)
     direction_ok = _points_the_claimed_way(estimate, direction)
     supported = p < alpha and direction_ok
     evidence = (f"InterPReT {groups['interpret'].describe()}; baseline "
@@ -141,7 +152,7 @@ def nominal_equivalence(people: pd.DataFrame, options: AnalysisOptions) -> TestR
     level = 1.0 - 2.0 * options.alpha
     flipped = _quiet(lambda: stats.ttest_ind(interpret, baseline, equal_var=False))
     low, high = flipped.confidence_interval(level)
-    estimate = float(groups["interpret"].mean - groups["baseline"].mean)
+    estimate = _mean_difference(groups)
     supported = p < options.alpha
     evidence = (f"difference {estimate:.3f}, {level:.0%} CI [{low:.3f}, {high:.3f}]; "
                 f"t_lower = {lower[0]:.3f}, t_upper = {upper[0]:.3f}, df = {df:.2f}, "
@@ -205,7 +216,7 @@ def perception_seen(people: pd.DataFrame, options: AnalysisOptions) -> TestResul
         key=key, title=title, claim=claim, test=test, statistic_name="U", statistic=u, df=None,
         p=p, supported=supported,
         verdict=_verdict(claim, supported, p, options.alpha, direction_ok, evidence),
-        estimate=float(groups["interpret"].mean - groups["baseline"].mean),
+        estimate=_mean_difference(groups),
         estimate_name="difference in mean rating (InterPReT − baseline)",
         groups=groups, extra=extra)
 
@@ -235,7 +246,7 @@ def usability(people: pd.DataFrame, options: AnalysisOptions) -> TestResult:
                                why="the t-test is undefined (no variance in either condition)")
     flipped = _quiet(lambda: stats.ttest_ind(interpret, baseline, equal_var=False))
     low, high = flipped.confidence_interval(0.95)
-    estimate = float(groups["interpret"].mean - groups["baseline"].mean)
+    estimate = _mean_difference(groups)
     supported = p < options.alpha
     t_raw = clean_number(raw.statistic)
     evidence = (f"InterPReT {groups['interpret'].describe()}; baseline "

@@ -11,6 +11,7 @@ import base64
 import io
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, Literal, cast
 
 import numpy as np
 import pandas as pd
@@ -46,7 +47,9 @@ def _png(figure: Figure) -> str:
 
 def _values(people: pd.DataFrame, condition: str, column: str) -> np.ndarray:
     chosen = people.loc[people["condition"] == condition, column]
-    return pd.to_numeric(chosen, errors="coerce").dropna().to_numpy(dtype="float64")
+    numbers: np.ndarray = pd.to_numeric(chosen, errors="coerce").dropna().to_numpy(
+        dtype="float64")
+    return numbers
 
 
 def _box_strip(rows: Sequence[tuple[str, str, np.ndarray]], xlabel: str, ylabel: str,
@@ -111,7 +114,9 @@ def evaluation_violins(frame: pd.DataFrame) -> ReportFigure:
     figure = Figure(figsize=(7.5, 4.2))
     ax = figure.subplots()
     for position, level in enumerate(EVALUATION_LEVELS):
-        for condition, side in (("baseline", "low"), ("interpret", "high")):
+        sides: tuple[tuple[str, Literal["low", "high"]], ...] = (("baseline", "low"),
+                                                                 ("interpret", "high"))
+        for condition, side in sides:
             values = frame.loc[(frame["cond"] == level) & (frame["condition"] == condition),
                                "eas"].to_numpy(dtype="float64")
             if values.size == 0:
@@ -120,7 +125,8 @@ def evaluation_violins(frame: pd.DataFrame) -> ReportFigure:
             if values.size >= 2 and np.ptp(values) > 0:
                 parts = ax.violinplot([values], positions=[position], side=side, widths=0.8,
                                       showextrema=False, quantiles=[[0.25, 0.5, 0.75]])
-                for body in parts["bodies"]:
+                # matplotlib types every value of the dict as a Collection; "bodies" is a list.
+                for body in cast("list[Any]", parts["bodies"]):
                     body.set(facecolor=COLORS[condition], edgecolor="black", alpha=0.6)
                 parts["cquantiles"].set(color="black", linewidth=0.8)
             else:

@@ -30,6 +30,11 @@ def clean_number(value: Any) -> float | None:
     return number if math.isfinite(number) else None
 
 
+def json_object(value: Mapping[str, Any]) -> dict[str, Any]:
+    """`json_ready` of a mapping, typed as the dict it gives."""
+    return {str(k): json_ready(v) for k, v in value.items()}
+
+
 def json_ready(value: Any) -> Any:
     """Numpy scalars to Python numbers, non-finite floats to None, containers recursively."""
     if isinstance(value, Mapping):
@@ -85,7 +90,7 @@ class MixedModelSummary:
     variance_components: Mapping[str, float | None] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return json_ready({
+        return json_object({
             "formula": self.formula, "random_effects": self.random_effects,
             "n_obs": self.n_obs, "n_participants": self.n_participants,
             "n_tracks": self.n_tracks, "converged": self.converged, "seconds": self.seconds,
@@ -149,7 +154,7 @@ class TestResult:
             out[f"n_{name}"] = stats.n
         if self.model is not None:
             out["model"] = self.model.to_dict()
-        return json_ready(out)
+        return json_object(out)
 
     def csv_row(self) -> dict[str, Any]:
         row: dict[str, Any] = {
@@ -167,7 +172,7 @@ class TestResult:
             row[f"median_{name}"] = stats.median if stats else None
         row.update({"supported": self.supported, "verdict": self.verdict,
                     "notes": " | ".join(self.notes)})
-        return json_ready(row)
+        return json_object(row)
 
 
 def not_enough_data(key: str, title: str, claim: str, test: str, statistic_name: str,
@@ -230,7 +235,7 @@ class AnalysisResult:
         hypotheses = {key: result.to_dict() for key, result in self.hypotheses.items()}
         if "H5" in hypotheses and "perception_unseen" in self.secondary:
             hypotheses["H5"]["secondary"] = self.secondary["perception_unseen"].to_dict()
-        return json_ready({
+        return json_object({
             "title": self.title,
             "participants": dict(self.participants),
             "excluded": [dict(e) for e in self.excluded],

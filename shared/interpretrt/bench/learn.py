@@ -286,10 +286,11 @@ def learning_curve(demos: Sequence[Any], config: LearnConfig, code: str,
     jobs = [(size, kind) for size in config.sizes for kind in MODELS]
     with ThreadPoolExecutor(max_workers=config.processes) as pool:
         futures = {
-            (size, kind): pool.submit(
-                _train_and_drive if size else _drive_untrained,
-                *((kind, demos[:size]) if size else (kind,)), config,
-                code if kind == "structured" else None, nominal)
+            (size, kind): (
+                pool.submit(_train_and_drive, kind, demos[:size], config,
+                            code if kind == "structured" else None, nominal) if size else
+                pool.submit(_drive_untrained, kind, config,
+                            code if kind == "structured" else None, nominal))
             for size, kind in jobs
         }
         rows = []
@@ -325,7 +326,8 @@ def _condition_stats(results: Sequence[Any]) -> dict[str, dict[str, float]]:
 
 
 def evaluate_pair(artifacts: dict[str, bytes], config: LearnConfig, log: Log | None = None
-                  ) -> tuple[dict[str, dict[str, dict[str, float]]], dict[str, dict[str, list]]]:
+                  ) -> tuple[dict[str, dict[str, dict[str, float]]],
+                             dict[str, dict[str, list[float]]]]:
     """Every model of `artifacts` over the suite's conditions: (model -> condition -> stats,
     model -> condition -> every run's EAS)."""
     stats, per_run, _ = evaluate_models(artifacts, config, log)
@@ -333,13 +335,16 @@ def evaluate_pair(artifacts: dict[str, bytes], config: LearnConfig, log: Log | N
 
 
 def evaluate_models(artifacts: dict[str, bytes], config: LearnConfig, log: Log | None = None
-                    ) -> tuple[dict[str, dict[str, dict[str, float]]], dict[str, dict[str, list]],
+                    ) -> tuple[dict[str, dict[str, dict[str, float]]],
+                               dict[str, dict[str, list[float]]],
                                dict[str, int]]:
     """`evaluate_pair` plus, per model, how many edge starts deadlocked (never got going)."""
     from interpretrt.carracing.suite import evaluate_artifact, suite_runs
 
     runs = suite_runs(config.train_seed, resolve_profile(config.profile))
-    stats, per_run, deadlocks = {}, {}, {}
+    stats: dict[str, dict[str, dict[str, float]]] = {}
+    per_run: dict[str, dict[str, list[float]]] = {}
+    deadlocks: dict[str, int] = {}
     for kind, artifact in artifacts.items():
         started = time.perf_counter()
         results = evaluate_artifact(artifact, runs, processes=config.processes)

@@ -23,7 +23,8 @@ GROUPS = {"unseen": ("unseen",), "edge": ("edge",), "noise": ("noise_low", "nois
 def _resampled_means(runs: Sequence[float], rng: np.random.Generator) -> np.ndarray:
     values = np.asarray(runs, dtype=np.float64)
     picks = rng.integers(0, len(values), size=(RESAMPLES, len(values)))
-    return values[picks].mean(axis=1)
+    means: np.ndarray = values[picks].mean(axis=1)
+    return means
 
 
 def difference_interval(structured: Sequence[Sequence[float]], mlp: Sequence[Sequence[float]],

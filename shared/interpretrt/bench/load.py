@@ -268,11 +268,11 @@ async def _details(run: LoadRun) -> None:
     for record in run.recorder.jobs:
         client = by_id[record.participant].client
         row = (await client.get(f"/jobs/{record.job_id}")).json()
-        starts = []
+        starts: list[datetime] = []
         for step in ("restructure", "train"):
             child = await client.get(f"/jobs/{child_id(record.job_id, step)}")
             if child.status_code == 200 and child.json().get("started_at"):
-                starts.append(_parse(child.json()["started_at"]))
+                starts.append(datetime.fromisoformat(child.json()["started_at"]))
         created, finished = _parse(row.get("created_at")), _parse(row.get("finished_at"))
         started = min(starts) if starts else None
         run.details[record.job_id] = {
@@ -509,9 +509,9 @@ def report_dict(run: LoadRun, options: LoadOptions) -> dict[str, Any]:
                                                        job_cpu, job_wall, wait, read_cores)
                     for wait in sorted({options.wait_goal_s, 10.0, 60.0})}
         if phase.name == "warm-up" and run.cpu_measured and phase.cpu_all is not None:
-            jobs = [r for r in rec.jobs if r.phase == "warm-up" and r.row is not None]
+            warm_up = [r for r in rec.jobs if r.phase == "warm-up" and r.row is not None]
             figures["worker_cpu_per_job_s"] = round(
-                phase.cpu_all.of("worker:") / max(1, len(jobs)), 2)
+                phase.cpu_all.of("worker:") / max(1, len(warm_up)), 2)
         result["phases"][phase.name] = figures
     return result
 

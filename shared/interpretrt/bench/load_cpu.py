@@ -37,7 +37,7 @@ def role_of(cmdline: list[str]) -> str | None:
     return None
 
 
-def _tree_seconds(times: psutil._common.pcputimes) -> float:  # type: ignore[name-defined]
+def _tree_seconds(times: psutil._common.pcputimes) -> float:
     return float(times.user + times.system + times.children_user + times.children_system)
 
 

@@ -27,7 +27,7 @@ import asyncio
 import json
 import random
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Coroutine
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -200,7 +200,8 @@ async def home(p: LabParticipant, rec: Recorder) -> None:
     rec.page("home", began)
 
 
-def _trajectory(p: LabParticipant, rec: Recorder, rollout_id: int) -> Awaitable[Any]:
+def _trajectory(p: LabParticipant, rec: Recorder,
+                rollout_id: int) -> Coroutine[Any, Any, Any]:
     return rec.get(p.client, f"/rollouts/{rollout_id}/trajectory", "/rollouts/{id}/trajectory",
                    as_bytes=True, cache=p.cache)
 

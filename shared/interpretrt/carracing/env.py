@@ -106,6 +106,7 @@ class StructuredCarRacing(CarRacing):
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": DECISION_HZ}
+    action_space: spaces.Box  # narrower than gymnasium's Space: callers clip to its bounds
 
     def __init__(
         self,
@@ -186,9 +187,11 @@ class StructuredCarRacing(CarRacing):
         return self._observation(), {"start_tile": tile, "n_tiles": geometry.n_tiles}
 
     def _destroy_road(self) -> None:
-        for body in self.road or []:
+        road: list[Any] = self.road or []  # CarRacing's Box2D bodies (None before a reset)
+        for body in road:
             self.world.DestroyBody(body)
-        self.road = []
+        # gymnasium's __init__ sets road to None, so mypy takes None as its only type.
+        self.road = []  # type: ignore[assignment]
 
     def _place_car(self, geometry: TrackGeometry, tile: int, start: StartConfig) -> None:
         """Create the car on `tile` as `start` asks, already rolling without wheel slip."""

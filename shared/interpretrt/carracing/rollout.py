@@ -127,7 +127,8 @@ class Trajectory:
 
 
 def _rounded(values: np.ndarray, digits: int) -> list[float]:
-    return np.round(np.asarray(values, dtype=np.float64), digits).tolist()
+    rounded: list[float] = np.round(np.asarray(values, dtype=np.float64), digits).tolist()
+    return rounded
 
 
 def _jsonable_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
@@ -262,7 +263,7 @@ def _drive(
     poses: list[tuple[float, float, float, float]] = []
     readouts: dict[str, list[float]] = {name: [] for name in READOUTS}
     tiles, indicators, actions = [], [], []
-    done, info = False, {}
+    done, info = False, dict[str, Any]()
     while not done:
         pose = car.car_pose()
         poses.append((pose["x"], pose["y"], pose["angle"], pose["speed"]))

@@ -130,7 +130,7 @@ def _check_range(
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ValueError(f"StartConfig: '{name}' must be {allowed}, got {short_repr(value)}")
     try:
-        number = float(value)  # type: ignore[arg-type]
+        number = float(value)
     except OverflowError:  # an integer too large for a float
         number = math.inf
     too_high = number >= high if upper_open else number > high

@@ -141,7 +141,9 @@ def _target_speed(
     reachable = np.sqrt(corner + 2.0 * p.brake_decel * np.maximum(dist, 0.0)).min(axis=1)
     beyond = np.abs(turn_ahead) * math.pi / (24 * TILE_SPACING)
     beyond_v = np.sqrt(p.lateral_accel / np.maximum(beyond, 1e-3) + 2.0 * p.brake_decel * 0.84)
-    return np.minimum(np.minimum(reachable, beyond_v) * _TRACK_TO_SPEED, p.max_speed)
+    speeds: np.ndarray = np.minimum(np.minimum(reachable, beyond_v) * _TRACK_TO_SPEED,
+                                    p.max_speed)
+    return speeds
 
 
 class Teacher(ABC):
@@ -171,7 +173,8 @@ class ExpertTeacher(Teacher):
     params = ExpertParams()
 
     def act(self, tiles: np.ndarray, indicators: np.ndarray) -> np.ndarray:
-        return expert_policy(tiles[None], indicators[None], self.params)[0]
+        action: np.ndarray = expert_policy(tiles[None], indicators[None], self.params)[0]
+        return action
 
 
 class SlowTeacher(ExpertTeacher):
@@ -262,7 +265,9 @@ class DrifterTeacher(ExpertTeacher):
             shift = self._drift_side * self.drift
         elif self._step >= self._drift_at + self._drift_len:
             self._schedule_next()
-        return expert_policy(tiles[None], indicators[None], self.params, aim_shift=shift)[0]
+        action: np.ndarray = expert_policy(tiles[None], indicators[None], self.params,
+                                           aim_shift=shift)[0]
+        return action
 
 
 class PartialTeacher(ExpertTeacher):

@@ -227,7 +227,7 @@ def bench_train_command(
     console.print(table)
 
 
-def train_headline(figures: dict) -> Any:
+def train_headline(figures: dict[str, Any]) -> Any:
     """The comparisons the bench is for, against their goals, in one small table."""
     from rich.table import Table
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import cast
 
 import redis
 
@@ -78,8 +79,10 @@ def inspect_broker(client: redis.Redis, prefix: str,
             if job_id is not None:
                 waiting.add(job_id)
     delivered: dict[str, float] = {}
-    when = {tag: float(score) for tag, score in
-            client.zrange(f"{prefix}unacked_index", 0, -1, withscores=True)}
+    # redis-py types the replies of its sync and async clients as one union: this is the sync one.
+    scored = cast("list[tuple[bytes | str, float]]",
+                  client.zrange(f"{prefix}unacked_index", 0, -1, withscores=True))
+    when = {tag: float(score) for tag, score in scored}
     for tag, raw in client.hgetall(f"{prefix}unacked").items():
         job_id = _job_id_of(raw)
         if job_id is None:

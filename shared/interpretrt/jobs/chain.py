@@ -27,7 +27,8 @@ log = logging.getLogger(__name__)
 #: The share of the parent's progress bar each stage fills, in plan order.
 STAGE_WEIGHTS = {"restructure": 0.10, "train": 0.75, "rollout": 0.13, "history": 0.02}
 #: The stages a child job of each kind runs (the evaluate child does the rollout and history).
-CHILD_KIND = {"restructure": "restructure", "train": "train", "test": "rollout"}
+CHILD_KIND: dict[str, s.JobKind] = {"restructure": "restructure", "train": "train",
+                                    "test": "rollout"}
 TEST_STAGES = ("rollout", "history")
 
 
@@ -69,7 +70,7 @@ def declare_queues(context: JobContext) -> None:
     FLUSHDB, a restart without persistence that the client did not notice) a send would find no
     binding and the message would go nowhere. The reconciler calls this before re-sending.
     """
-    from kombu import Exchange, Queue
+    from kombu.entity import Exchange, Queue
 
     with context.celery.connection_for_write() as connection:
         channel = connection.default_channel

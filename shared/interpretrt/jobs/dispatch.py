@@ -54,7 +54,7 @@ def require_queue(context: JobContext) -> None:
                                "moment") from None
 
 
-def _send_or_leave_queued(action: Callable[[], None], job_id: str) -> None:
+def _send_or_leave_queued(action: Callable[[], object], job_id: str) -> None:
     """Send a stored job's message; if the broker fails in between, the job stays `queued` in
     the store, whole, and the reconciler sends it when the queue is back."""
     try:

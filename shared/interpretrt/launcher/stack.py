@@ -176,8 +176,9 @@ def _wait_for_workers(stack: Stack, workers: list[Child], redis_url: str,
     # Ping where the workers listen: their key prefix is in their environment, which may not
     # be this process's (`start_stack`'s `extra_env`).
     prefix = env.get("INTERPRET_JOBS_KEY_PREFIX")
-    app = make_celery(JobsSettings(redis_url=redis_url,
-                                   **({"key_prefix": prefix} if prefix is not None else {})))
+    settings = (JobsSettings(redis_url=redis_url) if prefix is None
+                else JobsSettings(redis_url=redis_url, key_prefix=prefix))
+    app = make_celery(settings)
     expected = {child.spec.name.removeprefix("worker-") for child in workers}
     seen: set[str] = set()
 

@@ -64,7 +64,7 @@ class CrashHistory:
         self.failing = len(self.crashes) >= self.policy.failing_crashes
         if self.failing:
             return self.policy.max_s
-        return min(self.policy.initial_s * 2 ** (self.consecutive - 1), self.policy.max_s)
+        return min(self.policy.initial_s * 2.0 ** (self.consecutive - 1), self.policy.max_s)
 
 
 class Supervisor:

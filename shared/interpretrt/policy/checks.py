@@ -149,10 +149,10 @@ class _DryRun(BaseModel):
 
 def _report(raw: _DryRun, kind: str) -> StructureReport:
     try:
-        tensors = load_tensors(raw.parameters)
+        tensors: dict[str, Any] | None = load_tensors(raw.parameters)
     except Exception:  # noqa: BLE001 - any malformed file is the same refusal
-        tensors = {"": None}
-    if not all(wire.is_name(name) for name in tensors):
+        tensors = None
+    if tensors is None or not all(wire.is_name(name) for name in tensors):
         return StructureReport(ok=False, stage="dry_run", error="The dry run sent back "
                                "parameters that are not a valid safetensors file of named "
                                "parameters.")
@@ -311,7 +311,8 @@ def _probe_actions(model: Any) -> np.ndarray | None:
     tiles = torch.as_tensor(np.stack([tiles for tiles, _ in states]), dtype=torch.float32)
     indicators = torch.as_tensor(np.stack([ind for _, ind in states]), dtype=torch.float32)
     with torch.no_grad():
-        return model(tiles, indicators).to(torch.float32).contiguous().numpy()
+        actions: np.ndarray = model(tiles, indicators).to(torch.float32).contiguous().numpy()
+        return actions
 
 
 # --- the parent's judgement of the probes ------------------------------------------------------

@@ -100,7 +100,8 @@ class _Call(nn.Module):
         self.method = method
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
-        return getattr(self.model, self.method)(*inputs)
+        out: torch.Tensor = getattr(self.model, self.method)(*inputs)
+        return out
 
 
 def compile_step(model: nn.Module, params: Sequence[nn.Parameter], examples: Sequence[Example],
@@ -144,7 +145,7 @@ class _Recorder(TorchDispatchMode):
     """Every aten call below autograd, with its arguments and result; flags value reads."""
 
     def __init__(self) -> None:
-        super().__init__()
+        super().__init__()  # type: ignore[no-untyped-call]  # torch leaves it unannotated
         self.calls: list[tuple[OpOverload, tuple[Any, ...], dict[str, Any], Any]] = []
         self.refusal: str | None = None
 
@@ -173,14 +174,14 @@ def _tolist_refused(recorder: _Recorder) -> Iterator[None]:
         raise StepNotCompiled(recorder.refusal)
 
     own = torch.Tensor.__dict__.get("tolist")  # None: inherited from TensorBase
-    torch.Tensor.tolist = refuse  # type: ignore[method-assign]
+    setattr(torch.Tensor, "tolist", refuse)  # noqa: B010 - a method swapped for the recording
     try:
         yield
     finally:
         if own is None:
             del torch.Tensor.tolist
         else:
-            torch.Tensor.tolist = own  # type: ignore[method-assign]
+            setattr(torch.Tensor, "tolist", own)  # noqa: B010
 
 
 def _key(tensor: torch.Tensor) -> tuple[Any, ...]:
@@ -220,7 +221,8 @@ class _GraphBuilder:
 
     def __init__(self) -> None:
         self.holder = _Holder()
-        self.graph = fx.Graph(owning_module=self.holder)
+        # arg-type: torch types it a GraphModule; fx only looks constants up on it (getattr).
+        self.graph = fx.Graph(owning_module=self.holder)  # type: ignore[arg-type]
         self.values: dict[tuple[Any, ...], fx.Node] = {}
         self.keep: list[Any] = []  # every recorded value stays alive: addresses stay unique
 
@@ -339,7 +341,7 @@ def _drop_recording_artefacts(graph: fx.Graph, mutated: Counter[int]) -> None:
             dest, source = node.args
             if (isinstance(dest, fx.Node) and dest.target is aten.new_empty_strided.default
                     and isinstance(source, fx.Node) and len(dest.users) == 1
-                    and mutated[dest.meta.get("storage")] == 1
+                    and mutated[dest.meta.get("storage", -1)] == 1
                     and source.meta.get("storage") not in mutated
                     and _same_layout(source, node)):
                 node.replace_all_uses_with(source)
@@ -407,9 +409,12 @@ def _callable(target: Any) -> Callable[..., Any]:
     if isinstance(target, OpOverload):
         fn = getattr(torch, target.overloadpacket.__name__, None)
         if type(fn) is _BUILTIN:
-            return fn
-        return target._op
-    return target
+            builtin: Callable[..., Any] = fn
+            return builtin
+        op: Callable[..., Any] = target._op
+        return op
+    function: Callable[..., Any] = target  # a Python callable the graph already names
+    return function
 
 
 class _Emitter:

@@ -197,7 +197,7 @@ class Box:
     used: tuple[float, ...]
     forms: tuple[str, ...]
 
-    def values(self, z: Sequence[float]) -> dict[str, float]:
+    def values(self, z: Sequence[float] | np.ndarray) -> dict[str, float]:
         """Stored values for box coordinates `z` (clipped to [-1, 1])."""
         out = {}
         for name, like, used, form, zi in zip(self.names, self.trained, self.used, self.forms,
@@ -205,7 +205,7 @@ class Box:
             out[name] = stored_value(form, used * FACTOR ** float(np.clip(zi, -1.0, 1.0)), like)
         return out
 
-    def used_values(self, z: Sequence[float]) -> dict[str, float]:
+    def used_values(self, z: Sequence[float] | np.ndarray) -> dict[str, float]:
         return {name: used * FACTOR ** float(np.clip(zi, -1.0, 1.0))
                 for name, used, zi in zip(self.names, self.used, z, strict=True)}
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
+from typing import TypedDict
 
 import numpy as np
 import torch
@@ -70,8 +71,15 @@ RECIPES = ("paper", "anchor", "holdout", "intent")
 HOLDOUT_SHARE = 0.2
 
 
+class RecipeOptions(TypedDict):
+    """The `BCConfig` fields a recipe sets."""
+
+    anchor: float
+    holdout: float
+
+
 def recipe_options(recipe: str, instructions: Sequence[str], base: float = BASE_ANCHOR
-                   ) -> dict[str, float]:
+                   ) -> RecipeOptions:
     """The `BCConfig` fields a recipe sets for a structure built from `instructions`."""
     if recipe not in RECIPES:
         raise ValueError(f"recipe must be one of {', '.join(RECIPES)}, not {recipe!r}")

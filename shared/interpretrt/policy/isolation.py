@@ -84,7 +84,7 @@ def close_other_fds(keep_fds: set[int]) -> None:
 
 def _enter_namespaces(libc: ctypes.CDLL, as_root: bool) -> bool:
     if as_root:
-        return libc.unshare(_NAMESPACES) == 0
+        return bool(libc.unshare(_NAMESPACES) == 0)
     uid, gid = os.geteuid(), os.getegid()
     if libc.unshare(_CLONE_NEWUSER | _NAMESPACES) != 0:
         return False

@@ -26,16 +26,26 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
 from interpretrt.policy import wire
 from interpretrt.policy.sandbox import SandboxLimits, run_sandboxed
 
+
+class _Start(TypedDict, total=False):
+    """The `StartConfig` fields a check drive sets."""
+
+    fraction: float
+    lateral_offset: float
+    heading_offset: float
+    speed: float
+
+
 #: The drives: (name, what it is in words, StartConfig fields). Standing starts are off-centre:
 #: the centred one is the probe's, which a broken model can pass.
-CHECK_STARTS: tuple[tuple[str, str, dict[str, float]], ...] = (
+CHECK_STARTS: tuple[tuple[str, str, _Start], ...] = (
     ("start_line", "from the start line", {"speed": 40.0}),
     ("standing_left", "from standing still left of the centre line",
      {"fraction": 0.25, "lateral_offset": 0.12, "speed": 0.0}),
@@ -145,7 +155,8 @@ def probe_warnings(artifact: bytes, limits: SandboxLimits | None = None) -> dict
 
 def standing_share(demos: Sequence[Any]) -> float:
     """Share of demonstration steps taken at (about) standstill."""
-    speeds = np.concatenate([np.asarray(d.indicators)[:, 0] for d in demos]) if demos else []
+    speeds: np.ndarray | list[float] = (
+        np.concatenate([np.asarray(d.indicators)[:, 0] for d in demos]) if demos else [])
     return float(np.mean(np.asarray(speeds) < STANDING_SPEED)) if len(speeds) else 0.0
 
 

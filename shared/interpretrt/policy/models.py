@@ -83,7 +83,8 @@ class MLPPolicy(nn.Module):
         return (flatten_observation(tiles, indicators, self.inputs),)
 
     def forward_prepared(self, flat: torch.Tensor) -> torch.Tensor:
-        return self.net(flat)
+        actions: torch.Tensor = self.net(flat)
+        return actions
 
 
 class FeatureMLPPolicy(nn.Module):

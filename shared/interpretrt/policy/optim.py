@@ -37,20 +37,21 @@ class _Group:
     def step(self, grads: Sequence[torch.Tensor | None] | None = None) -> None:
         if grads is None:
             grads = [p.grad for p in self.params]
-        if all(g is not None for g in grads):
-            params, exp_avgs, exp_avg_sqs, steps = (self.params, self.exp_avgs,
+        present = [g for g in grads if g is not None]
+        params: list[torch.Tensor]  # the Parameters, as the fused kernel's list of tensors
+        if len(present) == len(grads):
+            params, exp_avgs, exp_avg_sqs, steps = (list(self.params), self.exp_avgs,
                                                     self.exp_avg_sqs, self.steps)
         else:
             keep = [i for i, g in enumerate(grads) if g is not None]
             if not keep:
                 return
-            grads = [grads[i] for i in keep]
             params = [self.params[i] for i in keep]
             exp_avgs = [self.exp_avgs[i] for i in keep]
             exp_avg_sqs = [self.exp_avg_sqs[i] for i in keep]
             steps = [self.steps[i] for i in keep]
         torch._foreach_add_(steps, 1)
-        torch._fused_adam_(params, grads, exp_avgs, exp_avg_sqs, [], steps, lr=self.lr,
+        torch._fused_adam_(params, present, exp_avgs, exp_avg_sqs, [], steps, lr=self.lr,
                            beta1=BETAS[0], beta2=BETAS[1], weight_decay=0.0, eps=EPS,
                            amsgrad=False, maximize=False)
 

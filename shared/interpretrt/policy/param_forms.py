@@ -129,7 +129,7 @@ def parameter_forms(code: str) -> dict[str, str]:
         aliases = _aliases(function)
         for node in ast.walk(function):
             name = _self_attribute(node)
-            if name is None or not isinstance(node.ctx, ast.Load):
+            if name is None or not isinstance(getattr(node, "ctx", None), ast.Load):
                 continue
             alias = aliases.get(id(node))
             if alias is None:

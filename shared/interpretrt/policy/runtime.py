@@ -91,7 +91,7 @@ def exec_structure(code: str, class_name: str = POLICY_CLASS, validate: bool = T
 
 def load_structure(code: str, class_name: str = POLICY_CLASS, validate: bool = True) -> nn.Module:
     """Instantiate the structure's class (float32 parameters) inside a sandbox child."""
-    module = exec_structure(code, class_name, validate=validate)()
+    module: nn.Module = exec_structure(code, class_name, validate=validate)()
     return module.float()
 
 
@@ -177,7 +177,9 @@ def _type_name(value: Any) -> str:
 
 def clip_actions(actions: np.ndarray) -> np.ndarray:
     """Clip a (B, 3) array into the action box (steer [-1, 1], gas and brake [0, 1])."""
-    return np.clip(actions, ACTION_LOW, ACTION_HIGH).astype(np.float32, copy=False)
+    clipped: np.ndarray = np.clip(actions, ACTION_LOW, ACTION_HIGH).astype(np.float32,
+                                                                           copy=False)
+    return clipped
 
 
 def as_batch_policy(model: nn.Module) -> BatchPolicy:

@@ -157,7 +157,7 @@ def _ensure_fork_server() -> None:
     from multiprocessing import forkserver
 
     with _START_LOCK:
-        if _fork_server_alive(forkserver._forkserver):  # type: ignore[attr-defined]
+        if _fork_server_alive(forkserver._forkserver):
             return
         saved = dict(os.environ)
         try:

@@ -256,8 +256,10 @@ def summarize(description: str, learned_params: dict[str, Any], connections: str
     text, notes, count = fill_placeholders(description or "", learned_params)
     if count == 0 and learned_params:
         text = (text.rstrip() + "\n\n" if text.strip() else "") + _constants_list(learned_params)
-    constants = {name: (_scalar(v) if _scalar(v) is not None else v)
-                 for name, v in learned_params.items()}
+    constants: dict[str, float | list[Any]] = {}
+    for name, value in learned_params.items():
+        scalar = _scalar(value)
+        constants[name] = value if scalar is None else scalar
     flips = find_sign_flips(learned_params, connections, initial_params, sign_free)
     # a flipped weight already has its message; the quoted sentence sees every value
     faded = find_faded(learned_params, initial_params, description,

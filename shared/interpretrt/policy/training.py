@@ -268,6 +268,7 @@ def fit(
     anchor = Anchor(optimizer.params, config.anchor) if config.anchor > 0 else None
     best: tuple[float, int, dict[str, torch.Tensor]] | None = None
     outcome = FitOutcome(curve=[])
+    eval_set: tuple[torch.Tensor, ...] | None
     if split is not None:
         eval_set = tuple(t.index_select(0, split[1]) for t in (tiles, indicators, actions))
         outcome.held_out_steps = len(split[1])
@@ -438,9 +439,8 @@ def build_model(kind: str, config: BCConfig, code: str | None = None,
                 validate: bool = True) -> tuple[nn.Module, str, dict[str, str]]:
     """(model, call mode, artefact options) for a kind; structure kinds only in a sandbox."""
     if kind == "mlp":
-        model = MLPPolicy(inputs=config.mlp_inputs, hidden=config.hidden,
-                          seed=config.init_seed)
-        return model, "batched", {"mlp_inputs": config.mlp_inputs, "hidden": str(config.hidden)}
+        mlp = MLPPolicy(inputs=config.mlp_inputs, hidden=config.hidden, seed=config.init_seed)
+        return mlp, "batched", {"mlp_inputs": config.mlp_inputs, "hidden": str(config.hidden)}
     if code is None:
         raise reportable("training.needs_code", kind=kind)
     if kind == "structured":

@@ -260,6 +260,13 @@ def _parse(code: str) -> ast.Module:
 # --- what the code defines ----------------------------------------------------------------------
 
 
+def _str_value(node: ast.AST | None) -> str | None:
+    """The text of a string constant; None for any other node."""
+    if isinstance(node, ast.Constant) and isinstance(node.value, str):
+        return node.value
+    return None
+
+
 def _is_str_constant(node: ast.AST | None) -> bool:
     return isinstance(node, ast.Constant) and isinstance(node.value, str)
 
@@ -300,9 +307,9 @@ def _names_on_self(tree: ast.Module) -> set[str]:
                 node.ctx, ast.Store):
             names.add(node.attr)
         elif isinstance(node, ast.Call):
-            name = _registered_name(node)
-            if _is_str_constant(name):
-                names.add(name.value)  # type: ignore[union-attr]
+            name = _str_value(_registered_name(node))
+            if name is not None:
+                names.add(name)
     return names
 
 
@@ -782,11 +789,12 @@ class _Checker(ast.NodeVisitor):
         name = _registered_name(node)
         func = node.func
         if isinstance(func, ast.Attribute) and _is_self(func.value) and func.attr in _REGISTERING:
-            if not (_is_str_constant(name) and name.value.isidentifier()):  # type: ignore
+            text = _str_value(name)
+            if text is None or not text.isidentifier():
                 self.report(node, f"the name given to `self.{func.attr}` must be a plain string "
                                   "such as \"scale\".")
             else:
-                self._check_self_definition(name.value, node)  # type: ignore[union-attr]
+                self._check_self_definition(text, node)
         self.generic_visit(node)
 
     def visit_With(self, node: ast.With) -> None:

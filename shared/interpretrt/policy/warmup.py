@@ -91,7 +91,8 @@ def _exercise_compiled_step() -> None:
             self.core = Sample()
 
         def forward(self, tiles: torch.Tensor, indicators: torch.Tensor) -> torch.Tensor:
-            return torch.func.vmap(self.core)(tiles, indicators)
+            actions: torch.Tensor = torch.func.vmap(self.core)(tiles, indicators)
+            return actions
 
     tiles, indicators, actions = torch.rand(4, 8, 7), torch.rand(4, 7), torch.rand(4, 3)
     for model in (Sample(), Unbatched()):

@@ -100,7 +100,8 @@ class LaypersonDriver(Teacher):
         action[0] = np.clip(action[0] + self._wobble, -1.0, 1.0)
         if action[1] > 0:
             action[1] = np.clip(action[1] + self.rng.normal(0.0, self.pedal_noise), 0.0, 1.0)
-        return action
+        chosen: np.ndarray = action
+        return chosen
 
     def _lapse(self, tiles: np.ndarray) -> float:
         if self._next_lapse < 0:

@@ -58,6 +58,8 @@ def _fallback(question: dict[str, Any], rng: np.random.Generator) -> Any:
     if kind == "choice":
         return str(rng.choice(question["options"]))
     if kind == "likert":
+        if low is None or high is None:  # the survey schema gives every likert its range
+            raise ValueError(f"likert question {question.get('id')!r} has no range")
         return _likert((low + high) / 2 + rng.normal(0, 0.8), int(low), int(high))
     if kind == "number":
         low = 0.0 if low is None else float(low)

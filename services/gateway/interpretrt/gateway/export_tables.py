@@ -154,7 +154,7 @@ async def _evaluation_rows(source: ExportSource, one: store.Participant) -> list
     policies = await state.store.list_policies(one.id)
     evaluations = await gather_capped(partial(state.store.list_evaluations, policy.id)
                                       for policy in policies)
-    rows = []
+    rows: list[Row] = []
     for policy, listed in zip(policies, evaluations, strict=True):
         for evaluation in listed:
             head = [*_head(source.study, one), policy.id, policy.id == one.submitted_policy_id,

@@ -158,7 +158,7 @@ async def dataset_zip_stream(state: GatewayState, study: store.Study,
     """The zip's bytes, one demonstration at a time; `used` keeps one box (None: all)."""
     root = f"{dataset_id(study.id)}/data"
     sink = ChunkSink()
-    archive = zipfile.ZipFile(sink, "w", compression=zipfile.ZIP_DEFLATED)  # type: ignore[arg-type]
+    archive = zipfile.ZipFile(sink, "w", compression=zipfile.ZIP_DEFLATED)
     episodes = steps = 0
     for participant in participants:
         for record in await state.store.list_demonstrations(participant.id, used=used):

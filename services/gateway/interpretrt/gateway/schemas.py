@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from interpretrt.carracing.start import MAX_TILE_INDEX
 from interpretrt.gateway.instruction_status import InstructionStatus
 from interpretrt.store_api import schemas as store
+from interpretrt.store_api.schema_base import Prose
 
 Condition = store.Condition
 
@@ -45,7 +46,7 @@ class DeletionBody(RequestModel):
     """Why an experimenter deletes a record for good (kept in the audit log)."""
 
     model_config = _examples({"reason": "the participant typed personal data into it"})
-    reason: store.Prose = Field(min_length=1, max_length=2000)
+    reason: Prose = Field(min_length=1, max_length=2000)
 
 
 class EvaluationRequest(RequestModel):

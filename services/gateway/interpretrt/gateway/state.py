@@ -83,4 +83,5 @@ class GatewayState:
 
 
 def get_state(request: Request) -> GatewayState:
-    return request.app.state.gateway  # type: ignore[no-any-return]
+    gateway: GatewayState = request.app.state.gateway
+    return gateway

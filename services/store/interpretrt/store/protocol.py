@@ -168,10 +168,11 @@ def scores(answers: dict[str, p.Answer | None]) -> dict[str, float]:
     """SUS scores when all ten items (1-5) are answered: odd items count (r - 1), even ones
     (5 - r); `sus_sum` is 0-40 (what the paper reports), `sus_score` that times 2.5."""
     items = [answers.get(item) for item in p.SUS_ITEMS]
-    if any(not isinstance(item, int) or not 1 <= item <= 5 for item in items):
+    ratings = [item for item in items if isinstance(item, int) and 1 <= item <= 5]
+    if len(ratings) != len(items):
         return {}
-    total = sum((item - 1) if number % 2 == 1 else (5 - item)  # type: ignore[operator]
-                for number, item in enumerate(items, start=1))
+    total = sum((rating - 1) if number % 2 == 1 else (5 - rating)
+                for number, rating in enumerate(ratings, start=1))
     return {"sus_sum": float(total), "sus_score": total * 2.5}
 
 

@@ -35,7 +35,7 @@ def study_view(session: Session, row: StudyRow) -> s.Study:
     ).tuples().all())
     per_condition = {condition: int(counts.get(condition, 0)) for condition in s.CONDITIONS}
     return s.Study(id=row.id, name=row.name, description=row.description,
-                   assignment=row.assignment, block_size=row.block_size,  # type: ignore[arg-type]
+                   assignment=row.assignment, block_size=row.block_size,
                    min_tests=row.min_tests, seed=row.seed, enrolled=row.enrolled,
                    participants_per_condition=per_condition, protocol=row.protocol,
                    created_at=row.created_at)
@@ -118,7 +118,7 @@ def agent_view(session: Session, row: AgentRow) -> s.Agent:
     current = session.scalar(select(func.max(PolicyRow.id))
                              .where(PolicyRow.participant_id == row.participant_id))
     return s.Agent(id=row.id, participant_id=row.participant_id,
-                   kind=row.kind,  # type: ignore[arg-type]
+                   kind=row.kind,
                    structure=row.structure, structure_version=row.structure_version,
                    structure_job_id=row.structure_job_id, current_policy_id=current,
                    updated_at=row.updated_at)
@@ -140,7 +140,7 @@ def demonstration_view(row: DemonstrationRow) -> s.Demonstration:
 
 def policy_view(row: PolicyRow) -> s.Policy:
     return s.Policy(id=row.id, participant_id=row.participant_id, job_id=row.job_id,
-                    kind=row.kind,  # type: ignore[arg-type]
+                    kind=row.kind,
                     instructions=row.instructions, demonstration_ids=row.demonstration_ids,
                     variables=row.variables, description=row.description,
                     connections=row.connections, code=row.code, summary=row.summary,
@@ -150,7 +150,7 @@ def policy_view(row: PolicyRow) -> s.Policy:
 
 def rollout_view(row: RolloutRow) -> s.Rollout:
     return s.Rollout(id=row.id, policy_id=row.policy_id, participant_id=row.participant_id,
-                     job_id=row.job_id, purpose=row.purpose,  # type: ignore[arg-type]
+                     job_id=row.job_id, purpose=row.purpose,
                      track_seed=row.track_seed, start=row.start, metrics=row.metrics,
                      eas=row.eas, has_trajectory=row.has_trajectory,
                      has_thumbnail=row.has_thumbnail, created_at=row.created_at)

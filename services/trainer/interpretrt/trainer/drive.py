@@ -24,5 +24,7 @@ def nominal_drive(artifact: bytes, track_seed: int, max_steps: int) -> tuple[dic
               "speed": trajectory.speed, "actions": trajectory.actions,
               **{f"readout_{name}": values for name, values in trajectory.readouts.items()}}
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **{key: np.asarray(value) for key, value in arrays.items()})
+    # Any: to mypy a **dict could also fill savez_compressed's own allow_pickle flag.
+    named: dict[str, Any] = {key: np.asarray(value) for key, value in arrays.items()}
+    np.savez_compressed(buffer, **named)
     return dict(trajectory.metrics), buffer.getvalue()

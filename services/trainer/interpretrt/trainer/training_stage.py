@@ -22,6 +22,7 @@ the artefact (`sections["finetune"]`, on the strategy page) and in the job's res
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from interpretrt.demonstration import Demonstration, DemonstrationError
@@ -69,8 +70,8 @@ BATCHES_SHARE = 0.9
 BATCHES_SHARE_FINETUNE = 0.3
 
 
-def _progress_callback(run: StageRun, n_batches: int,  # type: ignore[no-untyped-def]
-                       share: float = BATCHES_SHARE):
+def _progress_callback(run: StageRun, n_batches: int,
+                       share: float = BATCHES_SHARE) -> Callable[[int, float], None]:
     # Every batch reaches this callback; `run.report` sends at most ten events a second, and
     # the first batch always, so the bar moves as soon as training does.
     def on_progress(batch: int, loss: float) -> None:
@@ -106,7 +107,8 @@ def train_stage(run: StageRun) -> dict[str, Any]:
 
     existing = _existing_policy(run)
     if existing is not None:
-        return {"policy_id": existing.id, "final_loss": (existing.loss_curve or [None])[-1]}
+        final_loss = existing.loss_curve[-1] if existing.loss_curve else None
+        return {"policy_id": existing.id, "final_loss": final_loss}
     demo_ids, demos = _used_demonstrations(run)
     kind = str(run.payload.get("policy_kind", "mlp"))
     structure = _structure(run) if kind == "structured" else {}

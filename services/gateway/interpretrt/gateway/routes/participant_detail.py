@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import logging
 from datetime import datetime
+from typing import Any
 
 import anyio
 from fastapi import APIRouter, Request, Response
@@ -33,7 +34,7 @@ log = logging.getLogger(__name__)
 router = APIRouter(prefix="/admin", tags=["experimenter"], responses=ERROR_RESPONSES)
 
 API_PREFIX = "/api/v1"
-NPZ = {200: {"content": {"application/octet-stream": {}}}}
+NPZ: dict[int | str, dict[str, Any]] = {200: {"content": {"application/octet-stream": {}}}}
 
 
 # --- schemas --------------------------------------------------------------------------------
@@ -196,15 +197,20 @@ async def participant_detail(participant_id: RecordId, request: Request,
         raise missing("participant", participant_id) from None
     pid = participant.id
     interpret = participant.condition == "interpret"
-    (study, status, agent, instructions, demonstrations, history, events, responses, attempts,
-     jobs) = await asyncio.gather(
-        state.store.get_study(participant.study_id), state.store.protocol(pid),
-        state.store.get_agent(pid), state.store.list_instructions(pid) if interpret else no_rows(),
-        state.store.list_demonstrations(pid), state.store.history(pid),
-        state.store.list_events(pid), state.store.list_surveys(pid),
-        # The store lists practice attempts per study only; a study has a few hundred at most.
-        state.store.study_practice_attempts(participant.study_id),
-        state.store.list_jobs(participant_id=pid, limit=20))
+    # Two gathers of five, run together: asyncio.gather's types stop at six awaitables.
+    ((study, status, agent, instructions, demonstrations),
+     (history, events, responses, attempts, jobs)) = await asyncio.gather(
+        asyncio.gather(
+            state.store.get_study(participant.study_id), state.store.protocol(pid),
+            state.store.get_agent(pid),
+            state.store.list_instructions(pid) if interpret else no_rows(),
+            state.store.list_demonstrations(pid)),
+        asyncio.gather(
+            state.store.history(pid), state.store.list_events(pid),
+            state.store.list_surveys(pid),
+            # The store lists practice attempts per study only; a study has a few hundred.
+            state.store.study_practice_attempts(participant.study_id),
+            state.store.list_jobs(participant_id=pid, limit=20)))
     trials = {entry.policy_id: number for number, entry in enumerate(history, start=1)}
     submitted_id = status.submission.policy_id if status.submission else None
     current, submitted = await asyncio.gather(

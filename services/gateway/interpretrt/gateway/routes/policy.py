@@ -219,7 +219,7 @@ async def _simulate(state: GatewayState, weights: bytes, start: dict[str, Any],
         raise ApiError(503, "unavailable", f"the simulator does not answer: {error}") from error
     if response.status_code >= 400:
         raise simulator_refusal(response.status_code, simulator_message(response))
-    return response.json()  # type: ignore[no-any-return]
+    return response.json()
 
 
 @router.get("/history", response_model=list[HistoryView])

@@ -56,7 +56,7 @@ async def export_analysis_input(study_id: RecordId, request: Request,
                                 _: ExperimenterDep) -> Response:
     """The analysis input: participants.csv, evaluation_runs.csv and trials.csv, zipped
     (`interpret analyze` reads the zip as it is)."""
-    _, tables = await _tables(request, study_id)
+    _study, tables = await _tables(request, study_id)
     return Response(tables.zipped(), media_type="application/zip",
                     headers=attachment(f"study-{study_id}-analysis.zip"))
 

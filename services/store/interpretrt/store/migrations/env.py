@@ -7,6 +7,7 @@ otherwise the URL comes from the Alembic config, or from the store's settings.
 from __future__ import annotations
 
 from alembic import context
+from sqlalchemy.engine import Connection
 
 from interpretrt.store.database import is_sqlite, make_engine
 from interpretrt.store.models import Base
@@ -20,7 +21,7 @@ def _url() -> str:
     return config.get_main_option("sqlalchemy.url") or StoreSettings().database_url
 
 
-def _configure(connection: object, sqlite: bool) -> None:
+def _configure(connection: Connection, sqlite: bool) -> None:
     # Batch mode lets later migrations alter SQLite tables (copy-and-move).
     context.configure(connection=connection, target_metadata=target_metadata,
                       render_as_batch=sqlite, compare_type=True)

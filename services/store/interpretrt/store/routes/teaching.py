@@ -33,6 +33,7 @@ from interpretrt.store.result_keys import insert_once
 from interpretrt.store.views import audit_view, demonstration_view, instruction_view
 from interpretrt.store_api import schemas as s
 from interpretrt.store_api.errors import Conflict, InvalidInput, NotFound
+from interpretrt.store_api.schema_base import Input
 
 router = APIRouter()
 
@@ -118,7 +119,7 @@ def set_instruction_used(instruction_id: IdPath, body: s.UsedUpdate, db: DbDep) 
         return instruction_view(row)
 
 
-class InstructionText(s.Input):
+class InstructionText(Input):
     """A participant's new wording of an instruction (checked as a new instruction is)."""
 
     text: str = Field(max_length=10 * s.MAX_INSTRUCTION_CHARS)
