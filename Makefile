@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 FIND_LINKS := $(if $(wildcard /opt/wheels),--find-links /opt/wheels,)
 PIP_INSTALL := $(PY) -m pip install --quiet $(FIND_LINKS) -c constraints.txt
 
-.PHONY: setup run up test browser lint bench clean
+.PHONY: setup run up test browser lint typecheck bench clean
 
 setup: $(VENV)/.installed
 
@@ -36,12 +36,16 @@ browser:
 	         "chromium', or set INTERPRET_TEST_SKIP_BROWSER=1 to skip them knowingly" >&2; \
 	    exit 1; }
 
-lint: setup
+lint: setup typecheck
 	$(VENV)/bin/ruff check .
+
+# mypy over the files pyproject.toml's [tool.mypy] names (strict on shared/); 0 errors expected.
+typecheck: setup
+	$(VENV)/bin/mypy
 
 bench: setup
 	$(VENV)/bin/interpret bench sim
 	$(VENV)/bin/interpret bench train
 
 clean:
-	rm -rf $(VENV) .pytest_cache
+	rm -rf $(VENV) .pytest_cache .mypy_cache

@@ -93,7 +93,7 @@ async def strategy(participant: ParticipantDep, request: Request) -> Strategy:
         state.remember_strategy(policy.id, strategy)
     plain = strategy.plain
     points = [StrategyPoint(text=p.text, technical=p.technical, instructions=p.instructions,
-                            origin=p.origin, warnings=p.warnings,  # type: ignore[arg-type]
+                            origin=p.origin, warnings=p.warnings,
                             part=p.part)
               for p in (plain.points if plain else [])]
     unusable = [item for item in statuses(

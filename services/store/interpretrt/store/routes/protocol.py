@@ -92,9 +92,9 @@ def protocol_status(session: Session, participant: ParticipantRow) -> p.Protocol
                 if protocol is not None else None)
     return p.ProtocolStatus(
         participant_id=participant.id, condition=participant.condition,
-        has_protocol=protocol is not None, stage=participant.stage,  # type: ignore[arg-type]
+        has_protocol=protocol is not None, stage=participant.stage,
         stages=visits, withdrawn_at=participant.withdrawn_at, settings=protocol,
-        practice=practice, surveys=forms,  # type: ignore[arg-type]
+        practice=practice, surveys=forms,
         tested_count=tested_count(session, participant.id),
         min_tests=study.min_tests if study else 0,
         submission=submission_view(session, _submission(session, participant.id)))
