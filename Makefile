@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 FIND_LINKS := $(if $(wildcard /opt/wheels),--find-links /opt/wheels,)
 PIP_INSTALL := $(PY) -m pip install --quiet $(FIND_LINKS) -c constraints.txt
 
-.PHONY: setup run up test test-fast browser lint bench clean
+.PHONY: setup run up test test-fast browser lint typecheck bench clean
 
 setup: $(VENV)/.installed
 
@@ -41,15 +41,19 @@ browser:
 	         "chromium', or set INTERPRET_TEST_SKIP_BROWSER=1 to skip them knowingly" >&2; \
 	    exit 1; }
 
-lint: setup
+lint: setup typecheck
 	$(VENV)/bin/ruff check .
+
+# mypy over the files pyproject.toml's [tool.mypy] names (strict on shared/); 0 errors expected.
+typecheck: setup
+	$(VENV)/bin/mypy
 
 bench: setup
 	$(VENV)/bin/interpret bench sim
 	$(VENV)/bin/interpret bench train
 
 clean:
-	rm -rf $(VENV) .pytest_cache
+	rm -rf $(VENV) .pytest_cache .mypy_cache
 
 # The compose stack built, started and tested on this machine, with an engine of its own when
 # none answers (deploy/compose-test.sh: images, volumes and the engine's state stay in var/).

@@ -61,7 +61,7 @@ def declare_queues(context: JobContext) -> None:
     FLUSHDB, a restart without persistence that the client did not notice) a send would find no
     binding and the message would go nowhere. The reconciler calls this before re-sending.
     """
-    from kombu import Exchange, Queue
+    from kombu.entity import Exchange, Queue
 
     with context.celery.connection_for_write() as connection:
         channel = connection.default_channel

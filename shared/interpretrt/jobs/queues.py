@@ -21,6 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Final
 
+from interpretrt.store_api.schemas import JobKind
+
 RESTRUCTURE: Final = "restructure"
 TRAIN: Final = "train"
 EVALUATE: Final = "evaluate"
@@ -45,7 +47,7 @@ class Step:
     """One step of a train-and-test chain."""
 
     name: str  #: the child job id's suffix (`<parent>-<name>`)
-    kind: str  #: the child job's kind in the store
+    kind: JobKind  #: the child job's kind in the store
     queue: str  #: the queue whose worker runs it
     stages: tuple[tuple[str, float], ...]  #: its progress stages and their share of the bar
 

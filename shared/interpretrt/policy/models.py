@@ -21,7 +21,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from interpretrt.policy.runtime import N_ACTIONS, call_module
+from interpretrt.carracing.spaces import N_ACTIONS
+from interpretrt.policy.runtime import call_module
 
 MLP_INPUTS = {"paper58": 58, "all63": 63}
 HIDDEN = 80
@@ -83,7 +84,8 @@ class MLPPolicy(nn.Module):
         return (flatten_observation(tiles, indicators, self.inputs),)
 
     def forward_prepared(self, flat: torch.Tensor) -> torch.Tensor:
-        return self.net(flat)
+        actions: torch.Tensor = self.net(flat)
+        return actions
 
 
 class FeatureMLPPolicy(nn.Module):

@@ -93,7 +93,7 @@ async def strategy(participant: ParticipantDep, request: Request) -> Strategy:
         state.remember_strategy(policy.id, strategy)
     plain = strategy.plain
     points = [StrategyPoint(text=p.text, technical=p.technical, instructions=p.instructions,
-                            origin=p.origin, warnings=p.warnings,  # type: ignore[arg-type]
+                            origin=p.origin, warnings=p.warnings,
                             part=p.part)
               for p in (plain.points if plain else [])]
     unusable = [item for item in statuses(
@@ -219,7 +219,7 @@ async def _simulate(state: GatewayState, weights: bytes, start: dict[str, Any],
         raise ApiError(503, "unavailable", f"the simulator does not answer: {error}") from error
     if response.status_code >= 400:
         raise simulator_refusal(response.status_code, simulator_message(response))
-    return response.json()  # type: ignore[no-any-return]
+    return response.json()
 
 
 @router.get("/history", response_model=list[HistoryView])
