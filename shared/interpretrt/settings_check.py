@@ -25,6 +25,15 @@ PREFIX = "INTERPRET_"
 READ_ELSEWHERE = frozenset({"INTERPRET_WORKER_QUEUE", "INTERPRET_WORKER_NODE"})
 #: The test suite's own switches (tests/), never read by the system.
 TEST_PREFIX = "INTERPRET_TEST_"
+#: Names that were read once and are not any more, with the one that took their place: a lab's
+#: old `.env` is told what to change instead of being ignored in silence.
+RENAMED = {
+    # Every part finds the store through the same two variables (issue #15).
+    "INTERPRET_JOBS_STORE_URL": "INTERPRET_STORE_URL",
+    "INTERPRET_JOBS_STORE_TOKEN": "INTERPRET_STORE_TOKEN",
+    "INTERPRET_GATEWAY_STORE_URL": "INTERPRET_STORE_URL",
+    "INTERPRET_GATEWAY_STORE_TOKEN": "INTERPRET_STORE_TOKEN",
+}
 
 
 @dataclass(frozen=True)
@@ -33,8 +42,13 @@ class UnknownVariable:
 
     name: str
     suggestion: str | None
+    #: The name was read by an earlier version; `suggestion` is the one that replaced it.
+    renamed: bool = False
 
     def sentence(self) -> str:
+        if self.renamed:
+            return (f"{self.name} is no longer read: set {self.suggestion} instead (every part "
+                    "of InterPReT reads that one)")
         hint = f" (did you mean {self.suggestion}?)" if self.suggestion else ""
         return f"{self.name} is set but no part of InterPReT reads it{hint}"
 
@@ -49,7 +63,9 @@ def unknown_variables(environ: Mapping[str, str] | None = None) -> list[UnknownV
     from interpretrt.launcher.settings_catalog import all_variable_names
 
     known = all_variable_names() | READ_ELSEWHERE
-    return [UnknownVariable(name, _closest(name, known)) for name in names if name not in known]
+    return [UnknownVariable(name, RENAMED[name], renamed=True) if name in RENAMED
+            else UnknownVariable(name, _closest(name, known))
+            for name in names if name not in known]
 
 
 def _closest(name: str, known: set[str]) -> str | None:

@@ -52,7 +52,7 @@ def test_every_settings_class_keeps_values_out_of_its_errors() -> None:
 
 def test_a_refused_jobs_setting_is_a_sentence_without_the_token() -> None:
     done = subprocess.run([*INTERPRET, "reconcile"], capture_output=True, text=True, timeout=120,
-                          env=_clean_env(INTERPRET_JOBS_STORE_TOKEN=SECRET,
+                          env=_clean_env(INTERPRET_STORE_TOKEN=SECRET,
                                          INTERPRET_JOBS_LEASE_S="99999"))
     assert done.returncode == 2, done.stderr
     assert "The JobsSettings configuration was refused:" in done.stderr
@@ -151,8 +151,8 @@ def test_secrets_never_show_in_a_settings_objects_text() -> None:
     from interpretrt.store_api.client import StoreClientSettings
 
     shown = [StoreSettings(token=SECRET), StoreClientSettings(token=SECRET),
-             GatewaySettings(experimenter_key=SECRET, store_token=SECRET),
-             JobsSettings(store_token=SECRET), LauncherSettings(store_token=SECRET),
+             GatewaySettings(experimenter_key=SECRET), JobsSettings(),
+             LauncherSettings(store_token=SECRET),
              LLMSettings(api_key=SECRET)]
     for settings in shown:
         assert SECRET not in repr(settings) and SECRET not in str(settings.model_dump())
@@ -183,3 +183,15 @@ def test_the_gateway_command_serves_on_the_host_and_port_it_is_given(tmp_path: P
     finally:
         process.terminate()
         process.wait(15)
+
+
+def test_an_old_name_of_the_store_address_says_which_variable_replaced_it() -> None:
+    from interpretrt.settings_check import unknown_variables
+
+    found = unknown_variables({"INTERPRET_JOBS_STORE_URL": "http://store:8001",
+                               "INTERPRET_GATEWAY_STORE_TOKEN": "x", "INTERPRET_STORE_URL": "y"})
+    assert [v.sentence() for v in found] == [
+        "INTERPRET_GATEWAY_STORE_TOKEN is no longer read: set INTERPRET_STORE_TOKEN instead "
+        "(every part of InterPReT reads that one)",
+        "INTERPRET_JOBS_STORE_URL is no longer read: set INTERPRET_STORE_URL instead (every "
+        "part of InterPReT reads that one)"]

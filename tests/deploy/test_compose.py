@@ -79,10 +79,10 @@ def test_workers_listen_on_their_queue_and_reach_redis_and_the_store() -> None:
         env = services[name]["environment"]
         assert env["INTERPRET_WORKER_QUEUE"] == queue
         assert env["INTERPRET_JOBS_REDIS_URL"].startswith("redis://redis:6379")
-        assert env["INTERPRET_JOBS_STORE_URL"] == "http://store:8001"
-        assert "INTERPRET_STORE_TOKEN" in env["INTERPRET_JOBS_STORE_TOKEN"]
+        assert env["INTERPRET_STORE_URL"] == "http://store:8001"
+        assert "INTERPRET_STORE_TOKEN" in env["INTERPRET_STORE_TOKEN"]
     gateway = services["gateway"]["environment"]
-    assert gateway["INTERPRET_GATEWAY_STORE_URL"] == "http://store:8001"
+    assert gateway["INTERPRET_STORE_URL"] == "http://store:8001"
     assert gateway["INTERPRET_JOBS_REDIS_URL"] == gateway["INTERPRET_GATEWAY_REDIS_URL"]
     assert services["store"]["environment"]["INTERPRET_DATABASE_URL"].startswith(
         "postgresql+psycopg://")

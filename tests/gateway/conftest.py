@@ -40,8 +40,6 @@ class System:
         self.env = {
             "INTERPRET_STORE_URL": f"http://127.0.0.1:{self.store_port}",
             "INTERPRET_STORE_TOKEN": STORE_TOKEN,
-            "INTERPRET_JOBS_STORE_URL": f"http://127.0.0.1:{self.store_port}",
-            "INTERPRET_JOBS_STORE_TOKEN": STORE_TOKEN,
             "INTERPRET_JOBS_REDIS_URL": "redis://127.0.0.1:6379/0",
             "INTERPRET_JOBS_KEY_PREFIX": self.prefix,
             "INTERPRET_JOBS_TRAIN_BATCHES": "20",

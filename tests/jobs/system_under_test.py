@@ -179,8 +179,8 @@ def make_system(tmp: Path) -> System:
         **FAST_JOBS,
         "INTERPRET_JOBS_REDIS_URL": f"redis://127.0.0.1:{redis_port}/0",
         "INTERPRET_JOBS_KEY_PREFIX": f"t{os.getpid()}:",
-        "INTERPRET_JOBS_STORE_URL": f"http://127.0.0.1:{store_port}",
-        "INTERPRET_JOBS_STORE_TOKEN": "dev-store-token",
+        "INTERPRET_STORE_URL": f"http://127.0.0.1:{store_port}",
+        "INTERPRET_STORE_TOKEN": "dev-store-token",
         "INTERPRET_SANDBOX_WALL_SECONDS": "120",
         "PYTHONUNBUFFERED": "1",
     }

@@ -40,8 +40,7 @@ class JobContext:
         client = redis.Redis.from_url(settings.redis_url, socket_timeout=10,
                                       socket_connect_timeout=5)
         return cls(settings=settings,
-                   store=store or JobStoreClient(settings.store_url,
-                                                         settings.store_token.get_secret_value()),
+                   store=store or JobStoreClient.from_settings(),
                    celery=celery or make_celery(settings),
                    publisher=ProgressPublisher(client, settings.key_prefix),
                    redis=client)

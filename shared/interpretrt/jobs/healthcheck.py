@@ -13,6 +13,7 @@ import httpx
 import redis
 
 from interpretrt.jobs.settings import JobsSettings
+from interpretrt.store_api.client import StoreClientSettings
 
 
 def main() -> int:
@@ -23,10 +24,11 @@ def main() -> int:
     except (redis.RedisError, OSError) as exc:
         print(f"unhealthy: Redis at {settings.redis_url} does not answer: {exc}")
         return 1
+    store_url = StoreClientSettings().url
     try:
-        httpx.get(f"{settings.store_url.rstrip('/')}/health", timeout=3).raise_for_status()
+        httpx.get(f"{store_url.rstrip('/')}/health", timeout=3).raise_for_status()
     except httpx.HTTPError as exc:
-        print(f"unhealthy: the store at {settings.store_url} does not answer: {exc}")
+        print(f"unhealthy: the store at {store_url} does not answer: {exc}")
         return 1
     print("healthy")
     return 0

@@ -26,6 +26,7 @@ from interpretrt.jobs.broker_inspection import inspect_broker
 from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.sweep import LostJobs, Sweep
 from interpretrt.store_api import schemas as s
+from interpretrt.store_api.client import StoreClientSettings
 from interpretrt.store_api.errors import NotFound, StoreError
 
 log = logging.getLogger(__name__)
@@ -130,7 +131,7 @@ def main() -> None:
         signal.signal(signum, lambda *_: stop.set())
     context = JobContext.create()
     log.info("reconciler: every %.0f s against %s", context.settings.reconcile_interval_s,
-             context.settings.store_url)
+             StoreClientSettings().url)
     try:
         run_loop(context, stop)
     finally:

@@ -6,7 +6,7 @@ the same class, so a deployment sets these once (see `deploy/.env.example`).
 
 from __future__ import annotations
 
-from pydantic import Field, SecretStr, model_validator
+from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -22,9 +22,6 @@ class JobsSettings(BaseSettings):
     #: Prepended to every Redis key and pub/sub channel the job system uses, so that several
     #: deployments (or test runs) can share one Redis server and database.
     key_prefix: str = "interpret:"
-    #: The session store's internal REST API and the token it expects.
-    store_url: str = "http://127.0.0.1:8001"
-    store_token: SecretStr = SecretStr("dev-store-token")
     #: Seconds a delivered, unacknowledged message stays invisible before Redis hands it to
     #: another worker. It must exceed the longest job, or a slow job is delivered twice.
     visibility_timeout_s: float = Field(7200.0, gt=0)

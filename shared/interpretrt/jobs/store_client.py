@@ -18,7 +18,7 @@ import httpx
 from interpretrt.jobs.settings import JobsSettings
 from interpretrt.jobs.store_retry import Backoff, never_repeated, replay_reason, transient, unsent
 from interpretrt.store_api import schemas as s
-from interpretrt.store_api.client import StoreClient
+from interpretrt.store_api.client import StoreClient, StoreClientSettings
 from interpretrt.store_api.errors import Unavailable
 
 log = logging.getLogger(__name__)
@@ -41,9 +41,12 @@ class JobStoreClient(StoreClient):
         self._sleep = sleep
 
     @classmethod
-    def for_worker(cls, settings: JobsSettings) -> JobStoreClient:
-        """The client of a worker process: retries with the settings' backoff."""
-        return cls(settings.store_url, settings.store_token.get_secret_value(),
+    def for_worker(cls, settings: JobsSettings,
+                   store: StoreClientSettings | None = None) -> JobStoreClient:
+        """The client of a worker process: the store every part is told of
+        (`INTERPRET_STORE_URL` / `..._TOKEN`), with the job settings' backoff."""
+        store = store or StoreClientSettings()
+        return cls(store.url, store.token.get_secret_value(), timeout_s=store.timeout_s,
                    backoff=Backoff.from_settings(settings))
 
     def claim_job(self, job_id: str, worker: str,

@@ -89,13 +89,9 @@ def _environment(settings: LauncherSettings, redis_url: str, data: Path) -> dict
         "INTERPRET_SIMULATOR_DEMONSTRATIONS_DIR": str(data / "demonstrations"),
         "INTERPRET_GATEWAY_HOST": host,
         "INTERPRET_GATEWAY_PORT": str(settings.gateway_port),
-        "INTERPRET_GATEWAY_STORE_URL": store_url,
-        "INTERPRET_GATEWAY_STORE_TOKEN": token,
         "INTERPRET_GATEWAY_SIMULATOR_URL": simulator_url,
         "INTERPRET_GATEWAY_REDIS_URL": redis_url,
         "INTERPRET_JOBS_REDIS_URL": redis_url,
-        "INTERPRET_JOBS_STORE_URL": store_url,
-        "INTERPRET_JOBS_STORE_TOKEN": token,
         "PYTHONUNBUFFERED": "1",
     }
 

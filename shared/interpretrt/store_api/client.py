@@ -44,7 +44,10 @@ class StoreClientSettings(BaseSettings):
                                       extra="ignore",
                                       hide_input_in_errors=True)
 
+    #: The store's internal REST API: the one address every part (gateway, workers, simulator,
+    #: command line) is given; there is no per-part variable for it.
     url: str = "http://127.0.0.1:8001"
+    #: The internal token the store expects (its own `INTERPRET_STORE_TOKEN`, the same value).
     token: SecretStr = Field(SecretStr("dev-store-token"))
     #: Seconds a store call may take before the client gives up on it (a read, connect or write).
     timeout_s: float = 30.0

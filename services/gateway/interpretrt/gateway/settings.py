@@ -39,12 +39,6 @@ class GatewaySettings(BaseSettings):
                                         validate_default=True)
     #: The simulator service (rollouts from a start, the live-driving WebSocket).
     simulator_url: str = "http://127.0.0.1:8010"
-    #: The store and Redis. Left unset, they come from the settings every part shares
-    #: (`INTERPRET_STORE_URL` / `INTERPRET_STORE_TOKEN`, `INTERPRET_JOBS_REDIS_URL`); set them
-    #: here only to give the gateway addresses of its own.
-    store_url: str | None = None
-    #: The store's internal token, when the gateway's differs from `INTERPRET_STORE_TOKEN`.
-    store_token: SecretStr | None = None
     #: Redis for job progress, when the gateway's differs from `INTERPRET_JOBS_REDIS_URL`.
     redis_url: str | None = None
     #: Connections the gateway keeps open to the store. The store answers a few requests at a

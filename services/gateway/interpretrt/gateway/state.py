@@ -32,6 +32,8 @@ class GatewayState:
     simulator: httpx.AsyncClient
     redis: aioredis.Redis
     jobs: JobContext
+    #: Where the store is and its token: `INTERPRET_STORE_*`, as for every part.
+    store_settings: StoreClientSettings = field(default_factory=StoreClientSettings)
     tokens: TokenCache = field(default_factory=lambda: TokenCache(0.0))
     #: Strategy summaries by policy id (a stored policy never changes, so neither does its text).
     strategies: dict[int, StrategyText] = field(default_factory=dict)
@@ -47,10 +49,6 @@ class GatewayState:
     @classmethod
     def open(cls, settings: GatewaySettings) -> GatewayState:
         store_settings = StoreClientSettings()
-        if settings.store_url:
-            store_settings.url = settings.store_url
-        if settings.store_token:
-            store_settings.token = settings.store_token
         jobs_settings = JobsSettings()
         if settings.redis_url:
             jobs_settings.redis_url = settings.redis_url
@@ -67,6 +65,7 @@ class GatewayState:
         live_drives = InFlight(settings.max_live_drives, "drive_open", "live drive",
                                "stop one (or close its tab) before opening another")
         return cls(settings, jobs_settings, store, simulator, redis, jobs,
+                   store_settings=store_settings,
                    tokens=TokenCache(settings.auth_cache_seconds), test_drives=test_drives,
                    live_drives=live_drives)
 

@@ -47,7 +47,6 @@ from interpretrt.gateway.errors import ApiError, store_failure
 from interpretrt.gateway.routes.demonstrations import check_npz, save_demonstration
 from interpretrt.gateway.state import GatewayState
 from interpretrt.store_api import schemas as store
-from interpretrt.store_api.client import StoreClientSettings
 from interpretrt.store_api.errors import StoreError
 from interpretrt.store_api.protocol_schemas import ProtocolStatus
 
@@ -167,7 +166,7 @@ class _Relay:
         self._client_lock = asyncio.Lock()
         #: The drive ended without the participant's stop (their connection dropped).
         self.interrupted = False
-        secret = (state.settings.store_token or StoreClientSettings().token).get_secret_value()
+        secret = state.store_settings.token.get_secret_value()
         #: The signed claim each `open` carries: whose drive the simulator records.
         self.owner = lambda practice: owner_claim(secret, participant_id, practice)
 
