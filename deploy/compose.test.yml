@@ -8,7 +8,6 @@
 
 x-test-worker-env: &test-worker-env
   INTERPRET_JOBS_REDIS_URL: redis://127.0.0.1:26379/0
-  INTERPRET_JOBS_STORE_URL: http://127.0.0.1:28001
   INTERPRET_STORE_URL: http://127.0.0.1:28001
 
 x-test-build: &test-build
@@ -79,7 +78,6 @@ services:
       <<: *test-worker-env
       INTERPRET_GATEWAY_HOST: 127.0.0.1
       INTERPRET_GATEWAY_PORT: "28000"
-      INTERPRET_GATEWAY_STORE_URL: http://127.0.0.1:28001
       INTERPRET_GATEWAY_SIMULATOR_URL: http://127.0.0.1:28010
       INTERPRET_GATEWAY_REDIS_URL: redis://127.0.0.1:26379/0
     healthcheck:
