@@ -222,12 +222,13 @@ def test_a_heartbeat_window_must_be_positive_and_bounded(client: StoreClient,
 
 def test_reconciler_lists_jobs_queued_too_long(client: StoreClient) -> None:
     job = client.create_job("rollout")
-    time.sleep(0.3)
-    assert job.id in {j.id for j in client.reconcile_listing(0.2).queued_too_long}
+    time.sleep(1.2)
+    assert job.id in {j.id for j in client.reconcile_listing(1.0).queued_too_long}
     assert job.id not in {j.id for j in client.reconcile_listing(3600).queued_too_long}
     resent = client.requeue_job(job.id)
     assert resent.resends == 1 and resent.queued_at > job.queued_at
-    assert job.id not in {j.id for j in client.reconcile_listing(0.2).queued_too_long}
+    # the requeue restarted its clock: a second of a stalled machine still cannot age it past 1 s
+    assert job.id not in {j.id for j in client.reconcile_listing(1.0).queued_too_long}
     client.claim_job(job.id, "worker")
     assert job.id not in {j.id for j in client.reconcile_listing(0.0).queued_too_long}
 
