@@ -44,10 +44,12 @@ def enrol(system: WebSystem, study_id: int, label: str, condition: str) -> str:
     return str(enrolled.json()["join_code"])
 
 
-def wait_job(system: WebSystem, me: dict[str, str], job_id: str) -> dict[str, Any]:
+def wait_job(api_url: str, me: dict[str, str], job_id: str) -> dict[str, Any]:
+    """The job once it succeeded (a failed or cancelled one fails the test), polled through the
+    public API at `api_url` (`api(system)`)."""
     deadline = time.monotonic() + JOB_TIMEOUT_S
     while time.monotonic() < deadline:
-        job = httpx.get(f"{api(system)}/jobs/{job_id}", headers=me).json()
+        job = httpx.get(f"{api_url}/jobs/{job_id}", headers=me).json()
         if job["state"] in ("succeeded", "failed", "cancelled"):
             assert job["state"] == "succeeded", f"job {job_id} ended {job['state']}: {job}"
             return dict(job)
@@ -70,7 +72,7 @@ def teach(system: WebSystem, join_code: str, instructions: list[str], tests: int
                headers={**me, "Content-Type": "application/octet-stream"}).raise_for_status()
     job = httpx.post(f"{base}/train-and-test", headers=me, json={})
     job.raise_for_status()
-    wait_job(system, me, job.json()["id"])
+    wait_job(api(system), me, job.json()["id"])
     for _ in range(tests - 1):
         httpx.post(f"{base}/rollouts", headers=me, timeout=JOB_TIMEOUT_S,
                    json={"start": WATCHED_START, "max_steps": 250}).raise_for_status()

@@ -26,6 +26,7 @@ from tests.support.factories import demonstration
 from tests.web.axe import assert_accessible
 from tests.web.conftest import skip_reason
 from tests.web.system import EXPERIMENTER_KEY, WebSystem
+from tests.web.teaching import wait_job
 
 _REASON = skip_reason()
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(_REASON is not None, reason=_REASON or "")]
@@ -35,7 +36,6 @@ BOSS = {"Authorization": f"Bearer {EXPERIMENTER_KEY}"}
 #: A gate a keyboard passes in a few seconds; the rest of the protocol is the paper's.
 PROTOCOL = {"practice": {"passes_in_row": 1, "pass_progress": 0.05, "pass_speed": 0},
             "min_demonstration_steps": 50, "evaluation_profile": "quick"}
-JOB_TIMEOUT_S = 300
 
 # Stands in for a hidden tab: headless Chromium never hides one, so the test sets
 # `document.hidden` and sends the event the page listens to.
@@ -131,16 +131,6 @@ def _train(api: str, me: dict[str, str]) -> str:
     return job.json()["id"]
 
 
-def _wait_job(api: str, me: dict[str, str], job_id: str) -> None:
-    deadline = time.monotonic() + JOB_TIMEOUT_S
-    while time.monotonic() < deadline:
-        state = httpx.get(f"{api}/jobs/{job_id}", headers=me).json()["state"]
-        if state in ("succeeded", "failed", "cancelled"):
-            assert state == "succeeded", f"job {job_id} ended {state}"
-            return
-        time.sleep(1)
-    pytest.fail(f"job {job_id} did not end within {JOB_TIMEOUT_S} s")
-
 
 def _drive(page: Any, seconds: float) -> None:
     """Start a drive from the standard start, hold the gas for `seconds`, then press Stop."""
@@ -167,8 +157,8 @@ def test_a_participant_walks_the_whole_protocol(browser: Any, web_system: WebSys
         first = _train(api, me)
         _stop_dialog_and_pause(page, api, me, screenshots)
         page = _interrupted_drive(context, page, api, me, screenshots)
-        _wait_job(api, me, first)
-        _wait_job(api, me, _train(api, me))
+        wait_job(api, me, first)
+        wait_job(api, me, _train(api, me))
         _submit_a_chosen_trial(context, page, api, me, screenshots)
         _questionnaire_debrief_done(page, screenshots)
     finally:

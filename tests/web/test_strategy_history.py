@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import re
-import time
 import uuid
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,7 @@ from tests.support.factories import demonstration
 from tests.web.axe import assert_accessible
 from tests.web.conftest import skip_reason
 from tests.web.system import EXPERIMENTER_KEY, WebSystem
+from tests.web.teaching import wait_job
 
 _REASON = skip_reason()
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(_REASON is not None, reason=_REASON or "")]
@@ -41,18 +41,7 @@ MISSPELT = "slwo down befor the cruves"
 NOT_AN_INSTRUCTION = "play some jazz on the radio"
 WATCHED_START = {"tile": 20, "lateral_offset": 0.05, "speed": 30.0}
 TRIALS = 5
-JOB_TIMEOUT_S = 300
 
-
-def _wait_job(api: str, me: dict[str, str], job_id: str) -> None:
-    deadline = time.monotonic() + JOB_TIMEOUT_S
-    while time.monotonic() < deadline:
-        job = httpx.get(f"{api}/jobs/{job_id}", headers=me).json()
-        if job["state"] in ("succeeded", "failed", "cancelled"):
-            assert job["state"] == "succeeded", f"job {job_id} ended {job['state']}: {job}"
-            return
-        time.sleep(1)
-    pytest.fail(f"job {job_id} did not end within {JOB_TIMEOUT_S} s")
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +69,7 @@ def taught(web_system: WebSystem) -> dict[str, Any]:
                        ).raise_for_status()
         job = httpx.post(f"{api}/train-and-test", headers=me, json={})
         job.raise_for_status()
-        _wait_job(api, me, job.json()["id"])
+        wait_job(api, me, job.json()["id"])
         if trial in (3, TRIALS):  # "Watch the agent": a test from a start of one's own
             drive = httpx.post(f"{api}/rollouts", headers=me, timeout=300,
                                json={"start": WATCHED_START, "max_steps": 250})

@@ -31,13 +31,13 @@ from tests.gateway.sse import read_events
 from tests.web.axe import assert_accessible
 from tests.web.conftest import skip_reason
 from tests.web.system import EXPERIMENTER_KEY, WebSystem
+from tests.web.teaching import JOB_TIMEOUT_S, wait_job
 
 _REASON = skip_reason()
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(_REASON is not None, reason=_REASON or "")]
 
 LAPTOP = {"width": 1280, "height": 800}
 BOSS = {"Authorization": f"Bearer {EXPERIMENTER_KEY}"}
-JOB_TIMEOUT_S = 300
 SHOTS = Path(__file__).resolve().parents[2] / "var" / "screenshots" / "12-waits"
 BANNER = "The server is not answering — retrying…"
 
@@ -70,16 +70,6 @@ def _expert_demonstration() -> bytes:
     return rollout(teacher_batch_policy("expert"), 0, max_steps=400) \
         .to_demonstration("teacher:expert").to_npz()
 
-
-def _wait_job(api: str, me: dict[str, str], job_id: str) -> dict[str, Any]:
-    deadline = time.monotonic() + JOB_TIMEOUT_S
-    while time.monotonic() < deadline:
-        job = httpx.get(f"{api}/jobs/{job_id}", headers=me).json()
-        if job["state"] in ("succeeded", "failed", "cancelled"):
-            assert job["state"] == "succeeded", f"job {job_id} ended {job['state']}: {job}"
-            return job
-        time.sleep(1)
-    pytest.fail(f"job {job_id} did not end within {JOB_TIMEOUT_S} s")
 
 
 def _page(browser: Any, system: WebSystem, init_script: str | None = None) -> Any:
@@ -124,7 +114,7 @@ def trained(participant: dict[str, Any]) -> dict[str, Any]:
     api, me = participant["api"], participant["me"]
     job = httpx.post(f"{api}/train-and-test", headers=me, json={})
     job.raise_for_status()
-    _wait_job(api, me, job.json()["id"])
+    wait_job(api, me, job.json()["id"])
     return participant
 
 
