@@ -141,7 +141,7 @@ def test_experimenter_creates_a_study_with_both_conditions(browser: Any, web_sys
     if not page.locator("#new-study").evaluate("details => details.open"):
         page.get_by_text("Create a study").click()
     page.get_by_role("textbox", name="Name").fill("web pilot")
-    page.get_by_label("Teaching only").check()
+    page.get_by_role("checkbox", name="Teaching only").check()
     page.get_by_role("button", name="Create study").click()
     page.get_by_text("Created study").wait_for()
     for label, condition in (("P01", "interpret"), ("P02", "baseline")):
