@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 FIND_LINKS := $(if $(wildcard /opt/wheels),--find-links /opt/wheels,)
 PIP_INSTALL := $(PY) -m pip install --quiet $(FIND_LINKS) -c constraints.txt
 
-.PHONY: setup run up test test-fast browser lint typecheck bench clean
+.PHONY: setup run up test test-fast browser deploy-tools lint typecheck bench clean
 
 setup: $(VENV)/.installed
 
@@ -21,8 +21,10 @@ run: setup
 up: setup
 	$(VENV)/bin/interpret up
 
-test: setup browser
-	$(VENV)/bin/pytest -q
+# The whole suite: pytest, then the compose stack built, started and tested (tests/run.sh builds
+# its images while pytest runs).
+test: setup browser deploy-tools
+	tests/run.sh
 
 # The inner loop: everything not marked slow (no browser, no long training or recovery runs),
 # on two pytest-xdist workers; a file's tests stay on one worker (--dist loadfile).
@@ -40,6 +42,24 @@ browser:
 	  { echo "make test: the browser tests need Debian's chromium: run 'sudo apt-get install" \
 	         "chromium', or set INTERPRET_TEST_SKIP_BROWSER=1 to skip them knowingly" >&2; \
 	    exit 1; }
+
+# The compose tests need Docker's engine and docker-compose, and debootstrap for the base image
+# (no registry is reachable here): root installs Debian's with apt when one is missing; anyone
+# else is told how. INTERPRET_TEST_SKIP_DEPLOY=1 leaves the compose tests out knowingly.
+DEPLOY_TOOLS := dockerd:docker.io docker-compose:docker-compose debootstrap:debootstrap
+deploy-tools:
+	@[ -n "$$INTERPRET_TEST_SKIP_DEPLOY" ] && exit 0; missing=""; PATH="$$PATH:/usr/sbin:/sbin"; \
+	for pair in $(DEPLOY_TOOLS); do \
+	  command -v $${pair%%:*} >/dev/null 2>&1 || missing="$$missing $${pair#*:}"; \
+	done; [ -z "$$missing" ] && exit 0; \
+	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	  echo "installing Debian's$$missing for the compose tests" && apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	else \
+	  echo "make test: the compose tests need$$missing: run 'sudo apt-get install$$missing'" \
+	       "(and run make test as root: it starts a Docker engine of its own), or set" \
+	       "INTERPRET_TEST_SKIP_DEPLOY=1 to leave them out knowingly" >&2; exit 1; \
+	fi
 
 lint: setup typecheck
 	$(VENV)/bin/ruff check .

@@ -19,8 +19,10 @@ start)
     [ "$(id -u)" = 0 ] || { echo "dockerd needs root" >&2; exit 1; }
     mkdir -p "$STATE/data" "$STATE/exec"
     # --bridge=none and --iptables=false: the engine makes no network interface and touches no
-    # firewall; --ip-forward/--ip-masq off for the same reason.
-    nohup dockerd --host "unix://$SOCK" --data-root "$STATE/data" --exec-root "$STATE/exec" \
+    # firewall; --ip-forward/--ip-masq off for the same reason. Niced, with its containers and
+    # builds (they inherit it): make test builds the images while the pytest suite runs.
+    nohup nice -n 10 ionice -c 2 -n 7 \
+        dockerd --host "unix://$SOCK" --data-root "$STATE/data" --exec-root "$STATE/exec" \
         --pidfile "$PIDFILE" --bridge=none --iptables=false --ip6tables=false \
         --ip-forward=false --ip-masq=false --userland-proxy=false \
         >"$STATE/dockerd.log" 2>&1 &

@@ -3,7 +3,9 @@
 They need a Docker engine and a stack started from docker-compose.yml whose gateway is at
 `INTERPRET_TEST_BASE_URL` (experimenter key in `INTERPRET_TEST_EXPERIMENTER_KEY`, compose project
 in `INTERPRET_TEST_COMPOSE_PROJECT`): `make test-deploy` (deploy/compose-test.sh) builds and
-starts one, engine included, and stops it after. Without one they skip and say so.
+starts one, engine included, and stops it after. Without one they skip and say so. Every test
+that uses the engine is marked `compose`: `make test` runs the pytest suite without them and then
+deploy/compose-test.sh with them, against the stack it starts.
 """
 
 from __future__ import annotations
@@ -17,6 +19,12 @@ import httpx
 import pytest
 
 from tests.jobs.rest_client import Experimenter
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if "docker_client" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.compose)
 
 
 @pytest.fixture(scope="session")
