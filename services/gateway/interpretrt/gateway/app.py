@@ -12,6 +12,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
+from interpretrt.api_docs import offline_docs_app
 from interpretrt.gateway.body_limit import BodyLimitMiddleware
 from interpretrt.gateway.errors import install_error_handlers
 from interpretrt.gateway.routes import (
@@ -72,10 +73,13 @@ def create_app(settings: GatewaySettings | None = None) -> FastAPI:
         finally:
             await state.close()
 
-    app = FastAPI(
+    # The docs pages' scripts come from the app itself (interpretrt.api_docs), never a CDN.
+    app = offline_docs_app(
         title="InterPReT gateway", version="0.1.0", description=_DESCRIPTION,
-        openapi_tags=_TAGS, lifespan=lifespan,
-        openapi_url=f"{API_PREFIX}/openapi.json", docs_url=f"{API_PREFIX}/docs", redoc_url=None,
+        openapi_tags=_TAGS, lifespan=lifespan, openapi_url=f"{API_PREFIX}/openapi.json",
+        docs_url=f"{API_PREFIX}/docs", redoc_url=f"{API_PREFIX}/redoc",
+        assets_url=f"{API_PREFIX}/docs-assets",
+        swagger_ui_oauth2_redirect_url=f"{API_PREFIX}/docs/oauth2-redirect",
     )
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     install_error_handlers(app)  # after the other middleware: its crash guard goes outermost

@@ -11,6 +11,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import Depends, FastAPI
 
+from interpretrt.api_docs import offline_docs_app
 from interpretrt.store.database import make_engine
 from interpretrt.store.deps import Database, require_token
 from interpretrt.store.error_handlers import install_error_handlers
@@ -27,9 +28,11 @@ def create_app(settings: StoreSettings | None = None) -> FastAPI:
         yield
         engine.dispose()
 
-    app = FastAPI(title="InterPReT session store", version="1", lifespan=lifespan,
-                  description="Internal API: the gateway and the workers call it with the "
-                              "shared token header.")
+    # The docs pages' scripts come from the app itself (interpretrt.api_docs), never a CDN.
+    app = offline_docs_app(title="InterPReT session store", version="1", lifespan=lifespan,
+                           description="Internal API: the gateway and the workers call it with "
+                                       "the shared token header.",
+                           docs_url="/docs", redoc_url="/redoc", assets_url="/docs-assets")
     app.state.settings = settings
     app.state.db = Database.open(engine)
     install_error_handlers(app)
