@@ -26,6 +26,8 @@ PARTS: tuple[tuple[str, str, str], ...] = (
     ("Restructurer (LLM provider)", "interpretrt.restructurer.settings", "LLMSettings"),
     ("Sandbox (structure code)", "interpretrt.policy.sandbox", "SandboxLimits"),
     ("Job system (dispatch, workers, reconciler)", "interpretrt.jobs.settings", "JobsSettings"),
+    ("Flower (the queue monitor, `python -m interpretrt.jobs.flower`)", "interpretrt.jobs.flower",
+     "FlowerSettings"),
     ("Launcher (`interpret up`)", "interpretrt.launcher.settings", "LauncherSettings"),
 )
 
