@@ -1,5 +1,6 @@
 # InterPReT as containers: `cp deploy/.env.example .env`, set the secrets, `docker compose up`.
-# Public: the gateway on ${INTERPRET_GATEWAY_PUBLISH_PORT:-8000}; Flower (queues) on 5555.
+# Public: the gateway on ${INTERPRET_GATEWAY_PUBLISH_PORT:-8000}; Flower (queues, behind a
+# password) on the host's loopback, port ${INTERPRET_FLOWER_PUBLISH_PORT:-5555}.
 # Everything else talks on the compose network only. See docs/deployment.md.
 # The Python services' images are the targets of deploy/Dockerfile (build argument BASE_IMAGE, by
 # default python:3.11-slim; LOCAL_WHEELS, a folder of wheels such as torch's CPU build).
@@ -286,19 +287,32 @@ services:
     restart: unless-stopped
 
   flower:
-    image: mher/flower:2.0
+    # Our light image with Flower, started by `python -m interpretrt.jobs.flower`, which refuses
+    # to start without INTERPRET_FLOWER_BASIC_AUTH (a strong password) and hands it to Flower in
+    # its environment, not on its command line. Published on the host's loopback only: reach it
+    # from elsewhere through an SSH tunnel or a TLS proxy (docs/deployment.md).
+    build:
+      context: .
+      dockerfile: deploy/Dockerfile
+      target: flower
+    image: interpretrt-flower
     <<: *hardening
-    # The image's own `flower` user (uid/gid 1000); it writes nothing without --persistent.
-    user: "1000:1000"
+    user: "10006:10006"
     environment:
       <<: *scratch-env
-    command: ["celery", "--broker=redis://redis:6379/0", "flower", "--port=5555"]
+      INTERPRET_FLOWER_BASIC_AUTH: ${INTERPRET_FLOWER_BASIC_AUTH:?set INTERPRET_FLOWER_BASIC_AUTH in .env}
+      INTERPRET_FLOWER_HOST: 0.0.0.0
+      INTERPRET_FLOWER_PORT: "5555"
+      INTERPRET_JOBS_REDIS_URL: redis://redis:6379/0
+      # The workers' (empty) key prefix: Flower reads their queues and events as they are.
+      INTERPRET_JOBS_KEY_PREFIX: ""
     ports:
-      - "${INTERPRET_FLOWER_PUBLISH_PORT:-5555}:5555"
+      - "127.0.0.1:${INTERPRET_FLOWER_PUBLISH_PORT:-5555}:5555"
     depends_on:
       redis:
         condition: service_healthy
     healthcheck:
+      # /healthcheck is the one page Flower serves without the password.
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:5555/healthcheck', timeout=2)"]
       interval: 15s
       timeout: 5s

@@ -1,7 +1,7 @@
 # The images of the Python services, one target each, all from this file:
 #   docker build -f deploy/Dockerfile --target gateway -t interpretrt-gateway .
 # (from the repository root: the context holds shared/, services/ and prompts/ whole). Two
-# environments are built once and shared: `light` (store, gateway: they never import torch) and
+# environments are built once and shared: `light` (store, gateway, flower: no torch) and
 # `full` (simulator, restructurer, trainer: torch's CPU build). What goes into each is decided in
 # one place, deploy/install-python.sh.
 #
@@ -85,6 +85,22 @@ EXPOSE 8000
 HEALTHCHECK --interval=10s --timeout=3s --start-period=20s --retries=3 \
     CMD python -c "import os, urllib.request; urllib.request.urlopen('http://127.0.0.1:' + os.environ['INTERPRET_GATEWAY_PORT'] + '/health', timeout=2)" || exit 1
 CMD ["python", "-m", "interpretrt.gateway"]
+
+# Flower, the queue monitor (the `flower` extra is part of the light environment). Its entry
+# point refuses to start without INTERPRET_FLOWER_BASIC_AUTH; inside a container it listens on
+# every interface, and docker-compose.yml publishes it on the host's loopback only.
+FROM light AS flower
+ENV INTERPRET_FLOWER_HOST=0.0.0.0 \
+    INTERPRET_FLOWER_PORT=5555
+RUN groupadd --gid 10006 flower \
+    && useradd --uid 10006 --gid 10006 --no-create-home --no-log-init --home-dir /tmp \
+        --shell /usr/sbin/nologin flower
+USER 10006:10006
+EXPOSE 5555
+# /healthcheck is the one page Flower serves without the password.
+HEALTHCHECK --interval=15s --timeout=5s --start-period=20s --retries=3 \
+    CMD python -c "import os, urllib.request; urllib.request.urlopen('http://127.0.0.1:' + os.environ['INTERPRET_FLOWER_PORT'] + '/healthcheck', timeout=2)" || exit 1
+CMD ["python", "-m", "interpretrt.jobs.flower"]
 
 # --- the same with torch ----------------------------------------------------------------------
 FROM build AS build-full

@@ -3,7 +3,7 @@
 #  1. an engine: the one DOCKER_HOST (or the default socket) names if it answers, else a dockerd
 #     of our own (deploy/local-engine.sh: no bridge, no firewall rules, all state in var/docker/)
 #  2. the base image from Debian's packages (deploy/local-base-image.sh, cached by tag)
-#  3. the five images of deploy/Dockerfile, one at a time, niced, torch from var/deploy/wheels
+#  3. the six images of deploy/Dockerfile, one at a time, niced, torch from var/deploy/wheels
 #  4. `docker-compose up` with deploy/compose.test.yml (host network, loopback ports), then
 #     tests/deploy against it
 #  5. always: the stack down with its volumes, and the engine stopped if this script started it.
@@ -32,11 +32,12 @@ export DOCKER_HOST=${DOCKER_HOST:-unix:///var/run/docker.sock}
 INTERPRET_STORE_TOKEN=$(python3 -c 'import secrets; print(secrets.token_urlsafe(24))')
 INTERPRET_GATEWAY_EXPERIMENTER_KEY=$(python3 -c 'import secrets; print(secrets.token_urlsafe(24))')
 POSTGRES_PASSWORD=$(python3 -c 'import secrets; print(secrets.token_urlsafe(24))')
+INTERPRET_FLOWER_BASIC_AUTH=watcher:$(python3 -c 'import secrets; print(secrets.token_urlsafe(24))')
 # One trainer: on the host's network two replicas share a hostname, and a worker names its
 # claims host:pid (both pid 1).
 INTERPRET_TRAINER_REPLICAS=1
 export INTERPRET_STORE_TOKEN INTERPRET_GATEWAY_EXPERIMENTER_KEY POSTGRES_PASSWORD \
-    INTERPRET_TRAINER_REPLICAS
+    INTERPRET_FLOWER_BASIC_AUTH INTERPRET_TRAINER_REPLICAS
 COMPOSE="docker-compose --compatibility -p $PROJECT -f docker-compose.yml -f deploy/compose.test.yml"
 
 cleanup() {
@@ -59,7 +60,7 @@ for wheel in "$TORCH_WHEELS"/torch-2.13.0+cpu-*.whl; do
     [ -f "$target" ] || ln "$wheel" "$target" 2>/dev/null || cp "$wheel" "$target"
 done
 
-for target in store gateway simulator restructurer trainer; do
+for target in store gateway flower simulator restructurer trainer; do
     stamp "image interpretrt-$target"
     # The classic builder: engine 20.10 has no BuildKit front end the client could reach here.
     DOCKER_BUILDKIT=0 nice -n 10 docker build -q --network host -f deploy/Dockerfile \

@@ -2,9 +2,9 @@
 # network, listening on 127.0.0.1 only, on ports no local stack uses, so the engine needs no
 # bridge and no firewall rule and no traffic leaves loopback. Redis and PostgreSQL come from
 # Debian's packages in the local base image (deploy/local-base-image.sh), as no registry may be
-# reachable; Flower, which has no such image, is left out (profile `flower`).
+# reachable. Flower is our own image too (target `flower`), behind the run's basic-auth secret.
 #   docker-compose --compatibility -f docker-compose.yml -f deploy/compose.test.yml up -d
-# Ports: Redis 26379, PostgreSQL 25432, store 28001, simulator 28010, gateway 28000.
+# Ports: Redis 26379, PostgreSQL 25432, store 28001, simulator 28010, gateway 28000, Flower 25555.
 
 x-test-worker-env: &test-worker-env
   INTERPRET_JOBS_REDIS_URL: redis://127.0.0.1:26379/0
@@ -113,8 +113,17 @@ services:
     environment: *test-worker-env
 
   flower:
-    profiles: ["flower"]
+    build:
+      <<: *test-build
+      target: flower
     network_mode: host
+    environment:
+      INTERPRET_FLOWER_HOST: 127.0.0.1
+      INTERPRET_FLOWER_PORT: "25555"
+      INTERPRET_JOBS_REDIS_URL: redis://127.0.0.1:26379/0
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:25555/healthcheck', timeout=2)"]
+      interval: 3s
 
 volumes:
   redis-test-data:

@@ -20,9 +20,9 @@ INSTALL_SCRIPT = ROOT / "deploy" / "install-python.sh"
 #: Services built from this repository and the Dockerfile target each uses.
 BUILT = {"store": "store", "simulator": "simulator", "gateway": "gateway",
          "restructurer": "restructurer", "trainer": "trainer", "evaluator": "trainer",
-         "reconciler": "trainer"}
+         "reconciler": "trainer", "flower": "flower"}
 #: Images that must not carry torch (their services never import it).
-WITHOUT_TORCH = ("store", "gateway")
+WITHOUT_TORCH = ("store", "gateway", "flower")
 WORKERS = {"restructurer": "restructure", "trainer": "train", "evaluator": "evaluate"}
 
 
@@ -48,9 +48,9 @@ def env_example() -> dict[str, str]:
     return pairs
 
 
-#: Services that run Python (ours and Flower): each runs as a fixed non-root uid:gid, with a
+#: Services that run Python (all of them ours): each runs as a fixed non-root uid:gid, with a
 #: read-only root file system and a /tmp tmpfs, no capabilities and no-new-privileges.
-PYTHON_SERVICES = (*BUILT, "flower")
+PYTHON_SERVICES = tuple(BUILT)
 #: Services that start sandbox children running LLM-written code (training, test drives,
 #: rollouts, evaluation): these above all must keep a read-only root.
 SANDBOX_HOSTS = ("restructurer", "trainer", "evaluator", "simulator")

@@ -8,9 +8,9 @@ from tests.jobs.participants import INSTRUCTIONS
 from tests.jobs.rest_client import Experimenter, Participant
 from tests.jobs.system_under_test import synthetic_demonstration
 
-#: The services deploy/compose.test.yml starts (Flower has no local image).
+#: The services deploy/compose.test.yml starts.
 STARTED = ("redis", "postgres", "store", "simulator", "gateway", "restructurer", "trainer",
-           "evaluator", "reconciler")
+           "evaluator", "reconciler", "flower")
 
 
 def containers(client: Any, project: str, service: str) -> list[Any]:

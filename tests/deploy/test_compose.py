@@ -108,6 +108,41 @@ def test_production_services_refuse_development_secrets() -> None:
     assert "dev-store-token" not in text and "dev-experimenter-key" not in text
 
 
+def test_flower_is_published_on_the_loopback_only_and_always_behind_credentials() -> None:
+    flower = compose()["services"]["flower"]
+    for mapping in flower.get("ports", []):
+        text = mapping if isinstance(mapping, str) else (
+            f"{mapping.get('host_ip', '')}:{mapping.get('published', '')}:{mapping['target']}")
+        assert text.startswith("127.0.0.1:"), f"Flower is published beyond loopback: {text}"
+    assert flower.get("ports"), "Flower publishes no port to the host"
+    env = environment(flower)
+    assert env["INTERPRET_FLOWER_BASIC_AUTH"].startswith("${INTERPRET_FLOWER_BASIC_AUTH:?"), (
+        "Flower's credentials must be required, not defaulted")
+    # Started through our entry point (which refuses without credentials), not Flower directly.
+    assert "command" not in flower and "entrypoint" not in flower
+    cmd = next(arguments for keyword, arguments in dockerfile_instructions(BUILT["flower"])
+               if keyword == "CMD")
+    assert json.loads(cmd) == ["python", "-m", "interpretrt.jobs.flower"]
+    assert flower["build"]["target"] == "flower" and "image" in flower
+    assert not str(flower["image"]).startswith("mher/"), "Flower comes from our own image"
+
+
+def test_the_flower_entry_point_and_the_package_come_from_the_one_install_script() -> None:
+    script = INSTALL_SCRIPT.read_text()
+    light = script[script.index('"deps light")'):script.index('"project ")')]
+    assert "extra flower" in light, "the light environment installs the flower extra"
+    pins = (ROOT / "constraints.txt").read_text().splitlines()
+    assert any(line.startswith("flower==") for line in pins), "pin flower in constraints.txt"
+
+
+def test_the_test_override_starts_flower_behind_the_runs_own_credentials() -> None:
+    override = compose_test_override()["services"]["flower"]
+    assert "profiles" not in override and override["build"]["target"] == "flower"
+    script = (ROOT / "deploy" / "compose-test.sh").read_text()
+    assert "INTERPRET_FLOWER_BASIC_AUTH=watcher:$(python3 -c 'import secrets;" in script
+    assert "for target in store gateway flower " in script, "compose-test.sh builds Flower"
+
+
 def test_every_variable_the_compose_file_reads_is_in_the_env_example() -> None:
     documented = env_example()
     missing = interpolated_variables(COMPOSE.read_text()) - set(documented)
@@ -334,10 +369,8 @@ def test_the_test_override_puts_every_started_service_on_the_hosts_loopback() ->
     # Distinct, and none of a local stack's defaults (interpret up uses 8000, 8001, 8010, 6379).
     assert len(set(ports.values())) == len(ports), ports
     assert not set(ports.values()) & {8000, 8001, 8010, 6379, 5432}, ports
-    # A service left out must be out for good, not started on a container network.
-    for name, service in override.items():
-        if service.get("profiles"):
-            assert name == "flower", f"{name} is not started by the compose tests"
+    # Every service is part of the test stack, none left out behind a profile.
+    assert not [name for name, service in override.items() if service.get("profiles")]
 
 
 def test_the_test_override_builds_the_same_targets_from_the_local_base_image() -> None:
