@@ -1,8 +1,9 @@
 """The API docs pages in a real headless Chromium with every other host out of reach (issue #14).
 
 Each request the page makes to a host other than 127.0.0.1 is aborted and recorded, as in a lab
-without internet: Swagger UI must still list the operations and open its Authorize dialog with
-the gateway's two security schemes, and ReDoc must still render the operations.
+without internet: Swagger UI must still list the operations, and its Authorize dialog (the
+gateway's two security schemes) must put a participant's token on a "Try it out" request; ReDoc
+must still render the operations. No page may even try another host.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from urllib.parse import urlsplit
 import httpx
 import pytest
 
+from tests.web import teaching
 from tests.web.conftest import skip_reason
 from tests.web.system import WebSystem
 
@@ -67,16 +69,31 @@ def _check_swagger_ui(offline: OfflinePage, base_url: str, docs: str, openapi_pa
     return page
 
 
-def test_the_gateways_swagger_ui_works_offline_and_opens_authorize(
+def test_the_gateways_swagger_ui_works_offline_and_its_authorize_sends_the_token(
         web_system: WebSystem, offline: OfflinePage) -> None:
+    code = teaching.enrol(web_system, teaching.new_study(web_system, teaching.unique("docs")),
+                          "docs reader", "interpret")
+    token = httpx.post(f"{teaching.api(web_system)}/join", json={"join_code": code}).json()["token"]
     page = _check_swagger_ui(offline, web_system.url, "/api/v1/docs", "/api/v1/openapi.json")
     page.get_by_role("button", name="Authorize").first.click()
     dialog = page.locator(".modal-ux")
     dialog.wait_for(state="visible", timeout=TIMEOUT_MS)
     # The two schemes the gateway declares: the participant's bearer token, the experimenter key.
-    assert dialog.get_by_text("bearer", exact=False).count() >= 1
-    assert dialog.get_by_text("experimenterKey", exact=False).count() >= 1
-    assert dialog.locator("input").count() >= 2
+    bearer = dialog.locator(".auth-container").filter(has_text="bearer")
+    assert dialog.locator(".auth-container").filter(has_text="experimenterKey").count() == 1
+    bearer.get_by_role("textbox").fill(token)
+    bearer.get_by_role("button", name="Apply credentials").click()
+    bearer.get_by_role("button", name="Remove authorization").wait_for(state="visible",
+                                                                       timeout=TIMEOUT_MS)
+    bearer.get_by_role("button", name="Close").click()
+    # "Try it out" on GET /api/v1/me: Swagger UI sends the token, the gateway knows who it is.
+    me = page.locator("#operations-participant-me_api_v1_me_get")
+    me.locator(".opblock-summary").click()
+    me.get_by_role("button", name="Try it out").click()
+    me.get_by_role("button", name="Execute").click()
+    status = me.locator(".live-responses-table tr.response .response-col_status").first
+    status.wait_for(state="visible", timeout=TIMEOUT_MS)
+    assert status.inner_text().strip().startswith("200"), status.inner_text()
     assert offline.blocked == []
 
 
