@@ -34,6 +34,8 @@ from typing import Any
 import httpx
 from httpx_sse import SSEError, aconnect_sse
 
+from interpretrt.jobs.event_stream import END, frame_data, parse_frame
+
 #: (page, weight) of the page views; a page a participant cannot see falls back to home.
 PAGE_MIX = (("home", 0.6), ("strategy", 0.2), ("watch", 0.2))
 #: Instructions the InterPReT participants type, one more before some train-and-tests.
@@ -272,8 +274,9 @@ async def follow(p: LabParticipant, record: JobRecord, until: float) -> dict[str
                     if not event.data:  # a block with only `retry:` or `id:`
                         continue
                     record.events += 1
-                    if event.event == "end":
-                        return event.json()  # type: ignore[no-any-return]
+                    frame = parse_frame(event.event, event.data)
+                    if frame.event == END:
+                        return frame_data(frame)
         except (httpx.HTTPError, SSEError, RuntimeError) as error:
             await asyncio.sleep(1.0)
             if time.monotonic() >= until:

@@ -12,6 +12,8 @@ from typing import Any
 import httpx
 from httpx_sse import connect_sse
 
+from interpretrt.jobs.event_stream import frame_data, parse_frame
+
 
 class ApiFailure(RuntimeError):
     """The gateway refused a request: status, error code and message from its error body."""
@@ -61,7 +63,8 @@ class GatewayApi:
         return _checked(self.http.patch(path, json=body))
 
     def events(self, job_id: str, timeout_s: float = 900.0) -> Iterator[tuple[str, dict[str, Any]]]:
-        """The job's Server-Sent Events as `(event, JSON data)` until the stream ends."""
+        """The job's Server-Sent Events as `(event, JSON data)` until the stream ends, each
+        checked against its model (`MalformedEvent` on one that does not fit)."""
         with connect_sse(self.http, "GET", f"/jobs/{job_id}/events",
                          timeout=httpx.Timeout(10.0, read=timeout_s)) as source:
             if source.response.status_code >= 400:
@@ -69,7 +72,7 @@ class GatewayApi:
                 _checked(source.response)
             for event in source.iter_sse():
                 if event.data:  # a block with only `retry:` or `id:` carries no event
-                    yield event.event, event.json()
+                    yield event.event, frame_data(parse_frame(event.event, event.data))
 
 
 def gateway_answers(url: str) -> bool:

@@ -8,6 +8,8 @@ a result. Modules:
 - `queues`: the queue and task names, and which stage runs on which queue.
 - `app`: `make_celery(settings)` and the process-wide `celery_app` the workers run.
 - `events`: progress reports, published on a Redis pub/sub channel per job and kept in the store.
+- `event_stream`: the models of those reports and of the gateway's SSE frames (`ProgressEvent`,
+  `JobView`, `parse_frame`), and the chain's steps as a client places events with them.
 - `stages`: `run_stage(...)`, the claim / heartbeat / complete-or-fail frame of every task, and
   `StageRun`, the job as its stage code sees it.
 - `dispatch`: `submit_train_and_test(...)`, `submit_evaluation(...)`: what the gateway calls.

@@ -19,6 +19,7 @@ from typing import Any
 
 from interpretrt.jobs import queues
 from interpretrt.jobs.context import JobContext
+from interpretrt.jobs.event_stream import ProgressEvent
 from interpretrt.jobs.sweep import Sweep
 from interpretrt.store_api import schemas as s
 from interpretrt.store_api.errors import Conflict, NotFound
@@ -100,8 +101,8 @@ def _finish(context: JobContext, parent: s.Job, children: dict[str, s.Job]) -> N
             timings[step] = float(seconds)  # measured by the worker; the store adds its own
     result.pop("seconds", None)
     done = context.store.complete_job(parent.id, result=result, timings=timings)
-    context.publisher.publish(parent.id, {"state": done.state, "stage": None, "fraction": 1.0,
-                                          "result": result})
+    context.publisher.publish(ProgressEvent(job_id=parent.id, state=done.state, fraction=1.0,
+                                            result=result))
 
 
 def _fail(context: JobContext, parent: s.Job, child: s.Job) -> None:
@@ -110,7 +111,7 @@ def _fail(context: JobContext, parent: s.Job, child: s.Job) -> None:
         failed = context.store.fail_job(parent.id, error=error, retryable=False)
     except Conflict:
         return  # already finished by another path
-    context.publisher.publish(parent.id, {"state": failed.state, "error": error})
+    context.publisher.publish(ProgressEvent(job_id=parent.id, state=failed.state, error=error))
 
 
 def advance(context: JobContext, parent_id: str, *, sweep: Sweep | None = None) -> str:

@@ -1,7 +1,7 @@
 """Progress events: a Redis pub/sub channel per job, next to the store row that polling reads.
 
-An event is one JSON object: `{"job_id", "state", "stage", "fraction", "message", ...}` plus
-stage-specific fields (`loss` and `batch` while training). The gateway subscribes to
+An event is one `event_stream.ProgressEvent` as JSON (`job_id`, `state`, `stage`, `fraction`,
+`message`, and `batch`, `batches`, `loss` while training). The gateway subscribes to
 `job_channel(prefix, job_id)` to stream a job; a client that missed events reads the store's
 job row, which always holds the latest fraction, stage and message. Publishing is best effort:
 a Redis hiccup must not fail the job whose progress it reports.
@@ -9,11 +9,11 @@ a Redis hiccup must not fail the job whose progress it reports.
 
 from __future__ import annotations
 
-import json
 import logging
-from typing import Any
 
 import redis
+
+from interpretrt.jobs.event_stream import ProgressEvent
 
 log = logging.getLogger(__name__)
 
@@ -34,13 +34,12 @@ class ProgressPublisher:
     def from_url(cls, url: str, prefix: str) -> ProgressPublisher:
         return cls(redis.Redis.from_url(url, socket_timeout=5, socket_connect_timeout=5), prefix)
 
-    def publish(self, job_id: str, event: dict[str, Any]) -> None:
-        """Send one event to the job's subscribers (dropped, with a log line, if Redis fails)."""
-        body = json.dumps({"job_id": job_id, **event}, default=float)
+    def publish(self, event: ProgressEvent) -> None:
+        """Send one event to its job's subscribers (dropped, with a log line, if Redis fails)."""
         try:
-            self._client.publish(job_channel(self._prefix, job_id), body)
+            self._client.publish(job_channel(self._prefix, event.job_id), event.to_json())
         except redis.RedisError as exc:
-            log.warning("progress event for job %s not published: %s", job_id, exc)
+            log.warning("progress event for job %s not published: %s", event.job_id, exc)
 
     def close(self) -> None:
         self._client.close()

@@ -32,6 +32,7 @@ from typing import Any
 
 from interpretrt.jobs import chain, queues
 from interpretrt.jobs.context import JobContext
+from interpretrt.jobs.event_stream import ProgressEvent
 from interpretrt.jobs.store_client import JobStoreClient
 from interpretrt.store_api import schemas as s
 from interpretrt.store_api.errors import Conflict, NotFound, StoreError, Unavailable
@@ -132,15 +133,16 @@ class StageRun:
             fraction = max(fraction, self._fraction)
         self._fraction = fraction
         now = time.monotonic()
-        overall = self._overall(fraction)
+        overall = min(1.0, self._overall(fraction))  # a float sum may pass 1 by an ulp
         if force or now - self._last_store >= STORE_REPORT_INTERVAL_S:
             self._last_store = now
             self._store_report(fraction, overall, message)
         if force or now - self._last_event >= EVENT_INTERVAL_S:
             self._last_event = now
-            event = {"state": "running", "stage": self.stage, "fraction": overall,
-                     "stage_fraction": fraction, "message": message, **extra}
-            self.context.publisher.publish(self.parent.id if self.parent else self.job.id, event)
+            self.context.publisher.publish(ProgressEvent(
+                job_id=self.parent.id if self.parent else self.job.id, state="running",
+                stage=self.stage, fraction=overall, stage_fraction=fraction, message=message,
+                **extra))
 
     def _store_report(self, fraction: float, overall: float, message: str | None) -> None:
         """Record progress in the store. A store that does not answer costs the report, not
@@ -295,8 +297,8 @@ def run_stage(context: JobContext, job_id: str, stage_fn: StageFn) -> dict[str, 
     if parent is not None:
         chain.advance(context, parent.id)
     else:
-        context.publisher.publish(job.id, {"state": "succeeded", "fraction": 1.0,
-                                           "result": result})
+        context.publisher.publish(ProgressEvent(job_id=job.id, state="succeeded", fraction=1.0,
+                                                result=result))
     return result
 
 
@@ -317,4 +319,4 @@ def _record_failure(context: JobContext, job: s.Job, error: str, *, retryable: b
     if job.parent_id:
         chain.advance(context, job.parent_id)
     else:
-        context.publisher.publish(job.id, {"state": "failed", "error": error})
+        context.publisher.publish(ProgressEvent(job_id=job.id, state="failed", error=error))

@@ -1,14 +1,13 @@
-"""The participant's view of a store job row, and the SSE framing of its progress events."""
+"""The participant's view of a store job row, and the SSE comment that keeps a stream open.
+
+The stream's frames themselves are `interpretrt.jobs.event_stream` (`sse_frame`).
+"""
 
 from __future__ import annotations
 
-import json
-from typing import Any
-
-from interpretrt.gateway.schemas import JobView
+from interpretrt.jobs.event_stream import TERMINAL_STATES as TERMINAL_STATES
+from interpretrt.jobs.event_stream import JobView
 from interpretrt.store_api import schemas as store
-
-TERMINAL_STATES = ("succeeded", "failed")
 
 
 def job_view(job: store.Job) -> JobView:
@@ -16,16 +15,6 @@ def job_view(job: store.Job) -> JobView:
                    progress=job.progress, message=job.message, stage_timings=job.stage_timings,
                    error=job.error, result=job.result, created_at=job.created_at,
                    started_at=job.started_at, finished_at=job.finished_at)
-
-
-def sse_event(event: str, data: dict[str, Any], event_id: int | None = None) -> bytes:
-    """One Server-Sent Event; `data` is one line of JSON."""
-    lines = []
-    if event_id is not None:
-        lines.append(f"id: {event_id}")
-    lines.append(f"event: {event}")
-    lines.append("data: " + json.dumps(data, default=str, separators=(",", ":")))
-    return ("\n".join(lines) + "\n\n").encode()
 
 
 def sse_comment(text: str) -> bytes:

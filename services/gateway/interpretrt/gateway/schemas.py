@@ -15,6 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from interpretrt.carracing.start import MAX_TILE_INDEX
 from interpretrt.gateway.instruction_status import InstructionStatus
+from interpretrt.jobs.event_stream import JobView as JobView  # the stream's snapshot and end
 from interpretrt.store_api import schemas as store
 from interpretrt.store_api.schema_base import Prose
 
@@ -142,24 +143,6 @@ class RolloutView(BaseModel):
 
 class TrainAndTestRequest(RequestModel):
     model_config = _examples({})
-
-
-class JobView(BaseModel):
-    """A job as its participant sees it; `stage_timings` holds seconds per finished stage."""
-
-    id: str = Field(examples=["tt_5f0c2a9e41d84b7c"])
-    kind: str = Field(examples=["train_and_test"])
-    state: str = Field(examples=["running"], description="queued | running | succeeded | failed")
-    stage: str | None = Field(None, examples=["train"])
-    progress: float = Field(0.0, ge=0.0, le=1.0, examples=[0.4])
-    message: str | None = Field(None, examples=["batch 320 of 800"])
-    stage_timings: dict[str, float] = Field(default_factory=dict,
-                                            examples=[{"restructure": 0.8, "train": 6.1}])
-    error: str | None = None
-    result: dict[str, Any] | None = None
-    created_at: datetime | None = None
-    started_at: datetime | None = None
-    finished_at: datetime | None = None
 
 
 class StrategyPoint(BaseModel):

@@ -4,18 +4,18 @@ The stream subscribes to the job's Redis channel before it reads the job's row, 
 lost between the two; every few quiet seconds it reads the row again, so an event Redis dropped
 (publishing is best effort) only delays the stream. When Redis does not answer at all, the stream
 reads the row every second and reports its changes instead. It ends with an `end` event carrying
-the final row once the job succeeded or failed.
+the final row once the job succeeded or failed. The frames are `interpretrt.jobs.event_stream`'s
+models, the same ones the workers publish and the clients parse.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import logging
 import time
 from collections.abc import AsyncIterator
-from typing import Annotated, Any
+from typing import Annotated
 
 import anyio
 from fastapi import APIRouter, Header, Request
@@ -25,11 +25,12 @@ from redis.exceptions import RedisError
 
 from interpretrt.gateway.auth import ParticipantDep
 from interpretrt.gateway.errors import ERROR_RESPONSES, ApiError, queue_unavailable
-from interpretrt.gateway.job_views import TERMINAL_STATES, job_view, sse_comment, sse_event
+from interpretrt.gateway.job_views import TERMINAL_STATES, job_view, sse_comment
 from interpretrt.gateway.ownership import not_found, owned_by
 from interpretrt.gateway.path_params import is_job_id
 from interpretrt.gateway.schemas import JobView, TrainAndTestRequest
 from interpretrt.gateway.state import GatewayState, get_state
+from interpretrt.jobs import event_stream as es
 from interpretrt.jobs.events import job_channel
 from interpretrt.store_api import schemas as store
 from interpretrt.store_api.errors import NotFound
@@ -83,20 +84,41 @@ async def train_and_test(participant: ParticipantDep, request: Request,
     return job_view(job)
 
 
+@router.get("/train-and-test/steps", response_model=list[es.StepView])
+async def train_and_test_steps(_: ParticipantDep) -> list[es.StepView]:
+    """The chain's steps in order and the stages each reports (`stage` in a progress event),
+    so a page can place each event on its step's bar without a copy of the table."""
+    return es.chain_steps()
+
+
 @router.get("/jobs/{job_id}", response_model=JobView)
 async def get_job(job_id: str, participant: ParticipantDep, request: Request) -> JobView:
     return job_view(await _own_job(get_state(request), participant.id, job_id))
 
 
-@router.get("/jobs/{job_id}/events", response_class=StreamingResponse,
-            responses={200: {"content": {"text/event-stream": {}},
-                             "description": "`snapshot`, then `progress` events, then `end`."}})
+class EventStreamResponse(StreamingResponse):
+    """A Server-Sent Events stream (so OpenAPI puts the frames' model under its media type)."""
+
+    media_type = "text/event-stream"
+
+
+@router.get("/jobs/{job_id}/events", response_class=EventStreamResponse,
+            responses={200: {"model": es.JobFrame,
+                             "description": "Server-Sent Events: `snapshot` (a JobView), then "
+                                            "`progress` events (a ProgressEvent each), then "
+                                            "`end` (the final JobView). Each frame's `data` is "
+                                            "one line of JSON; its `event` names the model. "
+                                            "The schema describes one frame as "
+                                            "`{event, data}`."}},
+            # a frame is an object (its event and its data), not the default "string" body
+            openapi_extra={"responses": {"200": {"content": {"text/event-stream": {
+                "schema": {"type": "object"}}}}}})
 async def job_events(job_id: str, participant: ParticipantDep,
-                     request: Request) -> StreamingResponse:
+                     request: Request) -> EventStreamResponse:
     state = get_state(request)
     await _own_job(state, participant.id, job_id)
-    return StreamingResponse(_stream(state, job_id, request), media_type="text/event-stream",
-                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+    return EventStreamResponse(_stream(state, job_id, request),
+                               headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
 
 async def _subscribe(state: GatewayState, job_id: str) -> PubSub | None:
@@ -116,7 +138,7 @@ async def _close(pubsub: PubSub) -> None:
         await pubsub.aclose()
 
 
-async def _next_event(pubsub: PubSub | None) -> tuple[dict[str, Any] | None, PubSub | None]:
+async def _next_event(pubsub: PubSub | None) -> tuple[es.ProgressEvent | None, PubSub | None]:
     """The next event within a second, and the channel to keep reading (None: poll instead)."""
     if pubsub is None:
         await asyncio.sleep(1.0)
@@ -129,12 +151,16 @@ async def _next_event(pubsub: PubSub | None) -> tuple[dict[str, Any] | None, Pub
         return None, None
     if message is None or message.get("type") != "message":
         return None, pubsub
-    return json.loads(message["data"]), pubsub
+    try:
+        return es.parse_progress(message["data"]), pubsub
+    except es.MalformedEvent as error:  # not ours to stream; the row still tells the progress
+        log.warning("job channel: %s", error)
+        return None, pubsub
 
 
-def _row_event(job: store.Job) -> dict[str, Any]:
-    return {"job_id": job.id, "state": job.state, "stage": job.stage, "fraction": job.progress,
-            "message": job.message, "from": "store"}
+def _row_event(job: store.Job) -> es.ProgressEvent:
+    return es.ProgressEvent(job_id=job.id, state=job.state, stage=job.stage,
+                            fraction=job.progress, message=job.message, source="store")
 
 
 async def _stream(state: GatewayState, job_id: str, request: Request) -> AsyncIterator[bytes]:
@@ -142,7 +168,7 @@ async def _stream(state: GatewayState, job_id: str, request: Request) -> AsyncIt
     try:
         job = await state.store.get_job(job_id)
         counter = 0
-        yield sse_event("snapshot", job_view(job).model_dump(mode="json"), counter)
+        yield es.sse_frame(es.SNAPSHOT, job_view(job), counter)
         deadline = time.monotonic() + state.settings.sse_max_seconds
         quiet_since = time.monotonic()
         seen = (job.state, job.stage, job.progress)
@@ -152,9 +178,9 @@ async def _stream(state: GatewayState, job_id: str, request: Request) -> AsyncIt
             event, pubsub = await _next_event(pubsub)
             if event is not None:
                 counter += 1
-                yield sse_event("progress", event, counter)
+                yield es.sse_frame(es.PROGRESS, event, counter)
                 quiet_since = time.monotonic()
-                if event.get("state") not in TERMINAL_STATES:
+                if event.state not in TERMINAL_STATES:
                     continue
             elif pubsub is not None:
                 if time.monotonic() - quiet_since < _QUIET_S:
@@ -167,9 +193,9 @@ async def _stream(state: GatewayState, job_id: str, request: Request) -> AsyncIt
                 # Without Redis the row is the only source: report what changed in it.
                 seen = (job.state, job.stage, job.progress)
                 counter += 1
-                yield sse_event("progress", _row_event(job), counter)
+                yield es.sse_frame(es.PROGRESS, _row_event(job), counter)
         counter += 1
-        yield sse_event("end", job_view(job).model_dump(mode="json"), counter)
+        yield es.sse_frame(es.END, job_view(job), counter)
     finally:
         if pubsub is not None:
             with contextlib.suppress(RedisError):
