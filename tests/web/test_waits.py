@@ -331,6 +331,11 @@ def test_the_training_bar_moves_from_the_first_batch_and_the_loss_has_a_scale(
     assert train_events[0]["batches"] == train_events[-1]["batch"] == 30
     chart = page.locator("#loss-chart")
     page.get_by_text(re.compile(r"Trained and tested")).wait_for(timeout=JOB_TIMEOUT_S * 1000)
+    # Every step's bar (placed by the server's chain table) is full: the instruction was new,
+    # so the chain restructured too.
+    bars = page.eval_on_selector_all(".stage-bar", "bars => bars.map((bar) => [bar.dataset.step,"
+                                     " bar.dataset.state, bar.querySelector('progress').value])")
+    assert bars == [["restructure", "done", 1], ["train", "done", 1], ["test", "done", 1]], bars
     ticks = chart.locator("text").all_text_contents()
     assert "batch 1" in ticks and "30" in ticks and "batches" in ticks, ticks
     numbers = [float(t) for t in ticks if re.fullmatch(r"[0-9.e+-]+", t) and t != "30"]

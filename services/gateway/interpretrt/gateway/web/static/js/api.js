@@ -299,6 +299,31 @@ export async function requireParticipant() {
 }
 
 // --- job progress (SSE over fetch: EventSource cannot send the bearer header) ------------
+// The train-and-test chain as the server's one table has it (`queues.STEPS`): its steps in
+// order, and for each stage a progress event names, its step and the part of that step's bar
+// it fills ([start, end] in 0-1). Read once per page.
+let chainTable = null;
+export function chainSteps() {
+  chainTable ??= request("/train-and-test/steps").then((steps) => {
+    const stepOf = {};
+    const span = {};
+    for (const step of steps) {
+      const total = step.stages.reduce((sum, stage) => sum + stage.share, 0) || 1;
+      let start = 0;
+      for (const stage of step.stages) {
+        stepOf[stage.name] = step.name;
+        span[stage.name] = [start / total, (start + stage.share) / total];
+        start += stage.share;
+      }
+    }
+    return { steps: steps.map((step) => step.name), stepOf, span };
+  }).catch((error) => {
+    chainTable = null; // a failed read is tried again by the next caller
+    throw error;
+  });
+  return chainTable;
+}
+
 // Follows until the `end` event: a stream that breaks (the gateway restarted) is opened again
 // with backoff, and the server's `snapshot` on the new stream says where the job got to.
 export async function followJob(jobId, onEvent, signal) {

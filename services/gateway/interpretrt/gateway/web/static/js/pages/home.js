@@ -2,7 +2,7 @@
 // train-and-test with a live bar per stage, the performance history and its chart, and submit
 // (any trial; final). Read-only once teaching is closed.
 
-import { ApiFailure, followJob, request } from "../api.js";
+import { ApiFailure, chainSteps, followJob, request } from "../api.js";
 import { el, fmt, say, showFatal } from "../chrome.js";
 import { lossChart } from "../charts.js";
 import { showInterrupted } from "../interrupted.js";
@@ -25,7 +25,7 @@ async function main() {
   const instructing = me.condition === "interpret";
   document.getElementById("instruction-panel").hidden = !instructing;
   document.getElementById("show-strategy").hidden = !instructing;
-  document.getElementById("bar-structure-label").textContent = instructing ? "Structure" : "Network";
+  document.getElementById("bar-restructure-label").textContent = instructing ? "Structure" : "Network";
   document.getElementById("condition-note").textContent = instructing
     ? "Teach with instructions and demonstrations, then train and test. Repeat until you are happy."
     : "Teach with demonstrations, then train and test. Repeat until you are happy.";
@@ -290,7 +290,9 @@ async function refreshInstructions() {
 }
 
 // --- train and test --------------------------------------------------------------------------
-const STAGE_OF = { restructure: "structure", train: "train", rollout: "test", history: "test" };
+// Each step of the chain has a bar, `.stage-bar[data-step=<step>]`; the steps and which stage
+// belongs to which come from the server (chainSteps), so a new step needs no edit here.
+let chain = null;
 let losses = [];
 
 async function trainAndTest() {
@@ -321,8 +323,23 @@ function resetBars() {
   }
 }
 
-function setBar(name, fraction, note, state = "running") {
-  const bar = document.querySelector(`.stage-bar[data-stage="${name}"]`);
+// The bar of a step, made (after the last one, labelled with its name) if the page has none.
+function barOf(step) {
+  const found = document.querySelector(`.stage-bar[data-step="${step}"]`);
+  if (found) return found;
+  const bars = document.querySelectorAll(".stage-bar");
+  const bar = bars[bars.length - 1].cloneNode(true);
+  bar.dataset.step = step;
+  const label = bar.querySelector(".label");
+  label.id = `bar-${step}-label`;
+  label.textContent = step[0].toUpperCase() + step.slice(1);
+  bar.querySelector("progress").setAttribute("aria-labelledby", label.id);
+  bars[bars.length - 1].after(bar);
+  return bar;
+}
+
+function setBar(step, fraction, note, state = "running") {
+  const bar = barOf(step);
   bar.querySelector("progress").value = fraction;
   if (note !== undefined) bar.querySelector(".note").textContent = note;
   bar.dataset.state = state;
@@ -336,6 +353,7 @@ async function follow(jobId) {
   say(status, "Training has started. You can keep working; the bars show each stage.");
   let final = null;
   try {
+    chain = await chainSteps();
     await followJob(jobId, (name, data) => {
       if (name === "snapshot" || name === "end") showRow(data);
       else if (name === "progress") showEvent(data);
@@ -348,9 +366,8 @@ async function follow(jobId) {
   document.getElementById("train").disabled = !teachingOpen();
   if (!final) return;
   if (final.state === "succeeded") {
-    for (const name of ["structure", "train", "test"]) {
-      const bar = document.querySelector(`.stage-bar[data-stage="${name}"]`);
-      if (bar.dataset.state !== "skipped") setBar(name, 1, "done", "done");
+    for (const step of chain.steps) {
+      if (barOf(step).dataset.state !== "skipped") setBar(step, 1, "done", "done");
     }
     me = await request("/me");
     await refreshHistory();
@@ -365,31 +382,33 @@ async function follow(jobId) {
 
 function showRow(job) {
   const timings = job.stage_timings || {};
-  if ("restructure" in timings) setBar("structure", 1, `done in ${fmt(timings.restructure)} s`, "done");
-  if ("train" in timings) setBar("train", 1, `done in ${fmt(timings.train)} s`, "done");
+  for (const step of chain.steps) {
+    if (step in timings) setBar(step, 1, `done in ${fmt(timings[step])} s`, "done");
+  }
   if (job.stage) showEvent({ stage: job.stage, stage_fraction: job.progress, message: job.message });
 }
 
 function showEvent(event) {
-  const bar = STAGE_OF[event.stage];
-  if (!bar) return;
-  const structureBar = document.querySelector('.stage-bar[data-stage="structure"]');
-  if (bar !== "structure" && structureBar.dataset.state === "waiting") {
-    setBar("structure", 1, me.condition === "interpret" ? "unchanged (same instructions)" : "not needed", "skipped");
-  }
-  if (bar === "test" || bar === "train") {
-    const trainBar = document.querySelector('.stage-bar[data-stage="train"]');
-    if (bar === "test" && trainBar.dataset.state !== "done") setBar("train", 1, "done", "done");
+  const step = chain.stepOf[event.stage];
+  if (!step) return;
+  // The steps before this one are over: one that never reported was left out of the plan
+  // (restructure, when the instructions did not change); one that did has finished.
+  for (const earlier of chain.steps.slice(0, chain.steps.indexOf(step))) {
+    const state = barOf(earlier).dataset.state;
+    if (state === "waiting") {
+      setBar(earlier, 1, me.condition === "interpret" ? "unchanged (same instructions)" : "not needed", "skipped");
+    } else if (state === "running") setBar(earlier, 1, "done", "done");
   }
   const fraction = Number.isFinite(event.stage_fraction) ? event.stage_fraction : 0;
-  const shown = event.stage === "history" ? 1 : fraction;
+  const [start, end] = chain.span[event.stage];
+  const shown = start + (end - start) * fraction;
   let note = event.message || `${Math.round(shown * 100)}%`;
   if (Number.isFinite(event.loss)) {
     losses.push([event.batch ?? losses.length + 1, event.loss]);
     note = `loss ${event.loss.toPrecision(3)}` + (event.message ? ` · ${event.message}` : "");
     lossChart(document.getElementById("loss-chart"), losses, { batches: event.batches });
   }
-  setBar(bar, shown, note);
+  setBar(step, shown, note);
 }
 
 // --- history and submit ----------------------------------------------------------------------
