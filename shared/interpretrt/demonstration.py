@@ -157,12 +157,12 @@ class Demonstration:
                 )
         start = _read_start(metadata.get("start"))
         return cls(
-            track_seed=metadata.get("track_seed"),  # type: ignore[arg-type]
+            track_seed=metadata.get("track_seed"),  # type: ignore[arg-type]  # __post_init__ checks it
             start=start,
             tiles=arrays["tiles"],
             indicators=arrays["indicators"],
             actions=arrays["actions"],
-            source=metadata.get("source"),  # type: ignore[arg-type]
+            source=metadata.get("source"),  # type: ignore[arg-type]  # __post_init__ checks it
             metrics=metadata.get("metrics"),
         )
 

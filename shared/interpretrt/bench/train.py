@@ -107,7 +107,7 @@ def _time_in_child(code: str, arrays: tuple[np.ndarray, ...], naive_batches: int
             config = BCConfig(compiled_step=compiled)
             model, _, _ = build_model(kind, config, code if kind == "structured" else None)
             wall, cpu = time.perf_counter(), time.process_time()
-            outcome = fit(model, arrays, config)  # type: ignore[arg-type]
+            outcome = fit(model, arrays, config)  # type: ignore[arg-type]  # fit's three arrays
             runs[name].append((time.process_time() - cpu, time.perf_counter() - wall, outcome))
     figures: dict[str, Any] = {}
     for name, timings in runs.items():

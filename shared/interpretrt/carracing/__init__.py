@@ -88,7 +88,7 @@ class _RegisterWhenGymnasiumLoads(importlib.abc.MetaPathFinder):
             original_exec(module)
             register_envs()
 
-        loader.exec_module = exec_module  # type: ignore[method-assign]
+        loader.exec_module = exec_module  # type: ignore[method-assign]  # the hook wraps the loader's
         return spec
 
 

@@ -187,8 +187,7 @@ class StructuredCarRacing(CarRacing):
         road: list[Any] = self.road or []  # CarRacing's Box2D bodies (None before a reset)
         for body in road:
             self.world.DestroyBody(body)
-        # gymnasium's __init__ sets road to None, so mypy takes None as its only type.
-        self.road = []  # type: ignore[assignment]
+        self.road = []  # type: ignore[assignment]  # gymnasium types it by its None at start
 
     def _place_car(self, geometry: TrackGeometry, tile: int, start: StartConfig) -> None:
         """Create the car on `tile` as `start` asks, already rolling without wheel slip."""

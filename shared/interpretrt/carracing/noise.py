@@ -67,4 +67,4 @@ class ActionNoise(gym.ActionWrapper):
         values = np.asarray(action, dtype=np.float64)
         noisy = values + self._rng.normal(0.0, self.scale)
         space = self.action_space
-        return np.clip(noisy, space.low, space.high).astype(np.float32)  # type: ignore[attr-defined]
+        return np.clip(noisy, space.low, space.high).astype(np.float32)  # type: ignore[attr-defined]  # it is a Box

@@ -208,7 +208,8 @@ def teacher_batch_policy(name: str) -> Callable[[np.ndarray, np.ndarray], np.nda
             f"unknown teacher {name!r}; choose one of {list(batch_teachers())} or give a policy "
             "artefact"
         )
-    return functools.partial(expert_policy, params=TEACHERS[name].params)  # type: ignore[attr-defined]
+    # attr-defined: TEACHERS is typed by what it builds; each value is a class with `params`
+    return functools.partial(expert_policy, params=TEACHERS[name].params)  # type: ignore[attr-defined]  # see above
 
 
 def _chunks(n_runs: int, count: int) -> list[list[int]]:

@@ -29,5 +29,5 @@ def pack_trajectory(x: Sequence[float] | np.ndarray, y: Sequence[float] | np.nda
     packed = {key: np.asarray(values, np.float32) for key, values in arrays.items()}
     packed["actions"] = np.asarray(actions, np.float32).reshape(-1, N_ACTIONS)
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **packed)  # type: ignore[arg-type]
+    np.savez_compressed(buffer, **packed)  # type: ignore[arg-type]  # numpy: **kwds vs allow_pickle
     return buffer.getvalue()

@@ -13,7 +13,8 @@ import typer
 from interpretrt.jobs.queues import QUEUES
 
 #: The queues a worker can consume, as a choice `--help` lists.
-QueueName = enum.Enum("QueueName", {name: name for name in QUEUES}, type=str)  # type: ignore[misc]
+# misc: an Enum whose members come from a table; mypy wants them spelt out
+QueueName = enum.Enum("QueueName", {name: name for name in QUEUES}, type=str)  # type: ignore[misc]  # above
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:
@@ -46,7 +47,7 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
             overrides["host"] = host
         if port is not None:
             overrides["gateway_port"] = port
-        settings = LauncherSettings(**overrides)  # type: ignore[arg-type]
+        settings = LauncherSettings(**overrides)  # type: ignore[arg-type]  # pydantic checks them
         raise typer.Exit(run_stack(settings, say=lambda line: print(line, flush=True)))
 
     @app.command()

@@ -35,6 +35,7 @@ from interpretrt.jobs.context import JobContext
 from interpretrt.jobs.event_stream import ProgressEvent
 from interpretrt.jobs.store_client import JobStoreClient
 from interpretrt.store_api import schemas as s
+from interpretrt.store_api.client import StoreClient
 from interpretrt.store_api.errors import Conflict, NotFound, StoreError, Unavailable
 
 log = logging.getLogger(__name__)
@@ -73,7 +74,7 @@ class StageRun:
     _beat_failing: bool = field(default=False, repr=False)
 
     @property
-    def store(self):  # type: ignore[no-untyped-def]
+    def store(self) -> StoreClient:
         return self.context.store
 
     @property

@@ -144,8 +144,8 @@ class _DryRun(BaseModel):
     wall clock."""
     step_cpu_seconds: float
     """The same step's CPU time (what it costs whatever else the machine runs)."""
-    output: wire.array("float32", (DRY_RUN_BATCH, None))  # type: ignore[valid-type]
-    probe_actions: wire.array("float32", (len(PROBE_STATES), 3)) | None  # type: ignore[valid-type]
+    output: wire.array("float32", (DRY_RUN_BATCH, None))  # type: ignore[valid-type]  # run-time type
+    probe_actions: wire.array("float32", (len(PROBE_STATES), 3)) | None  # type: ignore[valid-type]  # as above
 
 
 def _report(raw: _DryRun, kind: str) -> StructureReport:

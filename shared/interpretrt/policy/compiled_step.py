@@ -221,8 +221,8 @@ class _GraphBuilder:
 
     def __init__(self) -> None:
         self.holder = _Holder()
-        # arg-type: torch types it a GraphModule; fx only looks constants up on it (getattr).
-        self.graph = fx.Graph(owning_module=self.holder)  # type: ignore[arg-type]
+        # torch types owning_module a GraphModule; fx only looks constants up on it (getattr).
+        self.graph = fx.Graph(owning_module=self.holder)  # type: ignore[arg-type]  # see above
         self.values: dict[tuple[Any, ...], fx.Node] = {}
         self.keep: list[Any] = []  # every recorded value stays alive: addresses stay unique
 

@@ -60,12 +60,12 @@ class DrivenEpisode(BaseModel):
 
     model_config = _STRICT
 
-    x: _STEPS  # type: ignore[valid-type]
-    y: _STEPS  # type: ignore[valid-type]
-    angle: _STEPS  # type: ignore[valid-type]
-    speed: _STEPS  # type: ignore[valid-type]
-    actions: _ACTIONS  # type: ignore[valid-type]
-    readouts: dict[str, _STEPS]  # type: ignore[valid-type]
+    x: _STEPS  # type: ignore[valid-type]  # wire.array: a type made at run time
+    y: _STEPS  # type: ignore[valid-type]  # as above
+    angle: _STEPS  # type: ignore[valid-type]  # as above
+    speed: _STEPS  # type: ignore[valid-type]  # as above
+    actions: _ACTIONS  # type: ignore[valid-type]  # as above
+    readouts: dict[str, _STEPS]  # type: ignore[valid-type]  # as above
     metrics: EpisodeMetrics
 
     @model_validator(mode="after")
@@ -179,4 +179,4 @@ def drive_runs(artifact: bytes, runs: list[Any], batch: int) -> list[dict[str, A
 def _metrics(metrics: dict[str, Any]) -> dict[str, Any]:
     """Plain Python numbers of the schema's types (numpy scalars become floats, ints, bools)."""
     types = {name: field.annotation for name, field in EpisodeMetrics.model_fields.items()}
-    return {name: kind(metrics.get(name, 0)) for name, kind in types.items()}  # type: ignore[misc]
+    return {name: kind(metrics.get(name, 0)) for name, kind in types.items()}  # type: ignore[misc]  # each is annotated

@@ -467,7 +467,7 @@ class _Trained(BaseModel):
     """The parameters before training, as safetensors bytes."""
     parameters: list[wire.Name]
     """Which entries of the state dict are parameters (the rest are buffers)."""
-    loss_curve: wire.array("float32", (None,))  # type: ignore[valid-type]
+    loss_curve: wire.array("float32", (None,))  # type: ignore[valid-type]  # made at run time
     call_mode: Literal["batched", "vmap", "loop"]
     best_batch: int | None
     seconds: float
@@ -476,7 +476,7 @@ class _Trained(BaseModel):
     """Checked here against `compiled_step.STEP_NOTE`: a note of any other shape is dropped."""
     n_features: int | None
     """The feature layer's width (feature_mlp only)."""
-    validation: wire.array("float32", (None, 2))  # type: ignore[valid-type]
+    validation: wire.array("float32", (None, 2))  # type: ignore[valid-type]  # made at run time
     """(batch, held-out loss) rows; none without `holdout`."""
     held_out_steps: int
 

@@ -31,6 +31,7 @@ import ast
 import builtins
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
+from typing import TypeGuard
 
 from interpretrt.policy.errors import CodeRejected
 
@@ -684,7 +685,7 @@ class _Checker(ast.NodeVisitor):
             self._check_attribute_store(node)
             return
         if node.attr == "__init__" and self._is_super_call(node.value):
-            for arg in node.value.args:  # type: ignore[attr-defined]
+            for arg in node.value.args:
                 self.visit(arg)  # super(RacecarPolicy, self): not the name `super` itself
             return
         path = self._resolve(node)
@@ -775,7 +776,7 @@ class _Checker(ast.NodeVisitor):
 
     # --- calls and `with` ------------------------------------------------------------------
 
-    def _is_super_call(self, node: ast.expr) -> bool:
+    def _is_super_call(self, node: ast.expr) -> TypeGuard[ast.Call]:
         """`super()` or `super(<a class of the code>, self)`."""
         if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
                 and node.func.id == "super" and not node.keywords):

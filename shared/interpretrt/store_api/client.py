@@ -68,8 +68,7 @@ def _model(model: type[M]) -> Callable[[httpx.Response], M]:
 @functools.cache
 def _list_adapter(model: type[BaseModel]) -> TypeAdapter[list[Any]]:
     # Cached: building a TypeAdapter generates a schema, far dearer than validating a reply.
-    # valid-type: `model` is a class known only at run time, which mypy cannot use as a type.
-    return TypeAdapter(list[model])  # type: ignore[valid-type]
+    return TypeAdapter(list[model])  # type: ignore[valid-type]  # a class known at run time
 
 
 def _models(model: type[M]) -> Callable[[httpx.Response], list[M]]:

@@ -38,7 +38,7 @@ def _columns(spec: str) -> tuple[Column, ...]:
     columns = []
     for item in spec.split():
         name, _, kind = item.partition(":")
-        columns.append(Column(name, kind or "text"))  # type: ignore[arg-type]
+        columns.append(Column(name, kind or "text"))  # type: ignore[arg-type]  # kinds of our own specs
     return tuple(columns)
 
 

@@ -103,12 +103,12 @@ class OpenAIChatProvider:
                     self._sleep(delay)
                 except ProviderError as exc:
                     entry["error"] = str(exc)
-                    exc.audit = audit  # type: ignore[attr-defined]
+                    exc.audit = audit  # type: ignore[attr-defined]  # the tries, for the caller's log
                     raise
                 finally:
                     entry["seconds"] = round(time.time() - entry["started"], 3)
         assert last is not None
-        last.audit = audit  # type: ignore[attr-defined]
+        last.audit = audit  # type: ignore[attr-defined]  # as above
         raise last
 
     def _timeout(self) -> httpx.Timeout:

@@ -99,7 +99,7 @@ def parse_start(raw: object) -> StartConfig:
     if raw is None:
         return NOMINAL_START
     try:
-        return StartConfig.from_dict(raw)  # type: ignore[arg-type]
+        return StartConfig.from_dict(raw)  # type: ignore[arg-type]  # from_dict checks it
     except (ValueError, TypeError) as error:
         raise ProtocolError("bad_start", str(error), "start") from error
 

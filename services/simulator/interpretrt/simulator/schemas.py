@@ -82,4 +82,4 @@ class EvaluationRequest(BaseModel):
 
     policy: PolicySpec
     train_seed: int = Field(..., ge=0, le=TRACK_SEED_LIMIT)
-    profile: Literal[tuple(PROFILES)] = "paper"  # type: ignore[valid-type]
+    profile: Literal[tuple(PROFILES)] = "paper"  # type: ignore[valid-type]  # built from PROFILES

@@ -81,7 +81,7 @@ def _guarded_update(session: Session, job_id: str, guard: Any, **values: Any) ->
     result = session.execute(
         update(JobRow).where(JobRow.id == job_id, guard).values(**values)
         .execution_options(synchronize_session=False))
-    return bool(result.rowcount)  # type: ignore[attr-defined]
+    return bool(result.rowcount)  # type: ignore[attr-defined]  # an UPDATE gives a CursorResult
 
 
 def _closed_timings(row: JobRow, now: datetime) -> dict[str, float]:
