@@ -99,3 +99,22 @@ def test_the_steps_a_page_reads_are_the_chain_table() -> None:
     assert [step.name for step in steps] == [step.name for step in queues.STEPS]
     assert {stage.name: stage.share for step in steps for stage in step.stages} \
         == queues.STAGE_WEIGHTS
+
+
+def test_the_stream_route_documents_its_frames_by_model() -> None:
+    from interpretrt.gateway.app import create_app
+
+    spec = create_app().openapi()
+    answer = spec["paths"]["/api/v1/jobs/{job_id}/events"]["get"]["responses"]["200"]
+    assert list(answer["content"]) == ["text/event-stream"]
+    schema = answer["content"]["text/event-stream"]["schema"]
+    assert schema["discriminator"]["propertyName"] == "event"
+    assert set(schema["discriminator"]["mapping"]) == {es.SNAPSHOT, es.PROGRESS, es.END}
+    frames = spec["components"]["schemas"]
+    assert frames["ProgressFrame"]["properties"]["data"] == {
+        "$ref": "#/components/schemas/ProgressEvent"}
+    assert frames["EndFrame"]["properties"]["data"] == {"$ref": "#/components/schemas/JobView"}
+    assert "from" in frames["ProgressEvent"]["properties"]  # the wire's name, not `source`
+    steps = spec["paths"]["/api/v1/train-and-test/steps"]["get"]["responses"]["200"]
+    assert steps["content"]["application/json"]["schema"]["items"] == {
+        "$ref": "#/components/schemas/StepView"}
