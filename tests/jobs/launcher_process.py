@@ -1,4 +1,5 @@
-"""`interpret up` as a subprocess for the launcher tests, and a way to find what it left behind.
+"""`interpret up` as a `tests.support.services.Service` for the launcher tests, and a way to find
+what it left behind.
 
 Every run carries a marker variable of its own that each child inherits (children get the
 launcher's environment), so a test finds *every* process of that run in `/proc`, including one
@@ -20,22 +21,30 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from interpretrt.launcher.ports import free_ports
-from tests.support.services import wait_for
+from tests.support.services import Service
 
 MARKER = "INTERPRET_TEST_LAUNCHER_RUN"
 
 
 @dataclass
 class Up:
-    """A running `interpret up`, its output file, its ports and its marker."""
+    """A running `interpret up` (its `Service`: process, log), its ports and its marker."""
 
-    process: subprocess.Popen[bytes]
-    out: Path
+    service: Service
     ports: dict[str, int]
     marker: str
 
+    @property
+    def process(self) -> subprocess.Popen[bytes]:
+        assert self.service.process is not None, "interpret up was not started"
+        return self.service.process
+
+    @property
+    def out(self) -> Path:
+        return self.service.log_path
+
     def text(self) -> str:
-        return self.out.read_text(errors="replace")
+        return self.service.log()
 
     def started(self) -> dict[str, int]:
         """Each child's latest pid, from the "started"/"restarted" lines."""
@@ -43,22 +52,11 @@ class Up:
                 re.findall(r"(?:re)?started (\S+) \(pid (\d+)", self.text())}
 
     def wait_running(self, timeout_s: float = 180) -> None:
-        wait_for(lambda: "Press Ctrl-C" in self.text() or self.process.poll() is not None,
-                 timeout_s, "interpret up to report it is running", interval_s=0.5)
-        assert self.process.poll() is None, self.text()
+        self.service.wait_log("Press Ctrl-C", timeout_s, interval_s=0.5)
+        assert self.service.alive(), f"interpret up exited once running:\n{self.text()}"
 
     def wait_output(self, pattern: str, timeout_s: float, interval_s: float = 0.2) -> re.Match[str]:
-        found: list[re.Match[str]] = []
-
-        def seen() -> bool:
-            match = re.search(pattern, self.text())
-            if match:
-                found.append(match)
-            return bool(match) or self.process.poll() is not None
-
-        wait_for(seen, timeout_s, f"{pattern!r} in the launcher's output", interval_s)
-        assert found, f"the launcher exited before printing {pattern!r}:\n{self.text()}"
-        return found[0]
+        return self.service.wait_log(pattern, timeout_s, interval_s)
 
 
 def _state(pid: int) -> tuple[str, int] | None:
@@ -100,8 +98,10 @@ def marked(marker: str) -> list[int]:
 
 
 @contextmanager
-def interpret_up(tmp_path: Path, extra_env: dict[str, str] | None = None) -> Iterator[Up]:
-    """Start `interpret up` on free ports with a dead Redis URL (so it starts its own Redis).
+def interpret_up(tmp_path: Path, extra_env: dict[str, str] | None = None,
+                 args: tuple[str, ...] = ()) -> Iterator[Up]:
+    """Start `interpret up` (with `args`) on free ports with a dead Redis URL (so it starts its
+    own Redis); its output is `tmp_path/up.log`.
 
     On the way out, whatever the test did: SIGKILL the launcher's group and every process that
     carries this run's marker, with their groups.
@@ -109,27 +109,26 @@ def interpret_up(tmp_path: Path, extra_env: dict[str, str] | None = None) -> Ite
     *chosen, dead_redis_port = free_ports(4)
     ports = dict(zip(("gateway", "store", "simulator"), chosen, strict=True))
     marker = uuid.uuid4().hex
-    env = {**os.environ, MARKER: marker,
+    env = {MARKER: marker,
            "INTERPRET_LAUNCHER_REDIS_URL": f"redis://127.0.0.1:{dead_redis_port}/0",
            "INTERPRET_LAUNCHER_GATEWAY_PORT": str(ports["gateway"]),
            "INTERPRET_LAUNCHER_STORE_PORT": str(ports["store"]),
            "INTERPRET_LAUNCHER_SIMULATOR_PORT": str(ports["simulator"]),
            "INTERPRET_LAUNCHER_START_TIMEOUT_S": "120", **(extra_env or {})}
-    env.pop("REDIS_URL", None)
-    out = tmp_path / "up.log"
-    with open(out, "wb") as log:
-        launcher = subprocess.Popen(
-            [sys.executable, "-c", "from interpretrt.cli.main import main; main()", "up",
-             "--data-dir", str(tmp_path / "data")],
-            env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    up = Up(launcher, out, ports, marker)
+    argv = [sys.executable, "-c", "from interpretrt.cli.main import main; main()", "up",
+            "--data-dir", str(tmp_path / "data"), *args]
+    # No health route of its own ("Press Ctrl-C" in its log says it runs); the port is the
+    # gateway's, where the stack answers.
+    service = Service("up", argv, env, tmp_path, port=ports["gateway"], health_path="",
+                      unset=("REDIS_URL",))
+    up = Up(service.start(), ports, marker)
     try:
         yield up
     finally:
-        if launcher.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(launcher.pid, signal.SIGKILL)
-            launcher.wait(10)
+        if service.alive():
+            service.kill_group(signal.SIGKILL)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                up.process.wait(10)
         for pid in marked(marker):
             for kill in (os.killpg, os.kill):
                 with contextlib.suppress(ProcessLookupError, PermissionError):

@@ -7,24 +7,23 @@ workers per queue, started and stopped here.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import signal
-import subprocess
-import sys
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
 
-from interpretrt.launcher.ports import free_ports
 from interpretrt.launcher.stack import gateway_installed
+from tests.jobs.launcher_process import interpret_up
 from tests.jobs.participants import INSTRUCTIONS
 from tests.jobs.rest_client import Experimenter, Participant
 from tests.jobs.system_under_test import FAST_JOBS
 from tests.support.factories import synthetic_demonstration
-from tests.support.services import wait_for
+from tests.support.services import ServiceError
 
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(not gateway_installed(), reason="the gateway is not installed")]
@@ -33,33 +32,17 @@ N_PARTICIPANTS = 20
 
 
 def _local_stack(tmp: Path) -> Iterator[Experimenter]:
-    port, store_port, simulator_port, dead_redis_port = free_ports(4)
-    env = {**os.environ, **FAST_JOBS,
-           "INTERPRET_LAUNCHER_GATEWAY_PORT": str(port),
-           "INTERPRET_LAUNCHER_STORE_PORT": str(store_port),
-           "INTERPRET_LAUNCHER_SIMULATOR_PORT": str(simulator_port),
-           "INTERPRET_LAUNCHER_REDIS_URL": f"redis://127.0.0.1:{dead_redis_port}/0",
-           "INTERPRET_LAUNCHER_START_TIMEOUT_S": "150",
+    env = {**FAST_JOBS, "INTERPRET_LAUNCHER_START_TIMEOUT_S": "150",
            "INTERPRET_GATEWAY_TRACK_SEED": "1234"}
-    log_path = tmp / "up.log"
-    with open(log_path, "wb") as log:
-        launcher = subprocess.Popen(
-            [sys.executable, "-c", "from interpretrt.cli.main import main; main()", "up",
-             "--data-dir", str(tmp / "data"), "--workers-per-queue", "2"],
-            env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        wait_for(lambda: "Press Ctrl-C" in log_path.read_text() or launcher.poll() is not None,
-                 240, "interpret up", interval_s=0.5)
-        assert launcher.poll() is None, log_path.read_text()
-        assert re.search(r"started worker-train2 ", log_path.read_text())
-        yield Experimenter(f"http://127.0.0.1:{port}", "dev-experimenter-key")
-    finally:
-        launcher.send_signal(signal.SIGINT)
+    with interpret_up(tmp, env, ("--workers-per-queue", "2")) as up:
+        up.wait_running(240)
+        assert re.search(r"started worker-train2 ", up.text()), up.text()
         try:
-            launcher.wait(60)
-        except subprocess.TimeoutExpired:
-            os.killpg(launcher.pid, signal.SIGKILL)
-            launcher.wait(10)
+            yield Experimenter(f"http://127.0.0.1:{up.ports['gateway']}", "dev-experimenter-key")
+        finally:
+            up.service.send_signal(signal.SIGINT)  # a clean stop; what outlives it is killed
+            with contextlib.suppress(ServiceError):
+                up.service.wait_exit(60)
 
 
 @pytest.fixture(scope="module")

@@ -4,13 +4,16 @@
 with extra environment variables, writes its output to `<tmp>/<name>.log`, waits for its health
 route, and stops it by signalling its whole process group (a worker's pool, a sandbox child),
 never by name. Because the log lives in `tmp`, the suite's conftest hook appends its last lines
-to the report of a test that fails while the service is one of its fixtures.
+to the report of a test that fails while the service is one of its fixtures. A process with no
+health route (a Celery worker, `interpret up`) says it is ready in its log: `wait_log` waits for
+that line; `send_signal` and `wait_exit` are for a test of how the process itself stops.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -57,17 +60,18 @@ class Service:
     it listens (a free one when None); `health_path` "" means no health route (a Celery worker):
     `start` then returns once the process runs. `clean_env` starts from this process's
     environment without its `INTERPRET_*` variables, so a developer's settings never leak in;
-    `cwd` is the folder it runs in (a `.env` file there is read by its settings).
+    `cwd` is the folder it runs in (a `.env` file there is read by its settings); `unset` names
+    variables of this process's environment the child must not inherit.
     """
 
     def __init__(self, name: str, argv: list[str], env: Mapping[str, str], tmp: Path, *,
                  port: int | None = None, health_path: str = "/health",
                  timeout_s: float = HEALTH_TIMEOUT_S, clean_env: bool = False,
-                 cwd: Path | None = None) -> None:
+                 cwd: Path | None = None, unset: tuple[str, ...] = ()) -> None:
         self.name = name
         self.argv = [sys.executable, *argv] if argv[:1] == ["-m"] else list(argv)
         base = {key: value for key, value in os.environ.items()
-                if not (clean_env and key.startswith("INTERPRET_"))}
+                if not (clean_env and key.startswith("INTERPRET_")) and key not in unset}
         self.env = {**base, "PYTHONUNBUFFERED": "1", **env}
         self.tmp = tmp
         self.port = free_port() if port is None else port
@@ -131,6 +135,45 @@ class Service:
 
     def log_tail(self, lines: int = LOG_TAIL_LINES) -> str:
         return "\n".join(self.log().splitlines()[-lines:]) or "(the log is empty)"
+
+    def wait_log(self, pattern: str, timeout_s: float, interval_s: float = 0.2) -> re.Match[str]:
+        """The first match of `pattern` in the log, once it appears; fails quoting the log when
+        the process exits first or `timeout_s` passes."""
+        found: list[re.Match[str]] = []
+
+        def seen() -> bool:
+            match = re.search(pattern, self.log(), re.MULTILINE)
+            if match:
+                found.append(match)
+            return bool(match) or not self.alive()
+
+        try:
+            wait_for(seen, timeout_s, f"{pattern!r} in the log of {self.name}", interval_s)
+        except AssertionError as error:
+            raise ServiceError(f"{error}; its log ends:\n{self.log_tail()}") from None
+        if not found:
+            raise ServiceError(f"{self.name} exited with {self.returncode()} before its log "
+                               f"showed {pattern!r}; its log ends:\n{self.log_tail()}")
+        return found[0]
+
+    def returncode(self) -> int | None:
+        return None if self.process is None else self.process.poll()
+
+    def send_signal(self, signum: int) -> None:
+        """Signal the process alone (not its group): for a process that stops its own children."""
+        if self.process is not None:
+            self.process.send_signal(signum)
+
+    def wait_exit(self, timeout_s: float) -> int:
+        """Its exit code once it exits; fails quoting the log if it is still running after
+        `timeout_s`."""
+        if self.process is None:
+            raise ServiceError(f"{self.name} was never started")
+        try:
+            return self.process.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            raise ServiceError(f"{self.name} still ran {timeout_s:.0f} s after it was told to "
+                               f"stop; its log ends:\n{self.log_tail()}") from None
 
     def kill_group(self, signum: int = signal.SIGKILL) -> None:
         """Signal the process and everything it started (its own session)."""
