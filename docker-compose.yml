@@ -196,6 +196,10 @@ services:
       <<: [*worker-env, *scratch-env]
       INTERPRET_WORKER_QUEUE: restructure
       INTERPRET_WORKER_NODE: restructure
+      # Restructure jobs run at once, in threads of the one worker: each mostly waits minutes
+      # on the LLM, so twenty participants pressing Train together need not queue behind one
+      # another (issue #14). 1 is the solo pool, one job at a time.
+      INTERPRET_WORKER_CONCURRENCY: "16"
       INTERPRET_LLM_PROVIDER: ${INTERPRET_LLM_PROVIDER:-offline}
       INTERPRET_LLM_BASE_URL: ${INTERPRET_LLM_BASE_URL:-https://api.openai.com/v1}
       INTERPRET_LLM_MODEL: ${INTERPRET_LLM_MODEL:-gpt-5-mini}

@@ -133,7 +133,9 @@ VOLUME /data/restructurer
 # job: the healthcheck checks that it reaches its broker and the store.
 HEALTHCHECK --interval=30s --timeout=10s --start-period=60s --retries=3 \
     CMD python -m interpretrt.jobs.healthcheck || exit 1
-CMD ["sh", "-c", "exec celery -A interpretrt.jobs.app:celery_app worker -Q \"${INTERPRET_WORKER_QUEUE:-restructure}\" -n \"${INTERPRET_WORKER_NODE:-restructure}@%h\" --pool solo --loglevel INFO --without-gossip --without-mingle"]
+# INTERPRET_WORKER_CONCURRENCY restructure jobs at once, in threads (1: the solo pool): a
+# restructure mostly waits on the LLM, so one worker holds many calls.
+CMD ["sh", "-c", "exec interpret worker --queue \"${INTERPRET_WORKER_QUEUE:-restructure}\" --name \"${INTERPRET_WORKER_NODE:-restructure}\" --concurrency \"${INTERPRET_WORKER_CONCURRENCY:-16}\""]
 
 # The trainer image runs the train and evaluate workers and the reconciler.
 FROM full AS trainer
@@ -143,4 +145,5 @@ RUN groupadd --gid 10005 trainer \
 USER 10005:10005
 HEALTHCHECK --interval=30s --timeout=10s --start-period=60s --retries=3 \
     CMD python -m interpretrt.jobs.healthcheck || exit 1
-CMD ["sh", "-c", "exec celery -A interpretrt.jobs.app:celery_app worker -Q \"${INTERPRET_WORKER_QUEUE:-train}\" -n \"${INTERPRET_WORKER_NODE:-train}@%h\" --pool solo --loglevel INFO --without-gossip --without-mingle"]
+# One job at a time (the solo pool): a training or an evaluation keeps a core busy.
+CMD ["sh", "-c", "exec interpret worker --queue \"${INTERPRET_WORKER_QUEUE:-train}\" --name \"${INTERPRET_WORKER_NODE:-train}\" --concurrency \"${INTERPRET_WORKER_CONCURRENCY:-1}\""]

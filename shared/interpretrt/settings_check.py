@@ -23,7 +23,8 @@ from pydantic_settings import BaseSettings
 
 PREFIX = "INTERPRET_"
 #: Read by something other than a settings class (the worker images' start command).
-READ_ELSEWHERE = frozenset({"INTERPRET_WORKER_QUEUE", "INTERPRET_WORKER_NODE"})
+READ_ELSEWHERE = frozenset({"INTERPRET_WORKER_QUEUE", "INTERPRET_WORKER_NODE",
+                            "INTERPRET_WORKER_CONCURRENCY"})
 #: The test suite's own switches (tests/), never read by the system.
 TEST_PREFIX = "INTERPRET_TEST_"
 #: Names that were read once and are not any more, with the one that took their place: a lab's

@@ -36,6 +36,10 @@ class LauncherSettings(BaseSettings):
     stop_timeout_s: float = Field(15.0, gt=0)
     #: Workers started per queue.
     workers_per_queue: int = Field(1, ge=1, le=16)
+    #: Restructure jobs one restructure worker runs at once, in threads. A restructure mostly
+    #: waits on the LLM (minutes per call with a real one), so one worker holds many calls; the
+    #: train and evaluate workers keep one job at a time, since their jobs use a core each.
+    restructure_concurrency: int = Field(16, ge=1, le=64)
     #: Run the reconciler loop inside the launcher.
     reconciler: bool = True
     #: Start the gateway when it is installed (false: store, simulator and workers only).

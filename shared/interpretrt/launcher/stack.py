@@ -123,22 +123,28 @@ def service_specs(settings: LauncherSettings, env: dict[str, str]) -> list[Child
 
 
 def worker_specs(settings: LauncherSettings, env: dict[str, str]) -> list[ChildSpec]:
-    """One Celery worker per queue (or `workers_per_queue` of them), one task at a time each."""
+    """One Celery worker per queue (or `workers_per_queue` of them): the restructure workers run
+    `restructure_concurrency` jobs at once each, the others one at a time."""
     specs = []
     for queue in queues.QUEUES:
+        concurrency = settings.restructure_concurrency if queue == queues.RESTRUCTURE else 1
         for number in range(1, settings.workers_per_queue + 1):
             name = f"{queue}{number}"
-            specs.append(ChildSpec(f"worker-{name}", worker_argv(queue, name), env))
+            specs.append(ChildSpec(f"worker-{name}", worker_argv(queue, name, concurrency), env))
     return specs
 
 
 def worker_argv(queue: str, node: str, concurrency: int = 1) -> list[str]:
     """The command line of one Celery worker on one queue.
 
-    One task at a time runs in the worker's own process (the `solo` pool): the sandbox and the
-    restructurer's checks start child processes, which Celery's prefork pool processes (daemonic)
-    may not. Scale out by starting more workers; `concurrency` > 1 runs tasks in threads.
+    With `concurrency` 1 the task runs in the worker's own process (the `solo` pool); above 1,
+    in that many threads of it (the `threads` pool). Never the prefork pool: the sandbox and the
+    restructurer's checks start child processes, which its (daemonic) pool processes may not.
+    Threads suit the restructure queue, whose jobs wait on the LLM; CPU-bound queues scale out
+    by starting more workers.
     """
+    if concurrency < 1:
+        raise ValueError(f"a worker's concurrency must be 1 or more, not {concurrency}")
     pool = ["--pool", "solo"] if concurrency == 1 else ["--pool", "threads", "--concurrency",
                                                         str(concurrency)]
     return [sys.executable, "-m", "celery", "-A", "interpretrt.jobs.app:celery_app", "worker",
