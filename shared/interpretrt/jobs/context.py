@@ -2,14 +2,17 @@
 dispatch, the stage tasks and the reconciler share.
 
 Workers build one per process, after the pool forked (`worker_context()`), since neither an
-httpx client nor a Redis connection may cross a fork. A worker's store client retries the calls
-that are safe to repeat while the store does not answer (`store_retry`); other callers (the
-gateway, the reconciler, the CLI) get their answer, or the store's absence, at once.
+httpx client nor a Redis connection may cross a fork; the threads of a threads-pool worker share
+it (an httpx client and a redis-py client, a connection pool, are both safe across threads). A
+worker's store client retries the calls that are safe to repeat while the store does not answer
+(`store_retry`); other callers (the gateway, the reconciler, the CLI) get their answer, or the
+store's absence, at once.
 """
 
 from __future__ import annotations
 
 import os
+import threading
 from dataclasses import dataclass
 
 import redis
@@ -51,13 +54,21 @@ class JobContext:
 
 
 _worker_contexts: dict[int, JobContext] = {}
+#: The first tasks of a threads-pool worker start together: one of them builds the context.
+_worker_contexts_lock = threading.Lock()
 
 
 def worker_context(celery: Celery) -> JobContext:
-    """This process's context for tasks of `celery` (built on first use after a fork)."""
+    """This process's context for tasks of `celery` (built on first use after a fork, once
+    however many threads ask at the same moment)."""
     pid = os.getpid()
     context = _worker_contexts.get(pid)
-    if context is None:
+    if context is not None:
+        return context
+    with _worker_contexts_lock:
+        context = _worker_contexts.get(pid)
+        if context is not None:
+            return context
         settings = getattr(celery.conf, "interpret_settings", None) or JobsSettings()
         context = JobContext.create(settings, celery=celery,
                                     store=JobStoreClient.for_worker(settings))

@@ -32,11 +32,13 @@ from __future__ import annotations
 
 import builtins
 import contextlib
+import functools
 import logging
 import multiprocessing
 import os
 import resource
 import signal
+import subprocess
 import threading
 import time
 import traceback
@@ -151,23 +153,39 @@ _START_LOCK = threading.Lock()
 def _ensure_fork_server() -> None:
     """Start the fork server, if it is not running, with only `CHILD_ENVIRONMENT`.
 
-    multiprocessing starts it with this process's environment (its `spawnv_passfds` has no
-    env argument), so the environment is narrowed for the moment of the start.
+    multiprocessing starts it through `util.spawnv_passfds`, which passes this process's whole
+    environment. For the moment of the start that function is replaced by one that passes the
+    narrow environment; `os.environ` itself is never touched, since other threads of the worker
+    (a threads-pool worker's other jobs) read their settings from it at any moment.
     """
-    from multiprocessing import forkserver
+    from multiprocessing import forkserver, util
 
     with _START_LOCK:
         if _fork_server_alive(forkserver._forkserver):
             return
-        saved = dict(os.environ)
+        narrow = {name: value for name, value in os.environ.items()
+                  if name in CHILD_ENVIRONMENT}
+        spawn = util.spawnv_passfds
+        util.spawnv_passfds = functools.partial(_spawn_with_environment, narrow)
         try:
-            for name in list(os.environ):
-                if name not in CHILD_ENVIRONMENT:
-                    del os.environ[name]
             forkserver.ensure_running()
         finally:
-            os.environ.clear()
-            os.environ.update(saved)
+            util.spawnv_passfds = spawn
+
+
+#: The processes started so (the fork server and multiprocessing's resource tracker), kept: a
+#: dropped `Popen` would be reaped by `subprocess` behind multiprocessing's back, which waits for
+#: them itself. One pair per start of the fork server.
+_spawned: list[subprocess.Popen[bytes]] = []
+
+
+def _spawn_with_environment(env: dict[str, str], path: str, args: list[str],
+                            passfds: Any) -> int:
+    """`multiprocessing.util.spawnv_passfds` with an environment of its own."""
+    process = subprocess.Popen(args, executable=path, env=env, close_fds=True,
+                               pass_fds=tuple(sorted(map(int, passfds))), restore_signals=False)
+    _spawned.append(process)
+    return process.pid
 
 
 def _fork_server_alive(server: Any) -> bool:

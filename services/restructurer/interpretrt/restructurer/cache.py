@@ -3,6 +3,11 @@
 Results are keyed by (provider, model, prompt) hashed with SHA-256 and kept in one SQLite file in
 the configured folder. SQLite in WAL mode with a busy timeout makes it safe for several worker
 processes at once; a write is one INSERT OR REPLACE, so a reader never sees half a result.
+
+Within one process (the threads of a restructure worker) `ResultCache.only_one_asks(key)` lets one
+thread at a time look a key up and fill it: participants who send the same prompt together wait
+for the first one's answer instead of each paying for an LLM call of minutes. Across processes two
+callers may still both ask; the later write replaces the earlier, equally good one.
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import sqlite3
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -18,6 +24,11 @@ from typing import Any
 
 CACHE_FILE = "restructure-cache.sqlite3"
 SCHEMA_VERSION = 1
+
+#: One lock per (cache file, key) that a thread of this process is filling, with how many
+#: threads hold or wait for it (the entry goes when the last one leaves).
+_filling: dict[tuple[Path, str], tuple[threading.Lock, int]] = {}
+_filling_guard = threading.Lock()
 
 
 def cache_key(provider: str, model: str, prompt: Any) -> str:
@@ -46,6 +57,25 @@ class ResultCache:
             yield conn
         finally:
             conn.close()
+
+    @contextmanager
+    def only_one_asks(self, key: str) -> Iterator[None]:
+        """Around "get, else compute and put": other threads of this process that enter it with
+        the same key wait until this one has left (and then find its result)."""
+        slot = (self.path, key)
+        with _filling_guard:
+            lock, users = _filling.get(slot, (threading.Lock(), 0))
+            _filling[slot] = (lock, users + 1)
+        try:
+            with lock:
+                yield
+        finally:
+            with _filling_guard:
+                lock, users = _filling[slot]
+                if users == 1:
+                    del _filling[slot]
+                else:
+                    _filling[slot] = (lock, users - 1)
 
     def get(self, key: str) -> dict[str, Any] | None:
         with self._connect() as conn:

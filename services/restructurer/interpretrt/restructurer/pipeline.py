@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field, is_dataclass
 from functools import partial
 from typing import Any
@@ -90,18 +91,22 @@ def restructure(instructions: Sequence[str], provider: str | object | None = Non
     key = cache_key(chosen.provider if isinstance(chosen, OfflineRestructurer) else chosen.name,
                     model, key_prompt if variant == "structure"
                     else {"variant": variant, "prompt": key_prompt})
-    if cache is not None:
-        hit = _from_cache(cache.get(key))
-        if hit is not None:
-            return hit
-    if isinstance(chosen, OfflineRestructurer):
-        generator = (OfflineFeatureLayer(chosen.use_embedding) if variant == "feature_layer"
-                     else chosen)
-        result = _offline(generator, texts, check, variant)
-    else:
-        result = _ask(chosen, texts, key_prompt, check, settings.max_repairs, progress, variant)
-    if cache is not None and _report_ok(result.report):
-        cache.put(key, result.structure.provider, model, _to_cache(result))
+    # Threads of one worker sending the same prompt together: one asks, the others get its
+    # cached answer.
+    with cache.only_one_asks(key) if cache is not None else nullcontext():
+        if cache is not None:
+            hit = _from_cache(cache.get(key))
+            if hit is not None:
+                return hit
+        if isinstance(chosen, OfflineRestructurer):
+            generator = (OfflineFeatureLayer(chosen.use_embedding) if variant == "feature_layer"
+                         else chosen)
+            result = _offline(generator, texts, check, variant)
+        else:
+            result = _ask(chosen, texts, key_prompt, check, settings.max_repairs, progress,
+                          variant)
+        if cache is not None and _report_ok(result.report):
+            cache.put(key, result.structure.provider, model, _to_cache(result))
     return result
 
 
