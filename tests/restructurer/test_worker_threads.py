@@ -110,3 +110,36 @@ def test_starting_the_fork_server_hides_nothing_from_the_other_threads(tmp_path:
     assert done.returncode == 0, done.stderr[-2000:]
     report = json.loads(done.stdout.strip().splitlines()[-1])
     assert report == {"misses": 0, "child_has_it": False}
+
+
+def test_structure_checks_run_at_most_one_per_core_at_once(tmp_path: Path) -> None:
+    """The LLM calls of a worker's threads overlap; their checks (CPU work that times a batch)
+    queue for the cores, so that a sound structure never looks too slow because twenty were
+    checked at once."""
+    from interpretrt.policy.checks import check_structure
+
+    cores = len(os.sched_getaffinity(0))
+    running, most = [0], [0]
+    lock = threading.Lock()
+
+    def counted_check(code: str) -> object:
+        with lock:
+            running[0] += 1
+            most[0] = max(most[0], running[0])
+        try:
+            return check_structure(code)
+        finally:
+            with lock:
+                running[0] -= 1
+
+    start = threading.Barrier(cores + 3)
+
+    def work(n: int) -> bool:
+        start.wait()
+        result = restructure([f"never faster than {60 + n}"], "offline", use_cache=False,
+                             settings=LLMSettings(cache_dir=tmp_path), checker=counted_check)
+        return bool(result.report.ok)
+
+    with ThreadPoolExecutor(cores + 3) as pool:
+        assert all(pool.map(work, range(cores + 3)))
+    assert 1 <= most[0] <= cores

@@ -17,6 +17,8 @@ the check is `check_structure(code, kind="feature_mlp")` plus `features.feature_
 
 from __future__ import annotations
 
+import os
+import threading
 import time
 from collections.abc import Callable, Sequence
 from contextlib import nullcontext
@@ -40,6 +42,12 @@ from interpretrt.restructurer.prompts import build_messages, check_variant, rend
 from interpretrt.restructurer.settings import LLMSettings
 
 Checker = Callable[[str], Any]
+
+#: Structure checks running at once in this process: one per core it may use. The threads of a
+#: restructure worker wait on the LLM together, but a check is CPU work and measures a batch's
+#: time: twenty at once on two cores made a sound structure look "too slow to train" and cost
+#: an LLM call to repair (`interpret bench restructure-load`, #14).
+_checking = threading.BoundedSemaphore(max(1, len(os.sched_getaffinity(0))))
 
 
 @dataclass
@@ -182,7 +190,8 @@ def _verdict(structure: Structure, check: Checker, variant: str = "structure"
         validate_code(structure.code, class_name=FEATURES_CLASS if features else POLICY_CLASS)
     except PolicyError as exc:
         return str(exc), None
-    report = check(structure.code)
+    with _checking:
+        report = check(structure.code)
     if not _report_ok(report):
         return str(getattr(report, "error", None) or "the structure failed its checks"), report
     if features:
