@@ -3,7 +3,8 @@
 Prints the four sections, the instructions that mapped to nothing, and whether the code passed the
 validator and the sandboxed checks; exits with 1 when the structure was refused.
 `--variant feature_layer` asks for only a feature layer (`RacecarFeatures`, the feature-MLP
-variant), checked with `kind="feature_mlp"`.
+variant), checked with `kind="feature_mlp"`. `interpret bench restructure-load`: participants
+pressing Train together against a slow LLM, with a solo and then a threaded restructure worker.
 """
 
 from __future__ import annotations
@@ -16,6 +17,30 @@ import typer
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:
     app.command("restructure")(restructure_command)
+    bench.command("restructure-load")(bench_restructure_load_command)
+
+
+def bench_restructure_load_command(
+    participants: Annotated[int, typer.Option(min=2, max=64, help="Participants who press "
+                                              "Train at once.")] = 20,
+    llm_delay: Annotated[float, typer.Option(min=0.1, max=600, help="Seconds the loopback LLM "
+                                             "takes to answer each call.")] = 3.0,
+    concurrency: Annotated[int, typer.Option(min=2, max=64, help="Jobs at once of the threaded "
+                                             "worker (the solo worker is the baseline).")] = 20,
+) -> None:
+    """Participants pressing Train together against a slow LLM: their wait for a structure
+    with one solo restructure worker, then with one threaded worker, and the ratio."""
+    from interpretrt.bench.restructure_load import (
+        RestructureLoadOptions,
+        report,
+        run_restructure_load,
+    )
+
+    options = RestructureLoadOptions(participants=participants, llm_delay_s=llm_delay,
+                                     concurrency=concurrency)
+    phases = run_restructure_load(options, say=lambda line: print(line, flush=True))
+    for line in report(phases, options):
+        print(line)
 
 
 def restructure_command(
