@@ -209,8 +209,9 @@ services:
       - restructurer-cache:/data/restructurer
     depends_on: *worker-depends
     healthcheck:
-      # A solo-pool worker does not answer a broker ping while it runs a job: check that it can
-      # reach its broker and store instead (the container exits if the worker process does).
+      # Not a broker ping (a solo-pool worker cannot answer one while it runs a job, and a
+      # threaded one says nothing of its jobs): check that it can reach its broker and store
+      # (the container exits if the worker process does).
       test: ["CMD", "python", "-m", "interpretrt.jobs.healthcheck"]
       interval: 30s
       timeout: 10s

@@ -2,7 +2,8 @@
 
 A worker container's healthcheck. A Celery worker in the solo pool cannot answer a broker ping
 while it runs a job, so asking the worker itself would mark every busy worker unhealthy; what a
-worker needs to make progress is its broker and its store, and this checks exactly those.
+worker needs to make progress is its broker and its store, and this checks exactly those. The
+same holds for a threads-pool worker (the restructure queue's), whatever number of jobs it runs.
 """
 
 from __future__ import annotations
