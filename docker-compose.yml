@@ -197,6 +197,10 @@ services:
       <<: [*worker-env, *scratch-env]
       INTERPRET_WORKER_QUEUE: restructure
       INTERPRET_WORKER_NODE: restructure
+      # Restructure jobs run at once, in threads of the one worker: each mostly waits minutes
+      # on the LLM, so twenty participants pressing Train together need not queue behind one
+      # another (issue #14). 1 is the solo pool, one job at a time.
+      INTERPRET_WORKER_CONCURRENCY: "16"
       INTERPRET_LLM_PROVIDER: ${INTERPRET_LLM_PROVIDER:-offline}
       INTERPRET_LLM_BASE_URL: ${INTERPRET_LLM_BASE_URL:-https://api.openai.com/v1}
       INTERPRET_LLM_MODEL: ${INTERPRET_LLM_MODEL:-gpt-5-mini}
@@ -206,8 +210,9 @@ services:
       - restructurer-cache:/data/restructurer
     depends_on: *worker-depends
     healthcheck:
-      # A solo-pool worker does not answer a broker ping while it runs a job: check that it can
-      # reach its broker and store instead (the container exits if the worker process does).
+      # Not a broker ping (a solo-pool worker cannot answer one while it runs a job, and a
+      # threaded one says nothing of its jobs): check that it can reach its broker and store
+      # (the container exits if the worker process does).
       test: ["CMD", "python", "-m", "interpretrt.jobs.healthcheck"]
       interval: 30s
       timeout: 10s

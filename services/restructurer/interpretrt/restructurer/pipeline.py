@@ -17,8 +17,11 @@ the check is `check_structure(code, kind="feature_mlp")` plus `features.feature_
 
 from __future__ import annotations
 
+import os
+import threading
 import time
 from collections.abc import Callable, Sequence
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field, is_dataclass
 from functools import partial
 from typing import Any
@@ -39,6 +42,12 @@ from interpretrt.restructurer.prompts import build_messages, check_variant, rend
 from interpretrt.restructurer.settings import LLMSettings
 
 Checker = Callable[[str], Any]
+
+#: Structure checks running at once in this process: one per core it may use. The threads of a
+#: restructure worker wait on the LLM together, but a check is CPU work and measures a batch's
+#: time: twenty at once on two cores made a sound structure look "too slow to train" and cost
+#: an LLM call to repair (`interpret bench restructure-load`, #14).
+_checking = threading.BoundedSemaphore(max(1, len(os.sched_getaffinity(0))))
 
 
 @dataclass
@@ -90,18 +99,22 @@ def restructure(instructions: Sequence[str], provider: str | object | None = Non
     key = cache_key(chosen.provider if isinstance(chosen, OfflineRestructurer) else chosen.name,
                     model, key_prompt if variant == "structure"
                     else {"variant": variant, "prompt": key_prompt})
-    if cache is not None:
-        hit = _from_cache(cache.get(key))
-        if hit is not None:
-            return hit
-    if isinstance(chosen, OfflineRestructurer):
-        generator = (OfflineFeatureLayer(chosen.use_embedding) if variant == "feature_layer"
-                     else chosen)
-        result = _offline(generator, texts, check, variant)
-    else:
-        result = _ask(chosen, texts, key_prompt, check, settings.max_repairs, progress, variant)
-    if cache is not None and _report_ok(result.report):
-        cache.put(key, result.structure.provider, model, _to_cache(result))
+    # Threads of one worker sending the same prompt together: one asks, the others get its
+    # cached answer.
+    with cache.only_one_asks(key) if cache is not None else nullcontext():
+        if cache is not None:
+            hit = _from_cache(cache.get(key))
+            if hit is not None:
+                return hit
+        if isinstance(chosen, OfflineRestructurer):
+            generator = (OfflineFeatureLayer(chosen.use_embedding) if variant == "feature_layer"
+                         else chosen)
+            result = _offline(generator, texts, check, variant)
+        else:
+            result = _ask(chosen, texts, key_prompt, check, settings.max_repairs, progress,
+                          variant)
+        if cache is not None and _report_ok(result.report):
+            cache.put(key, result.structure.provider, model, _to_cache(result))
     return result
 
 
@@ -177,7 +190,8 @@ def _verdict(structure: Structure, check: Checker, variant: str = "structure"
         validate_code(structure.code, class_name=FEATURES_CLASS if features else POLICY_CLASS)
     except PolicyError as exc:
         return str(exc), None
-    report = check(structure.code)
+    with _checking:
+        report = check(structure.code)
     if not _report_ok(report):
         return str(getattr(report, "error", None) or "the structure failed its checks"), report
     if features:
