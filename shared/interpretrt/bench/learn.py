@@ -363,10 +363,6 @@ def evaluate_models(artifacts: dict[str, bytes], config: LearnConfig, log: Log |
     return stats, per_run, deadlocks
 
 
-def _noise_mean(stats: dict[str, dict[str, float]]) -> float:
-    return (stats["noise_low"]["eas"] + stats["noise_high"]["eas"]) / 2.0
-
-
 def bar_verdict(conditions: dict[str, dict[str, float]],
                 steps: dict[str, int | None]) -> dict[str, Any]:
     """Whether the paper's bar is met: the differences and a yes/no per part."""
