@@ -2,8 +2,8 @@
 
 FastAPI's default `/docs` (Swagger UI) and `/redoc` load their scripts and styles from a CDN, so
 in a lab without internet the pages are blank. fastapi-offline ships Swagger UI's and ReDoc's
-files in its wheel and serves them from the app under `assets_url`; the gateway and the store
-both make their app here, so the two docs pages are set up alike.
+files in its wheel and serves them from the app under `assets_url`; the gateway, the store and the
+simulator all make their app here, so their docs pages are set up alike.
 """
 
 from __future__ import annotations

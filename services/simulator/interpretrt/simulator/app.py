@@ -19,6 +19,7 @@ from fastapi import Depends, FastAPI, HTTPException, Path, Request, WebSocket
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response, StreamingResponse
 
+from interpretrt.api_docs import offline_docs_app
 from interpretrt.carracing.rollout import PolicyOutputError, ReportingSlot, rollout
 from interpretrt.carracing.start import StartConfig
 from interpretrt.carracing.suite import evaluate, evaluate_artifact, results_table, summarise
@@ -73,7 +74,9 @@ def create_app(
         yield
         courier.stop()
 
-    app = FastAPI(title="InterPReT simulator", version="1", lifespan=lifespan)
+    # The docs pages' scripts come from the app itself (interpretrt.api_docs), never a CDN.
+    app = offline_docs_app(title="InterPReT simulator", version="1", lifespan=lifespan,
+                           docs_url="/docs", redoc_url="/redoc", assets_url="/docs-assets")
     app.state.settings = settings
     app.state.sink = sink
     app.state.courier = courier
