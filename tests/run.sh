@@ -37,7 +37,8 @@ fi
 waited_s=$(( $(now) - started - suite_s ))
 stamp "images ready (${waited_s} s waited after the suite); the compose tests"
 compose_status=0
-deploy/compose-test.sh || compose_status=$?
+# Only the compose tests: the rest of tests/deploy ran in the suite.
+deploy/compose-test.sh tests/deploy -m compose || compose_status=$?
 stamp "compose tests: exit $compose_status, $(( $(now) - started - suite_s - waited_s )) s;" \
       "all of make test: $(( $(now) - started )) s"
 [ "$status" = 0 ] && status=$compose_status

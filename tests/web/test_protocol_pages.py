@@ -390,7 +390,9 @@ def test_declining_the_consent_form_ends_the_study(browser: Any, web_system: Web
         page.get_by_role("button", name="I do not want to take part").click()
         dialog = page.locator('dialog[data-dialog="decline"]')
         dialog.get_by_role("button", name="Go back to the form").click()
-        assert dialog.count() == 0 and page.url.endswith("/consent")
+        # The dialog goes on its `close` event, which the browser fires a task after the click.
+        dialog.wait_for(state="detached")
+        assert page.url.endswith("/consent")
         page.get_by_role("button", name="I do not want to take part").click()
         page.locator('dialog[data-dialog="decline"]').get_by_role(
             "button", name="I do not want to take part").click()
