@@ -24,6 +24,8 @@ import math
 import re
 from collections.abc import Iterable
 
+from interpretrt.policy import parsing
+
 #: The forms in which a parameter's sign does not matter.
 SIGN_FREE = frozenset({"abs", "softplus", "exp", "square", "mixed"})
 #: Calls that make a value sign-free, by the last part of their dotted name.
@@ -118,7 +120,7 @@ def parameter_forms(code: str) -> dict[str, str]:
     not parse gives {} (nothing is known, so nothing is called sign-free).
     """
     try:
-        tree = ast.parse(code)
+        tree = parsing.parse(code)
     except (SyntaxError, ValueError):
         return {}
     parents = _parents(tree)

@@ -225,12 +225,12 @@ def parse_source(text: str) -> Structure:
 
 
 def _looks_like_bare_code(text: str) -> bool:
-    import ast
+    from interpretrt.policy import parsing
 
     if any(_heading(line) for line in text.splitlines()):
         return False
     try:
-        ast.parse(text)
+        parsing.parse(text)
     except (SyntaxError, ValueError, RecursionError, MemoryError):
         return False
     return True

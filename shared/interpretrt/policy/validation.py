@@ -33,6 +33,7 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from typing import TypeGuard
 
+from interpretrt.policy import parsing
 from interpretrt.policy.errors import CodeRejected
 
 MAX_CODE_CHARS = 60_000
@@ -249,7 +250,7 @@ def _parse(code: str) -> ast.Module:
     if "\x00" in code:
         raise _reject("the code contains a NUL character; send plain text.")
     try:
-        return ast.parse(code)
+        return parsing.parse(code)
     except SyntaxError as exc:
         raise CodeRejected(
             f"Line {exc.lineno}: the code is not valid Python ({exc.msg}).", line=exc.lineno

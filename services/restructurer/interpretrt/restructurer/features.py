@@ -28,6 +28,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from interpretrt.policy import parsing
 from interpretrt.policy.structure import Structure
 from interpretrt.policy.validation import FEATURES_CLASS
 from interpretrt.restructurer.matching import Match, concept_title, match_instructions
@@ -441,7 +442,7 @@ def feature_layer_problem(structure: Structure, report: Any) -> str | None:
 def _returned_names(code: str) -> set[str]:
     """Variable names used in the return statements of the feature class's forward."""
     try:
-        tree = ast.parse(code)
+        tree = parsing.parse(code)
     except SyntaxError:
         return set()
     names: set[str] = set()
