@@ -164,7 +164,9 @@ def test_a_message_received_but_never_claimed_is_sent_again_after_the_grace(
 def test_a_store_outage_mid_job_ends_in_one_result_once_the_store_is_back(
         workers: System, context: JobContext, study_id: int, reconciler: None) -> None:
     participant = enrol(context, study_id, "baseline", 820)
-    job = dispatch.submit_train_and_test(context, participant.id, n_batches=1500)
+    # 6000 batches: on a fast moment of the machine 1500 took 0.9 s, over before a poll saw the
+    # stage running (CI timed out so); these take 3-15 s, the store is killed within them.
+    job = dispatch.submit_train_and_test(context, participant.id, n_batches=6000)
     train_id = chain.child_id(job.id, "train")
     wait_for(lambda: _training(context, train_id), 120, "the train stage to be under way")
     _, trainer = _holder(workers, context, train_id)
