@@ -6,6 +6,7 @@ each parsing entry point waits while the lock is held, and nothing parses around
 
 from __future__ import annotations
 
+import contextlib
 import re
 import threading
 from collections.abc import Callable
@@ -31,10 +32,8 @@ def test_each_entry_point_parses_under_the_lock(entry: Callable[[str], object]) 
     finished = threading.Event()
 
     def run() -> None:
-        try:
+        with contextlib.suppress(Exception):  # a rejection is fine: only the wait matters here
             entry(CODE)
-        except Exception:  # noqa: BLE001 - a rejection is fine: only the wait matters here
-            pass
         finished.set()
 
     with parsing._LOCK:
