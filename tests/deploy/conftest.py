@@ -11,14 +11,15 @@ deploy/compose-test.sh with them, against the stack it starts.
 from __future__ import annotations
 
 import os
-import time
 from collections.abc import Iterator
 from typing import Any
 
 import httpx
 import pytest
 
+from tests.deploy.stack import answers
 from tests.jobs.rest_client import Experimenter
+from tests.support.services import wait_for
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
@@ -50,15 +51,8 @@ def experimenter(docker_client: Any) -> Experimenter:
                     "(make test-deploy does) to run the compose tests")
     base_url = base_url.rstrip("/")
     # `up -d` returns once the containers are created; the gateway may still be starting.
-    deadline = time.monotonic() + 180
-    while True:
-        try:
-            if httpx.get(f"{base_url}/health", timeout=5).status_code == 200:
-                break
-        except httpx.TransportError:
-            pass
-        assert time.monotonic() < deadline, f"no gateway answers at {base_url} after 180 s"
-        time.sleep(1)
+    wait_for(answers(lambda: httpx.get(f"{base_url}/health", timeout=5)), 180,
+             f"the gateway at {base_url} to answer", interval_s=1)
     return Experimenter(base_url, os.environ.get("INTERPRET_TEST_EXPERIMENTER_KEY", ""))
 
 

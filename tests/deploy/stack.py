@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
+
+import httpx
 
 from tests.jobs.participants import INSTRUCTIONS
 from tests.jobs.rest_client import Experimenter, Participant
@@ -11,6 +14,17 @@ from tests.jobs.system_under_test import synthetic_demonstration
 #: The services deploy/compose.test.yml starts.
 STARTED = ("redis", "postgres", "store", "simulator", "gateway", "restructurer", "trainer",
            "evaluator", "reconciler", "flower")
+
+
+def answers(get: Callable[[], httpx.Response]) -> Callable[[], bool]:
+    """A check for `tests.support.wait_for`: `get()` answers 200 (a refused or timed-out
+    connection is "not yet": the service may still be starting)."""
+    def check() -> bool:
+        try:
+            return get().status_code == 200
+        except httpx.TransportError:
+            return False
+    return check
 
 
 def containers(client: Any, project: str, service: str) -> list[Any]:

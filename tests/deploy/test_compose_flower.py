@@ -11,8 +11,9 @@ import httpx
 import pytest
 
 from tests.deploy.compose_file import compose_test_override, environment
-from tests.deploy.stack import containers
+from tests.deploy.stack import answers, containers
 from tests.jobs.rest_client import Experimenter
+from tests.support.services import wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -31,15 +32,8 @@ def _credentials(container: Any) -> tuple[str, str]:
 
 
 def _wait_until_up(url: str) -> None:
-    deadline = time.monotonic() + 120
-    while True:
-        try:
-            if httpx.get(f"{url}/healthcheck", timeout=5).status_code == 200:
-                return
-        except httpx.TransportError:
-            pass
-        assert time.monotonic() < deadline, f"Flower does not answer at {url} after 120 s"
-        time.sleep(1)
+    wait_for(answers(lambda: httpx.get(f"{url}/healthcheck", timeout=5)), 120,
+             f"Flower at {url} to answer", interval_s=1)
 
 
 def test_flower_wants_the_credentials(docker_client: Any, experimenter: Experimenter,

@@ -17,13 +17,13 @@ import subprocess
 import time
 from typing import Any
 
-import httpx
 import pytest
 
 from interpretrt.store_api.client import StoreClient
 from interpretrt.store_api.errors import NotFound
-from tests.deploy.stack import containers, enrolled_participant
-from tests.jobs.rest_client import Experimenter, Participant
+from tests.deploy.stack import answers, containers, enrolled_participant
+from tests.jobs.rest_client import Experimenter
+from tests.support.services import wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -60,7 +60,8 @@ def test_studies_sessions_policies_and_a_queued_job_survive_down_and_up(
         "containers still running after docker-compose down"
     _compose(compose_command, "up", "-d", "--no-build")
     # The same session token still works: the participant need not join again.
-    _wait_until_answered(taught, timeout_s=240)
+    wait_for(answers(lambda: taught.http.get("/history")), 240,
+             "the gateway to answer a participant after `up`", interval_s=1)
     assert [entry["policy_id"] for entry in taught.history()] == [policy_id]
     assert taught.http.get(f"/policies/{policy_id}").status_code == 200
     finished = waiting.wait_job(job["id"], timeout_s=900)
@@ -93,17 +94,3 @@ def _wait_until_queued(job_id: str, timeout_s: float) -> None:
     finally:
         store.close()
     raise AssertionError(f"job {job_id} was not created within {timeout_s:.0f} s")
-
-
-def _wait_until_answered(participant: Participant, timeout_s: float) -> None:
-    """Until the gateway answers a participant's read (it and the store are both up again)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        try:
-            if participant.http.get("/history").status_code == 200:
-                return
-        except httpx.TransportError:
-            pass
-        time.sleep(1)
-    raise AssertionError(f"the gateway did not answer a participant within {timeout_s:.0f} s "
-                         "of `up`")
